@@ -1,0 +1,40 @@
+/**
+ * @file common.h
+ * @brief Shared definitions of the ehatrack run-time library.
+ *
+ * All blocks are instance structs with init / reset / step, in the style of
+ * CMSIS-DSP.  Storage is fixed-size inside each struct: no heap, no globals.
+ * Signals: position mm, command V, time s.
+ */
+#ifndef EHA_COMMON_H
+#define EHA_COMMON_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Largest plant / observer state order a block accepts. */
+#define EHA_MAX_ORDER 8
+/** Largest number of coefficients of a feedforward numerator or denominator. */
+#define EHA_MAX_FF_COEFS 24
+/** Largest feedforward preview, in samples. */
+#define EHA_MAX_PREVIEW 16
+
+/** Status codes returned by every init function. */
+typedef enum {
+    EHA_OK = 0,
+    EHA_ERR_ARG = -1,      /**< a NULL pointer or an out-of-range size */
+    EHA_ERR_VALUE = -2,    /**< a non-finite or inconsistent parameter */
+    EHA_ERR_UNSTABLE = -3  /**< numerical instability detected */
+} eha_status_t;
+
+/** Library version, "major.minor.patch". */
+const char *eha_version(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* EHA_COMMON_H */

@@ -1,0 +1,50 @@
+/**
+ * @file feedforward.h
+ * @brief Feedforward filter with reference preview (ZPETC and friends).
+ *
+ * v(k) = [b(z^-1) / a(z^-1)] r(k + P)
+ *      = (sum_i b_i r(k+P-i) - sum_{j>=1} a_j v(k-j)) / a_0
+ *
+ * The caller hands in the previewed sample r(k+P) at every step; the block
+ * keeps the last P+1 references so that r(k), the reference of the current
+ * sample, is available to the feedback law.  P = 0 with b = a = {1} is a
+ * pass-through (no feedforward).
+ */
+#ifndef EHA_FEEDFORWARD_H
+#define EHA_FEEDFORWARD_H
+
+#include "eha/common.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define EHA_FF_HIST (EHA_MAX_FF_COEFS + EHA_MAX_PREVIEW)
+
+typedef struct {
+    int nb, na;                      /**< coefficient counts */
+    int preview;                     /**< P, samples */
+    double b[EHA_MAX_FF_COEFS];      /**< numerator, z^-1 powers */
+    double a[EHA_MAX_FF_COEFS];      /**< denominator, a[0] != 0 */
+    double dc_gain;                  /**< b(1)/a(1), for reset */
+    double rhist[EHA_FF_HIST];       /**< rhist[i] = r(k+P-i) */
+    double vhist[EHA_MAX_FF_COEFS];  /**< vhist[j] = v(k-j) */
+} eha_ff_t;
+
+/** Check and copy the filter; the filter must have a(1) != 0. */
+eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na,
+                         const double *a, int preview);
+
+/** Fill the history as if r had been r0 forever (v at its steady state). */
+void eha_ff_reset(eha_ff_t *ff, double r0);
+
+/**
+ * Take r(k+P), return v(k).  If r_now is not NULL it receives r(k).
+ */
+double eha_ff_step(eha_ff_t *ff, double r_ahead, double *r_now);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* EHA_FEEDFORWARD_H */

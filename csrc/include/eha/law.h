@@ -1,0 +1,79 @@
+/**
+ * @file law.h
+ * @brief Feedback laws: state feedback with sliding-mode switching, and PID.
+ *
+ * State feedback in the 2-DOF structure (DSMC eq. 19, LQR with K_sw = 0):
+ *   x_d(k+1) = Phi_cl x_d(k) + Gamma v(k)       nominal desired state
+ *   s(k)     = C (xhat(k) - x_d(k))              sliding variable
+ *   u(k)     = v(k) - K xhat(k) - K_sw sw(s(k))
+ * with sw = sign (sign(0) = 0) or the boundary layer sat(s / phi).
+ * On the nominal plant with xhat = x_d the feedback part is exactly zero.
+ *
+ * PID, positional form with a filtered derivative and clamping anti-windup:
+ *   d(k) = alpha d(k-1) + (1 - alpha) (e(k) - e(k-1))
+ *   u(k) = Kp e(k) + Ki sum_{j<=k} e(j) + Kd d(k)
+ * Ki and Kd are per-sample gains (Ki = Kp Ts / Ti, Kd = Kp Td / Ts).
+ * The integral is frozen while the output is saturated in the direction
+ * the error pushes it.
+ */
+#ifndef EHA_LAW_H
+#define EHA_LAW_H
+
+#include "eha/common.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum {
+    EHA_SWITCH_NONE = 0,      /**< plain state feedback (LQR) */
+    EHA_SWITCH_SIGN = 1,      /**< sign(s), sign(0) = 0 */
+    EHA_SWITCH_BOUNDARY = 2   /**< sat(s / phi) */
+} eha_switch_t;
+
+typedef struct {
+    int n;
+    double k[EHA_MAX_ORDER];                    /**< state gain K, V per state unit */
+    double c[EHA_MAX_ORDER];                    /**< sliding surface C */
+    double k_sw;                                /**< switching gain, V */
+    double phi_bl;                              /**< boundary layer width (> 0) */
+    eha_switch_t mode;
+    double phi_cl[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< Phi - Gamma K, row-major */
+    double gamma[EHA_MAX_ORDER];
+    double xd[EHA_MAX_ORDER];                   /**< x_d(k) */
+    double s;                                   /**< last sliding variable */
+} eha_sfb_t;
+
+eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k,
+                          const double *c, double k_sw, eha_switch_t mode,
+                          double phi_bl, const double *phi_cl,
+                          const double *gamma);
+
+/** Desired state to xd0 (NULL: zero). */
+void eha_sfb_reset(eha_sfb_t *law, const double *xd0);
+
+/** u(k) from xhat(k) and v(k); advances x_d. */
+double eha_sfb_step(eha_sfb_t *law, const double *xhat, double v);
+
+typedef struct {
+    double kp, ki, kd;      /**< gains, V/mm, V/(mm sample), V sample/mm */
+    double alpha;           /**< derivative filter pole in [0, 1) */
+    double u_min, u_max;    /**< limits used by the anti-windup, V */
+    double integ;           /**< sum of e, mm sample */
+    double e_prev, d;       /**< previous error, filtered difference */
+} eha_pid_t;
+
+eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd,
+                          double alpha, double u_min, double u_max);
+
+/** Integral to integ0 and previous error to e0. */
+void eha_pid_reset(eha_pid_t *pid, double integ0, double e0);
+
+/** u(k) from e(k) = r(k) - y(k). */
+double eha_pid_step(eha_pid_t *pid, double e);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* EHA_LAW_H */

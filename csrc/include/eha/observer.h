@@ -1,0 +1,51 @@
+/**
+ * @file observer.h
+ * @brief Current state estimator for the canonical discrete model.
+ *
+ * Model:  x(k+1) = Phi x(k) + Gamma u(k),  y(k) = Psi x(k).
+ * Step at sample k, measured y(k), previous applied command u(k-1):
+ *   prediction   xbar = Phi xhat(k-1) + Gamma u(k-1)
+ *   correction   xhat(k) = xbar + M (y(k) - Psi xbar)
+ * M is the innovation gain of a steady-state Kalman current estimator or of
+ * a deadbeat one; both are designed off line.  The applied (saturated)
+ * command is handed back with eha_observer_commit().
+ */
+#ifndef EHA_OBSERVER_H
+#define EHA_OBSERVER_H
+
+#include "eha/common.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct {
+    int n;                                   /**< state order */
+    double phi[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< row-major n x n */
+    double gamma[EHA_MAX_ORDER];
+    double psi[EHA_MAX_ORDER];
+    double m[EHA_MAX_ORDER];                 /**< innovation gain */
+    double xhat[EHA_MAX_ORDER];              /**< estimate x(k|k) */
+    double u_prev;                           /**< applied u(k-1), V */
+    double innovation;                       /**< y(k) - Psi xbar, mm */
+} eha_observer_t;
+
+/** Copy and check the model and gain.  Leaves the estimate at zero. */
+eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi,
+                               const double *gamma, const double *psi,
+                               const double *m);
+
+/** Set the estimate to x0 (NULL: zero) and the previous command to u0. */
+void eha_observer_reset(eha_observer_t *obs, const double *x0, double u0);
+
+/** Take y(k), return a pointer to xhat(k|k) (valid until the next call). */
+const double *eha_observer_step(eha_observer_t *obs, double y);
+
+/** Record the command actually applied at this sample. */
+void eha_observer_commit(eha_observer_t *obs, double u_applied);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* EHA_OBSERVER_H */

@@ -1,0 +1,98 @@
+#include "eha/controller.h"
+
+#include <string.h>
+
+#include "internal.h"
+
+eha_status_t eha_controller_init(eha_controller_t *ctl,
+                                 const eha_controller_config_t *cfg)
+{
+    if (!ctl || !cfg) {
+        return EHA_ERR_ARG;
+    }
+    memset(ctl, 0, sizeof(*ctl));
+    ctl->kind = cfg->kind;
+    eha_status_t st = eha_safety_init(&ctl->safety, cfg->u_min, cfg->u_max,
+                                      cfg->du_max, cfg->y_min, cfg->y_max,
+                                      cfg->u_fault);
+    if (st != EHA_OK) {
+        return st;
+    }
+    st = eha_ff_init(&ctl->ff, cfg->ff_nb, cfg->ff_b, cfg->ff_na, cfg->ff_a,
+                     cfg->ff_preview);
+    if (st != EHA_OK) {
+        return st;
+    }
+    if (cfg->kind == EHA_CTRL_PID) {
+        ctl->u_eq = isfinite(cfg->u_eq) ? cfg->u_eq : 0.0;
+        return eha_pid_init(&ctl->pid, cfg->kp, cfg->ki, cfg->kd, cfg->alpha,
+                            cfg->u_min, cfg->u_max);
+    }
+    if (cfg->kind != EHA_CTRL_STATE) {
+        return EHA_ERR_ARG;
+    }
+    const int n = cfg->n;
+    if (n < 1 || n > EHA_MAX_ORDER) {
+        return EHA_ERR_ARG;
+    }
+    if (!eha_all_finite(cfg->x_eq, n) || !isfinite(cfg->u_eq)) {
+        return EHA_ERR_VALUE;
+    }
+    memcpy(ctl->x_eq, cfg->x_eq, sizeof(double) * (size_t)n);
+    ctl->u_eq = cfg->u_eq;
+    st = eha_observer_init(&ctl->obs, n, cfg->phi, cfg->gamma, cfg->psi,
+                           cfg->obs_gain);
+    if (st != EHA_OK) {
+        return st;
+    }
+    return eha_sfb_init(&ctl->sfb, n, cfg->k, cfg->c, cfg->k_sw,
+                        (eha_switch_t)cfg->switch_mode, cfg->phi_bl,
+                        cfg->phi_cl, cfg->gamma);
+}
+
+void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
+{
+    const double u0 = ctl->u_eq * y0;
+    eha_ff_reset(&ctl->ff, r0);
+    eha_safety_reset(&ctl->safety, u0);
+    if (ctl->kind == EHA_CTRL_PID) {
+        /* At rest the integral alone holds the command that keeps y0. */
+        const double integ0 = ctl->pid.ki != 0.0 ? u0 / ctl->pid.ki : 0.0;
+        eha_pid_reset(&ctl->pid, integ0, r0 - y0);
+    } else {
+        double x[EHA_MAX_ORDER];
+        const int n = ctl->obs.n;
+        for (int i = 0; i < n; ++i) {
+            x[i] = ctl->x_eq[i] * y0;
+        }
+        eha_observer_reset(&ctl->obs, x, u0);
+        for (int i = 0; i < n; ++i) {
+            x[i] = ctl->x_eq[i] * r0;
+        }
+        eha_sfb_reset(&ctl->sfb, x);
+    }
+    ctl->r = r0;
+    ctl->v = ctl->ff.dc_gain * r0;
+    ctl->s = 0.0;
+    ctl->u_raw = ctl->u = u0;
+}
+
+double eha_controller_step(eha_controller_t *ctl, double y, double r_preview)
+{
+    ctl->v = eha_ff_step(&ctl->ff, r_preview, &ctl->r);
+    if (ctl->kind == EHA_CTRL_PID) {
+        ctl->u_raw = eha_pid_step(&ctl->pid, ctl->r - y);
+        ctl->s = 0.0;
+        ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
+        return ctl->u;
+    }
+    const double *xhat = eha_observer_step(&ctl->obs, y);
+    ctl->u_raw = eha_sfb_step(&ctl->sfb, xhat, ctl->v);
+    ctl->s = ctl->sfb.s;
+    ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
+    eha_observer_commit(&ctl->obs, ctl->u);
+    return ctl->u;
+}
+
+size_t eha_sizeof_controller_config(void) { return sizeof(eha_controller_config_t); }
+size_t eha_sizeof_controller(void) { return sizeof(eha_controller_t); }

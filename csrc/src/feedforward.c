@@ -1,0 +1,74 @@
+#include "eha/feedforward.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "internal.h"
+
+eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na,
+                         const double *a, int preview)
+{
+    if (!ff || !b || !a || nb < 1 || na < 1 || nb > EHA_MAX_FF_COEFS ||
+        na > EHA_MAX_FF_COEFS || preview < 0 || preview > EHA_MAX_PREVIEW) {
+        return EHA_ERR_ARG;
+    }
+    if (!eha_all_finite(b, nb) || !eha_all_finite(a, na) || a[0] == 0.0) {
+        return EHA_ERR_VALUE;
+    }
+    double bsum = 0.0, asum = 0.0;
+    for (int i = 0; i < nb; ++i) {
+        bsum += b[i];
+    }
+    for (int i = 0; i < na; ++i) {
+        asum += a[i];
+    }
+    /* A pole at z = 1 has no steady state to reset to. */
+    if (fabs(asum) < 1e-12 * fabs(a[0])) {
+        return EHA_ERR_VALUE;
+    }
+    memset(ff, 0, sizeof(*ff));
+    ff->nb = nb;
+    ff->na = na;
+    ff->preview = preview;
+    memcpy(ff->b, b, sizeof(double) * (size_t)nb);
+    memcpy(ff->a, a, sizeof(double) * (size_t)na);
+    ff->dc_gain = bsum / asum;
+    return EHA_OK;
+}
+
+void eha_ff_reset(eha_ff_t *ff, double r0)
+{
+    for (int i = 0; i < EHA_FF_HIST; ++i) {
+        ff->rhist[i] = r0;
+    }
+    for (int j = 0; j < EHA_MAX_FF_COEFS; ++j) {
+        ff->vhist[j] = ff->dc_gain * r0;
+    }
+}
+
+double eha_ff_step(eha_ff_t *ff, double r_ahead, double *r_now)
+{
+    /* Shift the reference history: rhist[i] = r(k+P-i). */
+    const int nr = (ff->nb > ff->preview + 1) ? ff->nb : ff->preview + 1;
+    for (int i = nr - 1; i > 0; --i) {
+        ff->rhist[i] = ff->rhist[i - 1];
+    }
+    ff->rhist[0] = r_ahead;
+
+    double acc = 0.0;
+    for (int i = 0; i < ff->nb; ++i) {
+        acc += ff->b[i] * ff->rhist[i];
+    }
+    for (int j = 1; j < ff->na; ++j) {
+        acc -= ff->a[j] * ff->vhist[j - 1];
+    }
+    const double v = acc / ff->a[0];
+    for (int j = ff->na - 1; j > 0; --j) {
+        ff->vhist[j] = ff->vhist[j - 1];
+    }
+    ff->vhist[0] = v;
+    if (r_now) {
+        *r_now = ff->rhist[ff->preview];
+    }
+    return v;
+}

@@ -1,0 +1,122 @@
+#include "eha/law.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "internal.h"
+
+eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k,
+                          const double *c, double k_sw, eha_switch_t mode,
+                          double phi_bl, const double *phi_cl,
+                          const double *gamma)
+{
+    if (!law || !k || !c || !phi_cl || !gamma || n < 1 || n > EHA_MAX_ORDER) {
+        return EHA_ERR_ARG;
+    }
+    if (mode != EHA_SWITCH_NONE && mode != EHA_SWITCH_SIGN &&
+        mode != EHA_SWITCH_BOUNDARY) {
+        return EHA_ERR_ARG;
+    }
+    if (!eha_all_finite(k, n) || !eha_all_finite(c, n) ||
+        !eha_all_finite(phi_cl, n * n) || !eha_all_finite(gamma, n) ||
+        !isfinite(k_sw) || k_sw < 0.0) {
+        return EHA_ERR_VALUE;
+    }
+    if (mode == EHA_SWITCH_BOUNDARY && !(phi_bl > 0.0 && isfinite(phi_bl))) {
+        return EHA_ERR_VALUE;
+    }
+    memset(law, 0, sizeof(*law));
+    law->n = n;
+    memcpy(law->k, k, sizeof(double) * (size_t)n);
+    memcpy(law->c, c, sizeof(double) * (size_t)n);
+    memcpy(law->phi_cl, phi_cl, sizeof(double) * (size_t)(n * n));
+    memcpy(law->gamma, gamma, sizeof(double) * (size_t)n);
+    law->k_sw = (mode == EHA_SWITCH_NONE) ? 0.0 : k_sw;
+    law->mode = mode;
+    law->phi_bl = phi_bl;
+    return EHA_OK;
+}
+
+void eha_sfb_reset(eha_sfb_t *law, const double *xd0)
+{
+    for (int i = 0; i < law->n; ++i) {
+        law->xd[i] = xd0 ? xd0[i] : 0.0;
+    }
+    law->s = 0.0;
+}
+
+static double switching(const eha_sfb_t *law, double s)
+{
+    switch (law->mode) {
+    case EHA_SWITCH_SIGN:
+        return (double)((s > 0.0) - (s < 0.0));
+    case EHA_SWITCH_BOUNDARY: {
+        const double w = s / law->phi_bl;
+        return w > 1.0 ? 1.0 : (w < -1.0 ? -1.0 : w);
+    }
+    case EHA_SWITCH_NONE:
+    default:
+        return 0.0;
+    }
+}
+
+double eha_sfb_step(eha_sfb_t *law, const double *xhat, double v)
+{
+    const int n = law->n;
+    double err[EHA_MAX_ORDER];
+    for (int i = 0; i < n; ++i) {
+        err[i] = xhat[i] - law->xd[i];
+    }
+    law->s = eha_dot(n, law->c, err);
+    const double u = v - eha_dot(n, law->k, xhat) - law->k_sw * switching(law, law->s);
+
+    double xn[EHA_MAX_ORDER];
+    eha_matvec(n, law->phi_cl, law->xd, xn);
+    for (int i = 0; i < n; ++i) {
+        law->xd[i] = xn[i] + law->gamma[i] * v;
+    }
+    return u;
+}
+
+eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd,
+                          double alpha, double u_min, double u_max)
+{
+    if (!pid) {
+        return EHA_ERR_ARG;
+    }
+    if (!isfinite(kp) || !isfinite(ki) || !isfinite(kd) || !isfinite(alpha) ||
+        !(alpha >= 0.0 && alpha < 1.0) || !(u_min < u_max)) {
+        return EHA_ERR_VALUE;
+    }
+    memset(pid, 0, sizeof(*pid));
+    pid->kp = kp;
+    pid->ki = ki;
+    pid->kd = kd;
+    pid->alpha = alpha;
+    pid->u_min = u_min;
+    pid->u_max = u_max;
+    return EHA_OK;
+}
+
+void eha_pid_reset(eha_pid_t *pid, double integ0, double e0)
+{
+    pid->integ = integ0;
+    pid->e_prev = e0;
+    pid->d = 0.0;
+}
+
+double eha_pid_step(eha_pid_t *pid, double e)
+{
+    pid->d = pid->alpha * pid->d + (1.0 - pid->alpha) * (e - pid->e_prev);
+    pid->e_prev = e;
+    const double u_pd = pid->kp * e + pid->kd * pid->d;
+    const double integ_new = pid->integ + e;
+    const double u_try = u_pd + pid->ki * integ_new;
+    /* Clamping anti-windup: do not integrate further into a saturated side. */
+    const int windup = (u_try > pid->u_max && pid->ki * e > 0.0) ||
+                       (u_try < pid->u_min && pid->ki * e < 0.0);
+    if (!windup) {
+        pid->integ = integ_new;
+    }
+    return u_pd + pid->ki * pid->integ;
+}

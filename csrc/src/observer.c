@@ -1,0 +1,54 @@
+#include "eha/observer.h"
+
+#include <string.h>
+
+#include "internal.h"
+
+eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi,
+                               const double *gamma, const double *psi,
+                               const double *m)
+{
+    if (!obs || !phi || !gamma || !psi || !m || n < 1 || n > EHA_MAX_ORDER) {
+        return EHA_ERR_ARG;
+    }
+    if (!eha_all_finite(phi, n * n) || !eha_all_finite(gamma, n) ||
+        !eha_all_finite(psi, n) || !eha_all_finite(m, n)) {
+        return EHA_ERR_VALUE;
+    }
+    memset(obs, 0, sizeof(*obs));
+    obs->n = n;
+    memcpy(obs->phi, phi, sizeof(double) * (size_t)(n * n));
+    memcpy(obs->gamma, gamma, sizeof(double) * (size_t)n);
+    memcpy(obs->psi, psi, sizeof(double) * (size_t)n);
+    memcpy(obs->m, m, sizeof(double) * (size_t)n);
+    return EHA_OK;
+}
+
+void eha_observer_reset(eha_observer_t *obs, const double *x0, double u0)
+{
+    for (int i = 0; i < obs->n; ++i) {
+        obs->xhat[i] = x0 ? x0[i] : 0.0;
+    }
+    obs->u_prev = u0;
+    obs->innovation = 0.0;
+}
+
+const double *eha_observer_step(eha_observer_t *obs, double y)
+{
+    const int n = obs->n;
+    double xbar[EHA_MAX_ORDER];
+    eha_matvec(n, obs->phi, obs->xhat, xbar);
+    for (int i = 0; i < n; ++i) {
+        xbar[i] += obs->gamma[i] * obs->u_prev;
+    }
+    obs->innovation = y - eha_dot(n, obs->psi, xbar);
+    for (int i = 0; i < n; ++i) {
+        obs->xhat[i] = xbar[i] + obs->m[i] * obs->innovation;
+    }
+    return obs->xhat;
+}
+
+void eha_observer_commit(eha_observer_t *obs, double u_applied)
+{
+    obs->u_prev = u_applied;
+}

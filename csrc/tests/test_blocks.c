@@ -1,0 +1,163 @@
+/* Observer, feedforward, feedback laws and safety against hand-derived facts. */
+#include <string.h>
+
+#include "check.h"
+#include "eha/controller.h"
+
+static void test_observer_error_dynamics(void)
+{
+    /* Second-order plant; the estimation error must follow
+     * e(k) = (I - M Psi) Phi e(k-1) whatever the inputs. */
+    const double phi[4] = {1.2, -0.35, 1.0, 0.0};
+    const double gamma[2] = {1.0, 0.0};
+    const double psi[2] = {0.5, 0.25};
+    const double m[2] = {0.8, 0.3};
+    eha_observer_t obs;
+    CHECK(eha_observer_init(&obs, 2, phi, gamma, psi, m) == EHA_OK);
+    double x[2] = {1.0, -2.0};
+    double xh0[2] = {0.0, 0.0};
+    eha_observer_reset(&obs, xh0, 0.0);
+    double e[2] = {xh0[0] - x[0], xh0[1] - x[1]};
+    double u = 0.0;
+    for (int k = 0; k < 20; ++k) {
+        /* advance the true plant by u(k-1) */
+        const double x0n = phi[0] * x[0] + phi[1] * x[1] + gamma[0] * u;
+        const double x1n = phi[2] * x[0] + phi[3] * x[1] + gamma[1] * u;
+        x[0] = x0n;
+        x[1] = x1n;
+        const double *xh = eha_observer_step(&obs, psi[0] * x[0] + psi[1] * x[1]);
+        /* expected error: f = Phi e; e = f - M Psi f */
+        const double f0 = phi[0] * e[0] + phi[1] * e[1];
+        const double f1 = phi[2] * e[0] + phi[3] * e[1];
+        const double pf = psi[0] * f0 + psi[1] * f1;
+        e[0] = f0 - m[0] * pf;
+        e[1] = f1 - m[1] * pf;
+        CHECK_NEAR(xh[0] - x[0], e[0], 1e-12);
+        CHECK_NEAR(xh[1] - x[1], e[1], 1e-12);
+        u = 0.3 * (double)(k % 5) - 0.4;
+        eha_observer_commit(&obs, u);
+    }
+    CHECK(eha_observer_init(&obs, 0, phi, gamma, psi, m) == EHA_ERR_ARG);
+    const double bad[2] = {NAN, 0.0};
+    CHECK(eha_observer_init(&obs, 2, phi, gamma, psi, bad) == EHA_ERR_VALUE);
+}
+
+static void test_ff_impulse_and_preview(void)
+{
+    const double b[1] = {1.0}, a[2] = {1.0, -0.5};
+    eha_ff_t ff;
+    CHECK(eha_ff_init(&ff, 1, b, 2, a, 0) == EHA_OK);
+    eha_ff_reset(&ff, 0.0);
+    double expect = 1.0;
+    for (int k = 0; k < 10; ++k) {
+        const double v = eha_ff_step(&ff, k == 0 ? 1.0 : 0.0, NULL);
+        CHECK_NEAR(v, expect, 1e-15);
+        expect *= 0.5;
+    }
+    /* steady-state reset: dc gain 2 */
+    eha_ff_reset(&ff, 3.0);
+    CHECK_NEAR(eha_ff_step(&ff, 3.0, NULL), 6.0, 1e-12);
+
+    /* FIR with preview: v(k) = r(k+2) + 2 r(k+1) + 3 r(k), r_now = r(k) */
+    const double bf[3] = {1.0, 2.0, 3.0}, one[1] = {1.0};
+    CHECK(eha_ff_init(&ff, 3, bf, 1, one, 2) == EHA_OK);
+    eha_ff_reset(&ff, 0.0);
+    double r[12];
+    for (int i = 0; i < 12; ++i) {
+        r[i] = (double)(i * i) - 3.0 * i;
+    }
+    for (int k = 0; k + 2 < 12; ++k) {
+        /* samples fed so far: r[2] .. r[k+2]; the reset history is zero */
+        const double rk1 = (k + 1 >= 2) ? r[k + 1] : 0.0;
+        const double rk = (k >= 2) ? r[k] : 0.0;
+        double rn = -1.0;
+        const double v = eha_ff_step(&ff, r[k + 2], &rn);
+        CHECK_NEAR(v, r[k + 2] + 2.0 * rk1 + 3.0 * rk, 1e-12);
+        CHECK_NEAR(rn, rk, 0.0);
+    }
+    CHECK(eha_ff_init(&ff, 3, bf, 1, one, EHA_MAX_PREVIEW + 1) == EHA_ERR_ARG);
+    const double integ[2] = {1.0, -1.0};
+    CHECK(eha_ff_init(&ff, 1, b, 2, integ, 0) == EHA_ERR_VALUE);
+}
+
+static void test_sfb_switching(void)
+{
+    const double k[2] = {0.5, -0.25}, c[2] = {1.0, 0.5};
+    const double phi_cl[4] = {0.5, 0.1, 1.0, 0.0}, gamma[2] = {1.0, 0.0};
+    eha_sfb_t law;
+    CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_SIGN, 0.0, phi_cl, gamma) == EHA_OK);
+    const double xd0[2] = {1.0, 2.0};
+    eha_sfb_reset(&law, xd0);
+    /* xhat on the desired state: s = 0 and sign(0) = 0 */
+    double u = eha_sfb_step(&law, xd0, 0.7);
+    CHECK_NEAR(law.s, 0.0, 0.0);
+    CHECK_NEAR(u, 0.7 - (0.5 * 1.0 - 0.25 * 2.0), 1e-15);
+    /* x_d advanced by Phi_cl x_d + Gamma v */
+    CHECK_NEAR(law.xd[0], 0.5 * 1.0 + 0.1 * 2.0 + 0.7, 1e-15);
+    CHECK_NEAR(law.xd[1], 1.0, 1e-15);
+    const double xh[2] = {law.xd[0] + 0.1, law.xd[1]};
+    u = eha_sfb_step(&law, xh, 0.0);
+    CHECK_NEAR(law.s, 0.1, 1e-15);
+    CHECK_NEAR(u, -(0.5 * xh[0] - 0.25 * xh[1]) - 0.2, 1e-15);
+
+    CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_BOUNDARY, 0.4, phi_cl, gamma) == EHA_OK);
+    eha_sfb_reset(&law, NULL);
+    const double xb[2] = {0.1, 0.0};
+    u = eha_sfb_step(&law, xb, 0.0);
+    CHECK_NEAR(u, -0.05 - 0.2 * 0.25, 1e-15);
+    CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_BOUNDARY, 0.0, phi_cl, gamma) == EHA_ERR_VALUE);
+    CHECK(eha_sfb_init(&law, 2, k, c, -1.0, EHA_SWITCH_SIGN, 0.0, phi_cl, gamma) == EHA_ERR_VALUE);
+}
+
+static void test_pid(void)
+{
+    eha_pid_t pid;
+    CHECK(eha_pid_init(&pid, 2.0, 0.5, 1.0, 0.0, -10.0, 10.0) == EHA_OK);
+    eha_pid_reset(&pid, 0.0, 0.0);
+    CHECK_NEAR(eha_pid_step(&pid, 1.0), 3.5, 1e-15);
+    CHECK_NEAR(eha_pid_step(&pid, 1.0), 3.0, 1e-15);
+    CHECK_NEAR(eha_pid_step(&pid, 1.0), 3.5, 1e-15);
+    /* anti-windup: the integral freezes while the output is beyond u_max */
+    CHECK(eha_pid_init(&pid, 2.0, 0.5, 0.0, 0.0, -2.2, 2.2) == EHA_OK);
+    eha_pid_reset(&pid, 0.0, 0.0);
+    for (int i = 0; i < 50; ++i) {
+        (void)eha_pid_step(&pid, 1.0);
+    }
+    CHECK(pid.integ <= 1.0);
+    /* filtered derivative: d = alpha d + (1 - alpha) de */
+    CHECK(eha_pid_init(&pid, 0.0, 0.0, 1.0, 0.5, -10.0, 10.0) == EHA_OK);
+    eha_pid_reset(&pid, 0.0, 0.0);
+    CHECK_NEAR(eha_pid_step(&pid, 1.0), 0.5, 1e-15);
+    CHECK_NEAR(eha_pid_step(&pid, 1.0), 0.25, 1e-15);
+    CHECK(eha_pid_init(&pid, 1.0, 0.0, 0.0, 1.0, -1.0, 1.0) == EHA_ERR_VALUE);
+}
+
+static void test_safety(void)
+{
+    eha_safety_t sf;
+    CHECK(eha_safety_init(&sf, -10.0, 10.0, 1.0, 0.0, 300.0, 0.0) == EHA_OK);
+    eha_safety_reset(&sf, 0.0);
+    CHECK_NEAR(eha_safety_step(&sf, 5.0, 10.0), 1.0, 0.0);
+    CHECK_NEAR(eha_safety_step(&sf, 5.0, 10.0), 2.0, 0.0);
+    CHECK_NEAR(eha_safety_step(&sf, -5.0, 10.0), 1.0, 0.0);
+    CHECK(eha_safety_init(&sf, -10.0, 10.0, 0.0, 0.0, 300.0, 0.0) == EHA_OK);
+    eha_safety_reset(&sf, 0.0);
+    CHECK_NEAR(eha_safety_step(&sf, 50.0, 10.0), 10.0, 0.0);
+    CHECK_NEAR(eha_safety_step(&sf, -50.0, 10.0), -10.0, 0.0);
+    CHECK(sf.fault == 0);
+    CHECK_NEAR(eha_safety_step(&sf, 3.0, 301.0), 0.0, 0.0);
+    CHECK(sf.fault == 1);
+    CHECK_NEAR(eha_safety_step(&sf, 3.0, 100.0), 0.0, 0.0); /* latched */
+    CHECK_NEAR(eha_safety_step(&sf, NAN, 100.0), 0.0, 0.0);
+    CHECK(eha_safety_init(&sf, 1.0, -1.0, 0.0, 0.0, 1.0, 0.0) == EHA_ERR_VALUE);
+}
+
+int main(void)
+{
+    test_observer_error_dynamics();
+    test_ff_impulse_and_preview();
+    test_sfb_switching();
+    test_pid();
+    test_safety();
+    return check_report("test_blocks");
+}

@@ -1,0 +1,33 @@
+"""Builds the C runtime (csrc/) into a shared library the package loads with ctypes.
+
+The library has no Python API of its own; ``ehatrack.runtime`` binds its C
+functions.  Sources are the same files CMake builds for embedded targets.
+"""
+from pathlib import Path
+
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+HERE = Path(__file__).parent
+SOURCES = sorted(str(p.relative_to(HERE)) for p in (HERE / "csrc" / "src").glob("*.c"))
+
+
+class BuildRuntime(build_ext):
+    """Build the runtime as a plain shared library (no PyInit symbol needed)."""
+
+    def get_export_symbols(self, ext):
+        return []
+
+
+setup(
+    ext_modules=[
+        Extension(
+            "ehatrack._eharuntime",
+            sources=SOURCES,
+            include_dirs=["csrc/include"],
+            extra_compile_args=["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"],
+            libraries=["m"],
+        )
+    ],
+    cmdclass={"build_ext": BuildRuntime},
+)
