@@ -96,3 +96,5 @@ eha_plant_t eha_plant_linear_interface(eha_plant_linear_t *p)
     eha_plant_t plant = {p, measure_cb, position_cb, step_cb};
     return plant;
 }
+
+size_t eha_sizeof_plant_linear(void) { return sizeof(eha_plant_linear_t); }

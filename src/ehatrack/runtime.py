@@ -91,6 +91,7 @@ def lib() -> ctypes.CDLL:
     so.eha_version.restype = ctypes.c_char_p
     so.eha_sizeof_controller_config.restype = ctypes.c_size_t
     so.eha_sizeof_controller.restype = ctypes.c_size_t
+    so.eha_sizeof_plant_linear.restype = ctypes.c_size_t
     so.eha_controller_init.argtypes = [vp, ctypes.POINTER(ControllerConfig)]
     so.eha_controller_init.restype = ctypes.c_int
     so.eha_controller_reset.argtypes = [vp, ctypes.c_double, ctypes.c_double]

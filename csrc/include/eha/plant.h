@@ -54,6 +54,9 @@ void eha_plant_linear_step(eha_plant_linear_t *p, double u);
 /** The interface view of a linear plant. */
 eha_plant_t eha_plant_linear_interface(eha_plant_linear_t *p);
 
+/** sizeof(eha_plant_linear_t), for bindings that allocate instances. */
+size_t eha_sizeof_plant_linear(void);
+
 /** Dead zone of half-width db: 0 inside, u - sign(u) db outside. */
 double eha_deadzone(double u, double db);
 /** Clamp u to [lo, hi]. */

@@ -1,0 +1,133 @@
+"""``ehatrack design dsmc|lqr|pid``: one controller from options, saved as a spec."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .common import parse_floats
+
+
+def register(sub) -> None:
+    p = sub.add_parser("design", help="design one controller and write its ControllerSpec",
+                       description="Design a DSMC-2DOF, LQR-2DOF or PID controller on a model "
+                                   "(eq. 10 unless --model) and write the spec (TOML/JSON).")
+    kinds = p.add_subparsers(dest="kind", metavar="KIND", required=True)
+
+    def common(q):
+        q.add_argument("--model", type=Path, help="design model file (from `ehatrack identify`)")
+        q.add_argument("--ts", type=float, help="sample time, s (must match the model's)")
+        q.add_argument("-o", "--output", type=Path, help="spec file to write (.toml or .json)")
+        q.add_argument("--name", help="controller name")
+        q.add_argument("--u-limit", type=float, default=10.0, help="command limit +-V (default 10)")
+
+    def state(q):
+        q.add_argument("--observer", choices=("kalman", "deadbeat"), default="kalman")
+        q.add_argument("--input-noise", type=float, default=0.05, help="Kalman input noise, V")
+        q.add_argument("--sensor-noise", type=float, default=0.05, help="Kalman sensor noise, mm")
+        q.add_argument("--zero-radius", type=float, default=1.0,
+                       help="ZPETC: zeros with |z| >= this are not inverted (default 1)")
+
+    d = kinds.add_parser("dsmc", help="discrete sliding mode control + ZPETC")
+    common(d)
+    state(d)
+    d.add_argument("--c", help="sliding surface c1,c2,...; default: from the LQR poles (paper's way)")
+    d.add_argument("--q", type=float, help="reaching-law rate q, 1/s (with --c)")
+    d.add_argument("--rho", type=float, default=200.0, help="switching amplitude rho_sw (default 200)")
+    d.add_argument("--sliding-poles", help="choose C from these n-1 sliding poles (with --q)")
+    d.add_argument("--r", type=float, default=27.8, help="LQR R used when C comes from the LQR")
+    d.add_argument("--switching", choices=("sign", "boundary"), default="sign")
+    d.add_argument("--boundary", type=float, default=0.0, help="boundary-layer width (units of s)")
+
+    lq = kinds.add_parser("lqr", help="discrete LQR + ZPETC")
+    common(lq)
+    state(lq)
+    lq.add_argument("--r", type=float, default=27.8, help="input weight R (default 27.8)")
+    lq.add_argument("--q-diag", help="diagonal of Q, comma-separated (default identity)")
+
+    pi = kinds.add_parser("pid", help="PID (paper's gains, given gains, or Ziegler-Nichols)")
+    common(pi)
+    pi.add_argument("--kp", type=float)
+    pi.add_argument("--ki", type=float, default=0.0, help="per-sample integral gain")
+    pi.add_argument("--kd", type=float, default=0.0, help="per-sample derivative gain")
+    pi.add_argument("--alpha", type=float, default=0.0, help="derivative filter pole [0, 1)")
+    pi.add_argument("--zn", choices=("classic", "pessen", "some-overshoot", "no-overshoot"),
+                    help="Ziegler-Nichols rule from the model's ultimate gain")
+    p.set_defaults(func=run)
+
+
+def _model(args):
+    from ..config import load_model_file
+    from ..errors import EhatrackError
+    from ..model import paper_model
+
+    model = load_model_file(args.model) if args.model else paper_model()
+    if args.ts is not None and abs(args.ts - model.ts) > 1e-12:
+        raise EhatrackError(f"--ts {args.ts} s does not match the model's sample time {model.ts} s "
+                            "(identify or discretise the model at the sample time you want)")
+    return model
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from ..designs import DesignParams, design_observer, pid_spec, state_feedback_spec
+    from ..errors import EhatrackError
+    from ..pid import PAPER_PID, PIDGains, ziegler_nichols
+    from ..spec import Limits, save_spec
+    from ..statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
+    from ..zpetc import design_zpetc
+
+    model = _model(args)
+    if not (args.u_limit > 0 and np.isfinite(args.u_limit)):
+        raise EhatrackError("--u-limit must be a positive number of volts")
+    limits = Limits(-args.u_limit, args.u_limit)
+    if args.kind in ("dsmc", "lqr"):
+        params = DesignParams(observer=args.observer, input_noise=args.input_noise,
+                              sensor_noise=args.sensor_noise)
+        obs = design_observer(model, params)
+        if args.kind == "lqr":
+            q = np.diag(parse_floats(args.q_diag, "--q-diag")) if args.q_diag else None
+            fb = design_lqr(model, q, args.r)
+        else:
+            if args.c and args.sliding_poles:
+                raise EhatrackError("give either --c or --sliding-poles, not both")
+            if args.c or args.sliding_poles:
+                if args.q is None:
+                    raise EhatrackError("--c and --sliding-poles need --q")
+                if args.c:
+                    c = parse_floats(args.c, "--c")
+                else:
+                    c = surface_from_poles(model, parse_floats(args.sliding_poles, "--sliding-poles"), args.q)
+                q = args.q
+            else:
+                if args.q is not None:
+                    raise EhatrackError("--q goes with --c or --sliding-poles (otherwise q comes from the LQR)")
+                c, q = surface_from_gain(model, design_lqr(model, None, args.r).k)
+            fb = design_dsmc(model, c, q, args.rho, args.switching, args.boundary)
+        if not np.all(np.abs(fb.closed_loop_poles()) < 1):
+            raise EhatrackError("the designed loop is unstable on the model: poles "
+                                + np.array2string(fb.closed_loop_poles(), precision=4))
+        ff = design_zpetc(fb.closed_loop(), args.zero_radius)
+        spec = state_feedback_spec(fb, ff, obs, args.name or args.kind.upper(), limits)
+        print(f"{spec.name}: K = {np.array2string(fb.k, precision=5)}, K_sw = {fb.k_sw:.5g} V, "
+              f"closed-loop poles {np.array2string(fb.closed_loop_poles(), precision=4)}, "
+              f"ZPETC preview {ff.preview}, gain compensation {ff.gain_compensation:.6g}", file=sys.stderr)
+    else:
+        if args.zn and args.kp is not None:
+            raise EhatrackError("give either --zn or --kp/--ki/--kd, not both")
+        if args.zn:
+            gains, tuning = ziegler_nichols(model, args.zn), f"Ziegler-Nichols ({args.zn})"
+        elif args.kp is not None:
+            gains, tuning = PIDGains(args.kp, args.ki, args.kd, args.alpha), "given"
+        else:
+            gains, tuning = PAPER_PID, "Table I"
+        spec = pid_spec(gains, model, args.name or "PID", limits, tuning)
+        print(f"{spec.name}: Kp {gains.kp:.5g}, Ki {gains.ki:.5g}, Kd {gains.kd:.5g}, alpha {gains.alpha:.3g} "
+              f"({tuning})", file=sys.stderr)
+    if args.output:
+        save_spec(spec, args.output)
+        print(f"wrote {args.output}", file=sys.stderr)
+    else:
+        from .common import dumps
+        print(dumps(spec.to_dict()))
+    return 0
