@@ -55,7 +55,7 @@ class PIDGains:
 
     def tf(self, ts: float) -> control.TransferFunction:
         """The controller C(z) = Kp + Ki z/(z-1) + Kd (1-alpha)(z-1)/(z-alpha), ``dt = ts``."""
-        z = control.tf("z", dt=ts)
+        z = control.tf([1, 0], [1], ts)
         return self.kp + self.ki * z / (z - 1) + self.kd * (1 - self.alpha) * (z - 1) / (z - self.alpha)
 
     @classmethod

@@ -235,6 +235,8 @@ class ControllerSpec:
             model = DiscreteModel(r.get("model", "num", list), r.get("model", "den", list), ts)
         kw: dict = dict(name=r.get("controller", "name", str, "controller"), kind=kind, ts=ts, model=model)
         if kind == "state":
+            if model is None:
+                raise EhatrackError(f"{source}: a state-feedback controller needs its design [model] (num, den)")
             kw.update(observer_kind=r.get("observer", "kind", str, "custom"),
                       observer_gain=r.get("observer", "gain", list),
                       k=r.get("law", "k", list), c=r.get("law", "c", list, None) or [0.0] * len(r.get("law", "k", list)),

@@ -149,6 +149,11 @@ def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
         raise EhatrackError(f"switching must be one of {sorted(SWITCHING_MODES)}, got {switching!r}")
     if switching == "boundary" and not (np.isfinite(boundary) and boundary > 0):
         raise EhatrackError(f"the boundary layer needs a positive width, got {boundary!r}")
+    if switching == "boundary" and boundary <= rho * model.ts / (1.0 + lam):
+        # Inside the layer s(k+1) = (lam - rho Ts / phi) s: stable only if rho Ts / phi < 1 + lam.
+        raise EhatrackError(
+            f"boundary layer width {boundary:g} is too thin: inside it s(k+1) = (1 - qTs - rho Ts/phi) s "
+            f"diverges; use phi > rho Ts / (2 - q Ts) = {rho * model.ts / (1.0 + lam):.4g}")
     cg = float(c @ gamma)
     if abs(cg) < 1e-12:
         raise EhatrackError("C Gamma = 0: the sliding surface does not see the input")
