@@ -1,0 +1,43 @@
+"""One entry point for every estimator: :func:`identify`."""
+from __future__ import annotations
+
+from .arx import arx
+from .data import IOData
+from .orders import make_orders, parse_orders
+from .pem import armax, oe
+from .result import IdentResult
+
+__all__ = ["identify"]
+
+
+def identify(data: IOData, method: str = "armax", orders=(3, 3, 1), **kw) -> IdentResult:
+    """Estimate a model of the given structure and orders.
+
+    Parameters
+    ----------
+    data : IOData
+        Estimation data (not modified), detrended.
+    method : {"armax", "arx", "oe"}, optional
+        Model structure.
+    orders : str, sequence or dict, optional
+        ``"na,nb,nk"`` / ``(na, nb, nk)``, for ARMAX also ``(na, nb, nc, nk)``,
+        or a dict with keys ``na, nb, nk`` (and ``nc``).
+    **kw
+        Passed to the estimator (``closed_loop``, ``maxiter``, ``evaluate_fit``).
+
+    Returns
+    -------
+    IdentResult
+    """
+    method = str(method).lower()
+    if isinstance(orders, str):
+        o = parse_orders(orders, method)
+    elif isinstance(orders, dict):
+        o = make_orders(method, orders["na"], orders["nb"], orders["nk"], nc=orders.get("nc"))
+    else:
+        o = parse_orders(",".join(str(v) for v in orders), method)
+    if method == "arx":
+        return arx(data, o["na"], o["nb"], o["nk"], **kw)
+    if method == "oe":
+        return oe(data, o["na"], o["nb"], o["nk"], **kw)
+    return armax(data, o["na"], o["nb"], o["nc"], o["nk"], **kw)

@@ -1,0 +1,88 @@
+"""Model orders: parsing, validation and the data-size check.
+
+Orders are ``na, nb, nk`` for every method (``na`` is the order ``nf`` of
+the OE denominator) and ``na, nb, nc, nk`` for ARMAX (``nc = na`` if only
+three numbers are given).  ``nb`` counts numerator parameters and ``nk >= 1``
+is the input delay in samples, so that ``G = q^-nk B(q)/A(q)`` is strictly
+proper as the design code requires.
+"""
+from __future__ import annotations
+
+from ..errors import EhatrackError
+
+__all__ = ["METHODS", "make_orders", "parse_orders", "n_params", "check_samples"]
+
+#: Estimation methods.
+METHODS = ("arx", "armax", "oe")
+
+
+def make_orders(method: str, na: int, nb: int, nk: int, nc: int | None = None) -> dict:
+    """Validated orders as a dict ``{na, nb, nc, nk}``.
+
+    Raises
+    ------
+    EhatrackError
+        For an unknown method, non-integer or negative orders, ``nb < 1``,
+        ``nk < 1`` or a denominator of order 0 where one is needed.
+    """
+    method = str(method).lower()
+    if method not in METHODS:
+        raise EhatrackError(f"unknown method '{method}' (use one of {', '.join(METHODS)})")
+    nc = na if (nc is None and method == "armax") else (nc or 0)
+    vals = {"na": na, "nb": nb, "nc": nc, "nk": nk}
+    for k, v in vals.items():
+        if isinstance(v, bool) or int(v) != v:
+            raise EhatrackError(f"the order {k} must be an integer, got {v!r}")
+        vals[k] = int(v)
+    if min(vals.values()) < 0:
+        raise EhatrackError(f"orders must not be negative, got {vals}")
+    if vals["nb"] < 1:
+        raise EhatrackError("nb must be at least 1: a model without numerator has no input effect")
+    if vals["nk"] < 1:
+        raise EhatrackError("nk must be at least 1: ehatrack needs a strictly proper model "
+                            "(one sample or more of delay from u to y)")
+    if method in ("oe", "armax") and vals["na"] < 1:
+        raise EhatrackError(f"{method.upper()} needs a denominator order of at least 1")
+    if method != "armax" and vals["nc"]:
+        raise EhatrackError(f"{method.upper()} has no noise numerator C; nc must be 0")
+    if max(vals.values()) > 50:
+        raise EhatrackError(f"orders above 50 are not supported, got {vals}")
+    return vals
+
+
+def parse_orders(text: str, method: str) -> dict:
+    """Orders from text such as ``"3,3,1"`` (or ``"3,3,3,1"`` = na,nb,nc,nk for ARMAX)."""
+    parts = [p.strip() for p in str(text).replace(" ", ",").split(",") if p.strip()]
+    try:
+        nums = [int(p) for p in parts]
+    except ValueError:
+        raise EhatrackError(f"orders must be integers like 3,3,1, got '{text}'") from None
+    method = str(method).lower()
+    if len(nums) == 3:
+        return make_orders(method, nums[0], nums[1], nums[2])
+    if len(nums) == 4 and method == "armax":
+        return make_orders(method, nums[0], nums[1], nums[3], nc=nums[2])
+    want = "na,nb,nk or na,nb,nc,nk" if method == "armax" else "na,nb,nk"
+    raise EhatrackError(f"orders for {method.upper()} are {want}, got '{text}'")
+
+
+def n_params(orders: dict) -> int:
+    """Number d of estimated parameters."""
+    return orders["na"] + orders["nb"] + orders["nc"]
+
+
+def check_samples(n: int, orders: dict) -> tuple[int, int]:
+    """Check there are enough samples and return ``(n0, d)``.
+
+    ``n0 = max(na, nb + nk - 1, nc)`` leading samples are initial conditions;
+    at least ``2 d + 1`` must remain so that the residuals keep more degrees
+    of freedom than the parameters.
+    """
+    n0 = max(orders["na"], orders["nb"] + orders["nk"] - 1, orders["nc"])
+    d = n_params(orders)
+    need = n0 + 2 * d + 1
+    if n < need:
+        raise EhatrackError(
+            f"too few samples: {n} given, a model with {d} parameters and {n0} initial "
+            f"samples needs at least {need}")
+    return n0, d
