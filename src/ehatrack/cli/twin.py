@@ -1,0 +1,88 @@
+"""``ehatrack twin calibrate|check``: the nonlinear bench twin."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("twin", help="nonlinear digital twin: calibrate against eq. (10), check a parameter file",
+                       description="The nonlinear digital twin of the bench (valve, cylinder, friction, "
+                                   "sensor, DAQ timing) run in C.")
+    cmds = p.add_subparsers(dest="twin_command", metavar="ACTION", required=True)
+
+    c = cmds.add_parser("calibrate", help="fit valve dynamics, delay and flow gain to eq. (10)",
+                        description="Fit the spool natural frequency and damping, the DAQ delay and the "
+                                    "rated flow so that the twin's small-signal response at mid-stroke, "
+                                    "sampled at 5 ms, matches eq. (10) over 0.5-20 Hz (target 1 dB, 5 deg).")
+    c.add_argument("--params", type=Path, help="starting parameter file (default: the shipped bench)")
+    c.add_argument("--out", type=Path, default=Path("out"), help="directory for the figure and "
+                   "the calibrated parameter file (default: out)")
+    c.add_argument("--json", action="store_true", help="print one JSON document instead of text")
+    c.add_argument("--no-fit", action="store_true", help="only compare the given parameters")
+    c.set_defaults(func=run)
+
+    k = cmds.add_parser("check", help="validate a parameter file and print derived quantities")
+    k.add_argument("params", type=Path, help="parameter file (TOML)")
+    k.add_argument("--json", action="store_true", help="print JSON")
+    k.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..twin import default_params, load_params
+    params = load_params(args.params) if args.params else default_params()
+    if args.twin_command == "check":
+        return _check(params, args)
+    return _calibrate(params, args)
+
+
+def _check(params, args) -> int:
+    info = {
+        "area_a_m2": params.area_a_m2,
+        "area_b_m2": params.area_b_m2,
+        "hydraulic_frequency_mid_hz": params.hydraulic_frequency(0.5 * params.stroke_mm) / (2 * 3.141592653589793),
+        "ok": True,
+    }
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"{args.params}: valid")
+        print(f"  A_A = {info['area_a_m2']:.4e} m^2, A_B = {info['area_b_m2']:.4e} m^2")
+        print(f"  hydraulic natural frequency at mid-stroke: {info['hydraulic_frequency_mid_hz']:.1f} Hz")
+    return 0
+
+
+def _calibrate(params, args) -> int:
+    from ..twin.calibrate import calibrate, compare
+    from ..twin.params import save_params
+    from ..twin.report import bode_figure
+
+    result = compare(params) if args.no_fit else calibrate(params)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fig_path = bode_figure(result, out / "bode_twin_vs_eq10.png")
+    doc = result.to_dict()
+    doc["figure"] = str(fig_path)
+    if not args.no_fit:
+        toml_path = save_params(result.params, out / "twin_calibrated.toml",
+                                comment="calibrated by `ehatrack twin calibrate` against eq. (10)")
+        doc["params_file"] = str(toml_path)
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    lo, hi = doc["band_hz"]
+    print(f"twin small-signal response at mid-stroke vs eq. (10), {lo:g}-{hi:g} Hz, Ts = {params.sample_time_s} s")
+    if result.fitted:
+        print("fitted:")
+        for name, value in result.fitted.items():
+            print(f"  {name:26s} {value:.6g}   (start {result.initial[name]:.6g})")
+    print(f"max gain error  {doc['max_gain_error_db']:.3f} dB   at {doc['worst_gain_at_hz']:.2f} Hz  (target 1 dB)")
+    print(f"max phase error {doc['max_phase_error_deg']:.3f} deg  at {doc['worst_phase_at_hz']:.2f} Hz  (target 5 deg)")
+    print("within 1 dB and 5 deg over the band: " + ("yes" if doc["within_1db_5deg"] else "no"))
+    if not doc["within_1db_5deg"] and doc["within_from_hz"] is not None:
+        print(f"  within from {doc['within_from_hz']:.2f} Hz up; below, eq. (10)'s unstable pole "
+              "(z = 1.0018, a lag no physical cylinder has) dominates the phase error")
+    print(f"figure: {fig_path}")
+    if "params_file" in doc:
+        print(f"parameters: {doc['params_file']}")
+    return 0

@@ -1,0 +1,308 @@
+"""Parameters of the nonlinear twin: a TOML file with units, validated on load.
+
+The file has one table per part of the bench and every key carries its unit
+in its name (``supply_bar``, ``bore_mm``, ``mass_kg`` ...).  :class:`TwinParams`
+holds the values in those file units; :meth:`TwinParams.to_c` converts them to
+the SI struct of ``csrc/include/eha/twin.h``.  The shipped default
+(``ehatrack/data/twin_default.toml``) is the paper's bench (63/30/300 mm
+cylinder, 80 bar, 5 ms sampling) with the valve dynamics and delay
+calibrated against eq. (10) by ``ehatrack twin calibrate``.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import tomllib
+from dataclasses import asdict, dataclass, fields, replace
+from importlib import resources
+from pathlib import Path
+
+import tomli_w
+
+from ..errors import EhatrackError
+
+__all__ = ["TwinParams", "CTwinParams", "load_params", "save_params", "default_params",
+           "params_from_dict", "SCHEMA"]
+
+
+@dataclass(frozen=True)
+class _Key:
+    section: str
+    unit: str           # as printed in messages
+    to_si: float        # factor from file unit to SI
+    c_field: str
+    kind: str = "nonneg"  # "pos", "nonneg", "any", "int"
+    doc: str = ""
+
+
+#: Every key of the file: name -> (table, unit, SI factor, C field, constraint).
+SCHEMA: dict[str, _Key] = {
+    # DAQ timing
+    "sample_time_s": _Key("timing", "s", 1.0, "ts", "pos", "sample time Ts"),
+    "delay_s": _Key("timing", "s", 1.0, "tau_d", "nonneg",
+                    "delay from the sample instant to the command reaching the valve"),
+    "substeps": _Key("timing", "-", 1.0, "n_sub", "int", "ROS2 sub-steps per sample"),
+    # valve
+    "natural_frequency_rad_s": _Key("valve", "rad/s", 1.0, "w_v", "pos", "spool natural frequency"),
+    "damping": _Key("valve", "-", 1.0, "zeta_v", "pos", "spool damping ratio"),
+    "overlap": _Key("valve", "fraction of spool stroke", 1.0, "overlap", "nonneg",
+                    "overlap dead band"),
+    "rated_flow_l_min": _Key("valve", "L/min", 1e-3 / 60.0, "q_n", "pos",
+                             "rated flow per control edge at rated_drop_bar"),
+    "rated_drop_bar": _Key("valve", "bar", 1e5, "dp_n", "pos", "pressure drop of the rating, per edge"),
+    "laminar_transition_bar": _Key("valve", "bar", 1e5, "dp_tr", "pos",
+                                   "below this drop the orifice flow turns linear"),
+    "null_leakage_m3_s_pa": _Key("valve", "m^3/(s Pa)", 1.0, "g_v", "nonneg",
+                                 "laminar leakage of each edge at null"),
+    # supply
+    "supply_bar": _Key("supply", "bar", 1e5, "p_s", "pos", "supply pressure (absolute)"),
+    "tank_bar": _Key("supply", "bar", 1e5, "p_t", "nonneg", "tank pressure (absolute)"),
+    # cylinder
+    "bore_mm": _Key("cylinder", "mm", 1e-3, "", "pos", "piston diameter"),
+    "rod_mm": _Key("cylinder", "mm", 1e-3, "", "pos", "rod diameter"),
+    "stroke_mm": _Key("cylinder", "mm", 1e-3, "stroke", "pos", "stroke L"),
+    "dead_volume_a_cm3": _Key("cylinder", "cm^3", 1e-6, "v0_a", "pos", "piston-side volume at x = 0 incl. line"),
+    "dead_volume_b_cm3": _Key("cylinder", "cm^3", 1e-6, "v0_b", "pos", "rod-side volume at x = L incl. line"),
+    "bulk_modulus_mpa": _Key("cylinder", "MPa", 1e6, "beta", "pos", "effective bulk modulus"),
+    "internal_leakage_m3_s_pa": _Key("cylinder", "m^3/(s Pa)", 1.0, "c_in", "nonneg", "across the piston"),
+    "external_leakage_m3_s_pa": _Key("cylinder", "m^3/(s Pa)", 1.0, "c_ex", "nonneg", "each chamber to drain"),
+    # load and friction
+    "mass_kg": _Key("load", "kg", 1.0, "mass", "pos", "moving mass"),
+    "coulomb_n": _Key("load", "N", 1.0, "f_c", "nonneg", "Coulomb friction"),
+    "static_n": _Key("load", "N", 1.0, "f_s", "nonneg", "static friction (Stribeck peak)"),
+    "stribeck_mm_s": _Key("load", "mm/s", 1e-3, "v_s", "pos", "Stribeck velocity"),
+    "smooth_sign_mm_s": _Key("load", "mm/s", 1e-3, "v_eps", "pos", "width of tanh(v/v_eps) for sign(v)"),
+    "viscous_n_s_m": _Key("load", "N s/m", 1.0, "b_v", "nonneg", "viscous friction"),
+    "force_n": _Key("load", "N", 1.0, "f_load", "any", "external load opposing extension"),
+    "endstop_stiffness_n_m": _Key("load", "N/m", 1.0, "k_es", "pos", "end-stop spring"),
+    "endstop_damping_n_s_m": _Key("load", "N s/m", 1.0, "c_es", "nonneg", "end-stop damper"),
+    # sensor
+    "noise_mm": _Key("sensor", "mm rms", 1.0, "noise_std", "nonneg", "sensor noise"),
+    "quantisation_mm": _Key("sensor", "mm", 1.0, "quant", "nonneg", "quantisation step (0: none)"),
+    "seed": _Key("sensor", "-", 1.0, "seed", "int", "noise seed"),
+}
+
+_SECTIONS = ("timing", "valve", "supply", "cylinder", "load", "sensor")
+
+
+class CTwinParams(ctypes.Structure):
+    """Mirror of ``eha_twin_params_t`` (twin.h), SI units."""
+
+    _fields_ = [("ts", ctypes.c_double), ("tau_d", ctypes.c_double), ("n_sub", ctypes.c_int)] + [
+        (name, ctypes.c_double) for name in (
+            "w_v", "zeta_v", "overlap", "q_n", "dp_n", "dp_tr", "g_v", "p_s", "p_t",
+            "a_a", "a_b", "stroke", "v0_a", "v0_b", "beta", "c_in", "c_ex", "mass", "f_c",
+            "f_s", "v_s", "v_eps", "b_v", "f_load", "k_es", "c_es", "noise_std", "quant")
+    ] + [("seed", ctypes.c_uint64)]
+
+
+@dataclass(frozen=True)
+class TwinParams:
+    """Bench parameters in the units of the TOML file (see :data:`SCHEMA`).
+
+    Build one with :func:`default_params`, :func:`load_params` or
+    :func:`params_from_dict`; change values with :meth:`replace`.  Every
+    construction is validated: missing, negative, non-finite or
+    inconsistent values raise :class:`~ehatrack.errors.EhatrackError`
+    naming the key.
+    """
+
+    sample_time_s: float
+    delay_s: float
+    substeps: int
+    natural_frequency_rad_s: float
+    damping: float
+    overlap: float
+    rated_flow_l_min: float
+    rated_drop_bar: float
+    laminar_transition_bar: float
+    null_leakage_m3_s_pa: float
+    supply_bar: float
+    tank_bar: float
+    bore_mm: float
+    rod_mm: float
+    stroke_mm: float
+    dead_volume_a_cm3: float
+    dead_volume_b_cm3: float
+    bulk_modulus_mpa: float
+    internal_leakage_m3_s_pa: float
+    external_leakage_m3_s_pa: float
+    mass_kg: float
+    coulomb_n: float
+    static_n: float
+    stribeck_mm_s: float
+    smooth_sign_mm_s: float
+    viscous_n_s_m: float
+    force_n: float
+    endstop_stiffness_n_m: float
+    endstop_damping_n_s_m: float
+    noise_mm: float
+    quantisation_mm: float
+    seed: int
+
+    def __post_init__(self):
+        for f in fields(self):
+            key = SCHEMA[f.name]
+            value = getattr(self, f.name)
+            where = f"[{key.section}] {f.name}"
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise EhatrackError(f"twin parameter {where} must be a number, got {value!r}")
+            if key.kind == "int":
+                if int(value) != value:
+                    raise EhatrackError(f"twin parameter {where} must be an integer, got {value!r}")
+                object.__setattr__(self, f.name, int(value))
+                value = int(value)
+            else:
+                object.__setattr__(self, f.name, float(value))
+            if not math.isfinite(value):
+                raise EhatrackError(f"twin parameter {where} must be finite, got {value!r}")
+            if key.kind == "pos" and not value > 0:
+                raise EhatrackError(f"twin parameter {where} must be positive ({key.unit}), got {value!r}")
+            if key.kind in ("nonneg", "int") and value < 0:
+                raise EhatrackError(f"twin parameter {where} must not be negative ({key.unit}), got {value!r}")
+        self._check_consistency()
+
+    def _check_consistency(self):
+        def bad(msg):
+            raise EhatrackError(f"twin parameters are inconsistent: {msg}")
+        if self.rod_mm >= self.bore_mm:
+            bad(f"[cylinder] rod_mm ({self.rod_mm}) must be smaller than bore_mm ({self.bore_mm})")
+        if self.supply_bar <= self.tank_bar:
+            bad(f"[supply] supply_bar ({self.supply_bar}) must exceed tank_bar ({self.tank_bar})")
+        if self.delay_s > self.sample_time_s:
+            bad(f"[timing] delay_s ({self.delay_s}) must not exceed sample_time_s ({self.sample_time_s})")
+        if not 1 <= self.substeps <= 1000:
+            bad(f"[timing] substeps must be between 1 and 1000, got {self.substeps}")
+        if self.overlap >= 1.0:
+            bad(f"[valve] overlap must be below 1 (a fraction of the spool stroke), got {self.overlap}")
+        if self.static_n < self.coulomb_n:
+            bad(f"[load] static_n ({self.static_n}) must be at least coulomb_n ({self.coulomb_n})")
+        if self.seed >= 2 ** 64:
+            bad("[sensor] seed must fit in 64 bits")
+
+    # --- derived quantities (SI) -----------------------------------------
+    @property
+    def area_a_m2(self) -> float:
+        """Piston area A_A, m^2."""
+        return math.pi / 4.0 * (self.bore_mm * 1e-3) ** 2
+
+    @property
+    def area_b_m2(self) -> float:
+        """Annulus area A_B, m^2."""
+        return self.area_a_m2 - math.pi / 4.0 * (self.rod_mm * 1e-3) ** 2
+
+    def hydraulic_frequency(self, y_mm: float) -> float:
+        """Undamped hydraulic natural frequency at piston position ``y_mm``, rad/s.
+
+        ``sqrt(beta (A_A^2/V_A + A_B^2/V_B) / m)`` with the chamber volumes at
+        ``y_mm`` (Merritt's single-rod formula).
+        """
+        x = y_mm * 1e-3
+        va = self.dead_volume_a_cm3 * 1e-6 + self.area_a_m2 * x
+        vb = self.dead_volume_b_cm3 * 1e-6 + self.area_b_m2 * (self.stroke_mm * 1e-3 - x)
+        beta = self.bulk_modulus_mpa * 1e6
+        return math.sqrt(beta * (self.area_a_m2 ** 2 / va + self.area_b_m2 ** 2 / vb) / self.mass_kg)
+
+    def replace(self, **changes) -> "TwinParams":
+        """A validated copy with some values changed (file units)."""
+        unknown = set(changes) - set(SCHEMA)
+        if unknown:
+            raise EhatrackError(f"unknown twin parameter(s): {', '.join(sorted(unknown))}")
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Nested ``{table: {key: value}}`` as written to TOML."""
+        out: dict = {s: {} for s in _SECTIONS}
+        for name, value in asdict(self).items():
+            out[SCHEMA[name].section][name] = value
+        return out
+
+    def to_c(self) -> CTwinParams:
+        """The SI struct the C twin takes."""
+        c = CTwinParams()
+        for name, value in asdict(self).items():
+            key = SCHEMA[name]
+            if key.c_field:
+                setattr(c, key.c_field, value if key.kind == "int" else value * key.to_si)
+        c.a_a = self.area_a_m2
+        c.a_b = self.area_b_m2
+        return c
+
+
+def params_from_dict(data: dict, source: str = "twin parameters") -> TwinParams:
+    """Validate a nested ``{table: {key: value}}`` mapping into :class:`TwinParams`.
+
+    Raises
+    ------
+    EhatrackError
+        Naming the first missing, unknown, misplaced or invalid key.
+    """
+    if not isinstance(data, dict):
+        raise EhatrackError(f"{source}: expected tables {', '.join(_SECTIONS)}")
+    flat = {}
+    for section, table in data.items():
+        if section not in _SECTIONS:
+            raise EhatrackError(f"{source}: unknown table [{section}] (expected {', '.join(_SECTIONS)})")
+        if not isinstance(table, dict):
+            raise EhatrackError(f"{source}: [{section}] must be a table")
+        for key, value in table.items():
+            if key not in SCHEMA:
+                raise EhatrackError(f"{source}: unknown key [{section}] {key}")
+            if SCHEMA[key].section != section:
+                raise EhatrackError(f"{source}: key {key} belongs in [{SCHEMA[key].section}], not [{section}]")
+            flat[key] = value
+    missing = [k for k in SCHEMA if k not in flat]
+    if missing:
+        k = missing[0]
+        raise EhatrackError(f"{source}: missing key [{SCHEMA[k].section}] {k} ({SCHEMA[k].unit}: {SCHEMA[k].doc})"
+                            + (f" and {len(missing) - 1} more" if len(missing) > 1 else ""))
+    try:
+        return TwinParams(**flat)
+    except EhatrackError as exc:
+        raise EhatrackError(f"{source}: {exc}") from None
+
+
+def load_params(path) -> TwinParams:
+    """Read and validate a twin parameter file (TOML).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Raises
+    ------
+    EhatrackError
+        If the file is missing, not TOML, or any value is missing or invalid.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise EhatrackError(f"cannot read twin parameters {path}: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise EhatrackError(f"{path}: not a valid TOML file ({exc})") from None
+    return params_from_dict(data, str(path))
+
+
+_HEADER = """\
+# ehatrack nonlinear twin parameters.  Units are part of every key name;
+# pressures are absolute.  Equations: csrc/include/eha/twin.h.
+"""
+
+
+def save_params(params: TwinParams, path, comment: str = "") -> Path:
+    """Write ``params`` as a TOML file (with a comment header) and return the path."""
+    path = Path(path)
+    head = _HEADER + "".join(f"# {line}\n" for line in comment.splitlines())
+    path.write_text(head + "\n" + tomli_w.dumps(params.to_dict()), encoding="utf-8")
+    return path
+
+
+def default_params() -> TwinParams:
+    """The shipped, calibrated bench parameters (``data/twin_default.toml``)."""
+    ref = resources.files("ehatrack") / "data" / "twin_default.toml"
+    with resources.as_file(ref) as p:
+        return load_params(p)
