@@ -33,6 +33,7 @@ eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na,
     memcpy(ff->b, b, sizeof(double) * (size_t)nb);
     memcpy(ff->a, a, sizeof(double) * (size_t)na);
     ff->dc_gain = bsum / asum;
+    ff->inv_a0 = 1.0 / a[0];
     return EHA_OK;
 }
 
@@ -62,7 +63,7 @@ double eha_ff_step(eha_ff_t *ff, double r_ahead, double *r_now)
     for (int j = 1; j < ff->na; ++j) {
         acc -= ff->a[j] * ff->vhist[j - 1];
     }
-    const double v = acc / ff->a[0];
+    const double v = acc * ff->inv_a0;
     for (int j = ff->na - 1; j > 0; --j) {
         ff->vhist[j] = ff->vhist[j - 1];
     }

@@ -1,5 +1,7 @@
 #include "eha/safety.h"
 
+#include "eha/plant.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -38,10 +40,9 @@ double eha_safety_step(eha_safety_t *sf, double u_raw, double y)
     }
     double u = sf->fault ? sf->u_fault : u_raw;
     if (sf->du_max > 0.0) {
-        const double lo = sf->u_prev - sf->du_max, hi = sf->u_prev + sf->du_max;
-        u = u < lo ? lo : (u > hi ? hi : u);
+        u = eha_clamp(u, sf->u_prev - sf->du_max, sf->u_prev + sf->du_max);
     }
-    u = u < sf->u_min ? sf->u_min : (u > sf->u_max ? sf->u_max : u);
+    u = eha_clamp(u, sf->u_min, sf->u_max);
     sf->u_prev = u;
     return u;
 }

@@ -131,6 +131,7 @@ def design_all(model=None, params: DesignParams | None = None) -> dict[str, Cont
     """
     model = paper_model() if model is None else as_model(model)
     params = params or DesignParams()
+    model.equilibrium()  # a zero at z = 1 cannot hold a position: refuse before designing
     obs = design_observer(model, params)
     lqr = design_lqr(model, params.lqr_q, params.lqr_r)
     if params.dsmc_surface == "lqr":

@@ -27,6 +27,7 @@ typedef struct {
     double b[EHA_MAX_FF_COEFS];      /**< numerator, z^-1 powers */
     double a[EHA_MAX_FF_COEFS];      /**< denominator, a[0] != 0 */
     double dc_gain;                  /**< b(1)/a(1), for reset */
+    double inv_a0;                   /**< 1 / a[0] */
     double rhist[EHA_FF_HIST];       /**< rhist[i] = r(k+P-i) */
     double vhist[EHA_MAX_FF_COEFS];  /**< vhist[j] = v(k-j) */
 } eha_ff_t;
