@@ -48,6 +48,32 @@ def stabilise(p: np.ndarray, rmax: float = 0.995) -> np.ndarray:
     return q * p[0]
 
 
+
+def impulse_basis(den: np.ndarray, m: int, n: int, rtol: float = 1e-14) -> np.ndarray:
+    """Impulse responses of ``1/den`` started at samples ``0 .. m-1``, truncated.
+
+    Returns the ``L × m`` leading block (``L <= n``) outside which every
+    response is below ``rtol`` of its peak, so projections cost ``O(L m)``
+    rather than ``O(n m)``.
+    """
+    from scipy.signal import lfilter
+
+    imp = np.zeros(n)
+    imp[0] = 1.0
+    h = lfilter([1.0], den, imp)
+    big = np.flatnonzero(np.abs(h) > rtol * np.max(np.abs(h)))
+    length = int(min(n, big[-1] + 1 + m)) if big.size else m
+    return shifted(h[:length], range(m))
+
+
+def project_out(h: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``x - H (H⁺ x)`` for a basis ``H`` holding the leading rows of ``x`` (in place, returned)."""
+    rows = h.shape[0]
+    coef, *_ = np.linalg.lstsq(h, x[:rows], rcond=None)
+    x[:rows] -= h @ coef
+    return x
+
+
 def noise_residuals(w: np.ndarray, c: np.ndarray, n0: int):
     """``ε = (1/C) w`` from ``k = n0`` on, with the filter's initial state estimated.
 
@@ -64,7 +90,7 @@ def noise_residuals(w: np.ndarray, c: np.ndarray, n0: int):
     e : ndarray
         ε over all samples (0 before ``n0``).
     h : ndarray or None
-        ``H`` over the window ``k >= n0`` (None if ``nc = 0``).
+        The leading rows of ``H`` over the window ``k >= n0`` (None if ``nc = 0``).
     """
     from scipy.signal import lfilter
 
@@ -74,9 +100,35 @@ def noise_residuals(w: np.ndarray, c: np.ndarray, n0: int):
     nc = c.size - 1
     if nc == 0:
         return e, None
-    imp = np.zeros(w.size - n0)
-    imp[0] = 1.0
-    h = shifted(lfilter([1.0], c, imp), range(nc))
-    delta, *_ = np.linalg.lstsq(h, -e[n0:], rcond=None)
-    e[n0:] += h @ delta
+    h = impulse_basis(c, nc, w.size - n0)
+    e[n0:] = project_out(h, e[n0:].copy())
     return e, h
+
+
+def oe_residuals(b: np.ndarray, f: np.ndarray, nk: int, u: np.ndarray, y: np.ndarray, n0: int):
+    """Output error ``ε = y - ŷ``, ``F ŷ = q^-nk B u + v``, with the initial terms ``v`` estimated.
+
+    ``v(k)``, non-zero for ``k < m = max(nf, nb + nk - 1)`` only, stands for
+    the unknown state before the record (data rarely start at rest,
+    detrended data never do).  ``ŷ = ŷ_rest + H δ`` with ``H`` the impulse
+    responses of ``1/F`` at ``0 .. m-1``; ``δ`` minimises ``Σ_{k>=n0} ε²``.
+
+    Returns
+    -------
+    e : ndarray
+        ε over all samples.
+    yhat : ndarray
+        ŷ over all samples.
+    h : ndarray
+        The leading rows of ``H`` (samples ``0 .. L-1``).
+    """
+    from scipy.signal import lfilter
+
+    m = max(f.size - 1, b.size + nk - 1)
+    yhat = lfilter(bfull(b, nk), f, u)
+    h = impulse_basis(f, m, u.size)
+    rows = h.shape[0]
+    lo = min(n0, rows)
+    delta, *_ = np.linalg.lstsq(h[lo:], (y - yhat)[lo:rows], rcond=None)
+    yhat[:rows] += h @ delta
+    return y - yhat, yhat, h

@@ -241,11 +241,15 @@ def load_csv(path, input: str = "u", output: str = "y", time: str | None = "t",
     if not rows:
         raise EhatrackError(f"{path}: the file is empty")
     header = [h.strip() for h in rows[0]]
-    try:
-        [float(h) for h in header]
+    def _is_number(text):
+        try:
+            float(text)
+            return True
+        except ValueError:
+            return False
+
+    if any(_is_number(h) for h in header) or not all(header):
         raise EhatrackError(f"{path}: the first row must name the columns (e.g. t,u,y)")
-    except ValueError:
-        pass
     if len(set(header)) != len(header):
         raise EhatrackError(f"{path}: repeated column names in the header {header}")
     data = np.empty((len(rows) - 1, len(header)))

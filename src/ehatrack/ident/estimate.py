@@ -35,7 +35,13 @@ def identify(data: IOData, method: str = "armax", orders=(3, 3, 1), **kw) -> Ide
     elif isinstance(orders, dict):
         o = make_orders(method, orders["na"], orders["nb"], orders["nk"], nc=orders.get("nc"))
     else:
-        o = parse_orders(",".join(str(v) for v in orders), method)
+        o = list(orders)
+        if len(o) == 3:
+            o = make_orders(method, o[0], o[1], o[2])
+        elif len(o) == 4 and method == "armax":
+            o = make_orders(method, o[0], o[1], o[3], nc=o[2])
+        else:
+            o = parse_orders(",".join(str(v) for v in o), method)
     if method == "arx":
         return arx(data, o["na"], o["nb"], o["nk"], **kw)
     if method == "oe":

@@ -10,7 +10,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import toeplitz
 from scipy.signal import max_len_seq
 
 from ..errors import EhatrackError
@@ -98,13 +97,15 @@ def multisine(n: int, ts: float, f_min: float, f_max: float, amplitude: float = 
     return amplitude * x / np.max(np.abs(x))
 
 
-def excitation_order(u, max_order: int = 50, rtol: float = 1e-8) -> int:
+def excitation_order(u, max_order: int = 50, rtol: float = 1e-9) -> int:
     """Order of persistent excitation of a signal.
 
-    The largest ``n <= max_order`` for which the ``n × n`` Toeplitz matrix
-    of sample auto-covariances (mean removed) is non-singular, judged by its
-    smallest eigenvalue relative to the largest.  A white or PRBS input is
-    exciting of every order; a single sine of order 2; a constant of order 0.
+    The largest ``n <= max_order`` for which the ``n × n`` matrix
+    ``R = Σ_k φ(k) φ(k)ᵀ / N`` of lagged samples ``φ(k) = [u(k), ..., u(k-n+1)]``
+    (the sample version of Ljung's ``R̄_u``) is non-singular, judged by its
+    smallest eigenvalue relative to the largest.  White noise and a PRBS are
+    exciting of every order up to their period, a single sine of order 2, a
+    non-zero constant of order 1 and zero of order 0.
 
     Parameters
     ----------
@@ -116,15 +117,16 @@ def excitation_order(u, max_order: int = 50, rtol: float = 1e-8) -> int:
         Relative eigenvalue threshold.
     """
     u = np.asarray(u, dtype=float)
-    v = u - u.mean()
-    n = len(v)
-    if n < 2 or not np.any(v):
-        return 0
+    n = u.size
     max_order = int(min(max_order, n // 2))
-    r = np.array([v[:n - m] @ v[m:] for m in range(max_order)]) / n
+    if max_order < 1 or not np.any(u):
+        return 0
+    rows = n - max_order + 1
+    phi = np.column_stack([u[max_order - 1 - i:max_order - 1 - i + rows] for i in range(max_order)])
+    g = phi.T @ phi / rows
     order = 0
     for m in range(1, max_order + 1):
-        w = np.linalg.eigvalsh(toeplitz(r[:m]))
+        w = np.linalg.eigvalsh(g[:m, :m])
         if w[0] <= rtol * w[-1]:
             break
         order = m

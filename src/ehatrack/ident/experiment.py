@@ -219,6 +219,6 @@ def identify_closed_loop(exp: ClosedLoopExperiment, orders=(3, 3, 1), method: st
             q = vq = evaluate(res, part, label="validation", closed_loop=True)
         r_d = part.extra["r"] - part.y_offset
         ycl = closed_loop_simulation(res, r_d, exp.kp, part.u_offset, part.y)
-        n0 = q.n0
-        q.fit_closed_loop = fit_percent(part.y[n0:], ycl[n0:])
+        q.y_cl = ycl[q.n0:]
+        q.fit_closed_loop = fit_percent(part.y[q.n0:], q.y_cl)
     return res, vq

@@ -8,8 +8,10 @@ copy of one of two or three signals filtered once per iteration with
 and one ``N × d`` product.
 
 * **OE** ``y = B/F u + e``: ``ε = y - B/F u``, ``∂ε/∂b_j = -(1/F) u(k-nk-j)``,
-  ``∂ε/∂f_i = (1/F) ŷ(k-i)``.  Start: ARX, roots reflected into the unit
-  circle, then a few Steiglitz–McBride (pre-filtered ARX) passes.
+  ``∂ε/∂f_i = (1/F) ŷ(k-i)``; the initial state is estimated and projected
+  out (:func:`~ehatrack.ident._poly.oe_residuals`).  Start: ARX, roots
+  reflected into the unit circle, then a few Steiglitz–McBride
+  (pre-filtered ARX) passes.
 * **ARMAX** ``A y = B u + C e``: ``ε = (A y - B u)/C``, ``∂ε/∂a_i = (1/C) y(k-i)``,
   ``∂ε/∂b_j = -(1/C) u(k-nk-j)``, ``∂ε/∂c_i = -(1/C) ε(k-i)``; ``A y - B u`` is
   formed from ``k = n0`` on (no invented pre-samples) and the initial state
@@ -30,7 +32,8 @@ import numpy as np
 from scipy.signal import lfilter
 
 from ..errors import EhatrackError
-from ._poly import bfull, is_stable, max_root, noise_residuals, shifted, stabilise
+from ._poly import (bfull, is_stable, max_root, noise_residuals, oe_residuals, project_out,
+                    shifted, stabilise)
 from .arx import arx_regression, arx_solve
 from .data import IOData
 from .excitation import check_excitation
@@ -171,13 +174,15 @@ def oe(data: IOData, nf: int = 3, nb: int = 3, nk: int = 1, maxiter: int = 100,
 
     def fun(theta, jac):
         bb, ff = theta[:nb], np.concatenate([[1.0], theta[nb:]])
-        yhat = lfilter(bfull(bb, nk), ff, u)
-        e = (y - yhat)[n0:]
+        e_full, yhat, h = oe_residuals(bb, ff, nk, u, y, n0)
+        e = e_full[n0:]
         if not jac:
             return e
         uf = lfilter([1.0], ff, u)
         yf = lfilter([1.0], ff, yhat)
         j = np.hstack([-shifted(uf, lags_b), shifted(yf, lags_f)])[n0:]
+        if h.shape[0] > n0:  # variable projection (Kaufman): remove what the initial terms absorb
+            project_out(h[n0:], j)
         return e, j
 
     theta0 = np.concatenate([b, f[1:]])
@@ -266,7 +271,7 @@ def armax(data: IOData, na: int = 3, nb: int = 3, nc: int | None = None, nk: int
         x[:n0] = 0.0
         j = lfilter([1.0], cc, x, axis=0)[n0:]
         if h is not None:  # variable projection (Kaufman): remove what δ absorbs
-            j -= h @ np.linalg.lstsq(h, j, rcond=None)[0]
+            project_out(h, j)
         return e, j
 
     theta, e, jac, it, conv = levenberg_marquardt(

@@ -21,7 +21,7 @@ from scipy.signal import lfilter
 from scipy.stats import chi2, norm
 
 from ..errors import EhatrackError
-from ._poly import bfull, noise_residuals
+from ._poly import bfull, noise_residuals, oe_residuals
 
 __all__ = ["fit_percent", "loss", "fpe", "aic", "simulate", "prediction_errors", "predict",
            "residual_analysis", "evaluate", "ResidualTest", "Quality", "warmup"]
@@ -134,7 +134,8 @@ def prediction_errors(res, u, y) -> np.ndarray:
 
     For ARX/ARMAX ``ε = (A y - B u)/C`` with ``A y - B u`` taken from
     ``k = n0`` on (ε = 0 before) and the initial state of ``1/C`` estimated
-    (as in the estimator); for OE ``ε = y - B/F u`` from rest.
+    (as in the estimator); for OE ``ε = y - B/F u`` with the initial state
+    estimated.
     """
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -143,6 +144,10 @@ def prediction_errors(res, u, y) -> np.ndarray:
         # A y - B u exists from k = n0 on, where the 1/C filter starts at rest.
         w = lfilter(res.a, [1.0], y) - lfilter(bfull(res.b, res.nk), [1.0], u)
         return noise_residuals(w, np.asarray(res.c, dtype=float), warmup(res))[0]
+    if res.c.size == 1 and res.d.size == 1:
+        # OE: ε = y - B/F u with the initial state estimated (as in the estimator).
+        return oe_residuals(np.asarray(res.b, float), np.asarray(res.a, float), res.nk, u, y,
+                            warmup(res))[0] / res.c[0] * res.d[0]
     v = y - lfilter(bfull(res.b, res.nk), res.a, u)
     return lfilter(res.d, res.c, v)
 
@@ -250,8 +255,12 @@ def residual_analysis(e, u, maxlag: int = 25, confidence: float = 0.99,
     uc = u - u.mean()
     ree = _xcorr(e, e, maxlag)[maxlag:]
     ruu = _xcorr(uc, uc, maxlag)[maxlag:]
-    if ree[0] <= 0 or ruu[0] <= 0:
-        raise EhatrackError("residual analysis: the residuals or the input are identically zero")
+    if ruu[0] <= 0:
+        raise EhatrackError("residual analysis: the input is constant over the window")
+    if ree[0] <= 0:  # a perfect fit: nothing left to correlate
+        ree = np.zeros(maxlag + 1)
+        ree[0] = 1.0
+        e = np.zeros_like(e)
     rho_e = ree / ree[0]
     rho_u = ruu / ruu[0]
     reu = _xcorr(e, uc, maxlag) / np.sqrt(ree[0] * ruu[0])
@@ -297,6 +306,11 @@ class Quality:
         Residual tests.
     time, y, y_sim, y_pred, e, u : ndarray
         Signals over the window, kept for plots.
+    fit_closed_loop : float or None
+        Fit %, ŷ = simulation of the identified plant in the experiment's
+        closed loop ``r -> y`` (closed-loop data only).
+    y_cl : ndarray or None
+        That closed-loop simulation over the window.
     """
 
     label: str
@@ -313,6 +327,7 @@ class Quality:
     e: np.ndarray = field(repr=False)
     u: np.ndarray = field(repr=False)
     fit_closed_loop: float | None = None
+    y_cl: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         """Plain numbers, keys prefixed by nothing for estimation data, ``validation_`` otherwise."""
