@@ -179,3 +179,23 @@ def test_diverging_loop_is_reported():
     spec = spec.with_limits(Limits(-1e300, 1e300))
     with pytest.raises(EhatrackError, match="diverged"):
         simulate(spec, big, np.full(200000, 10.0), y0=0.0)
+
+
+def test_disturbance_observer_keeps_the_identity_and_removes_offset():
+    specs = _specs(disturbance_noise=0.01)
+    r = _ref()
+    # nominal plant: the disturbance estimate stays zero, the feedback part is zero
+    res = simulate(specs["LQR"], LinearPlant(M), r, y0=0.0)
+    assert np.max(np.abs(res.u - _openloop_zpetc(r))) < 1e-8
+    # a plant that is a pure integrator where eq. (10) has its pole at 1.0018: plain
+    # state feedback leaves an error growing with position, the estimate removes it
+    from ehatrack.model import DiscreteModel
+    poles = np.roots(M.den)
+    den = np.real(np.poly([1.0 if abs(p - 1.0018) < 1e-3 else p for p in poles]))
+    integrating = DiscreteModel(M.num, den, TS)
+    traj = point_to_point([40.0, 100.0], start=0.0, duration=40.0, transition=2.0, ts=TS)
+    plain = simulate(_specs()["LQR"], LinearPlant(integrating), traj.r, y0=0.0)
+    dob = simulate(specs["LQR"], LinearPlant(integrating), traj.r, y0=0.0)
+    end = slice(-200, None)
+    assert abs(np.mean(plain.error[end])) > 0.1
+    assert abs(np.mean(dob.error[end])) < 1e-6

@@ -58,6 +58,10 @@ class DesignParams:
         ``"kalman"`` or ``"deadbeat"``.
     input_noise, sensor_noise : float
         Kalman design noise levels, V and mm.
+    disturbance_noise : float
+        If > 0 the Kalman observer also estimates a constant input
+        disturbance (random walk, V per sample) that the law cancels:
+        offset-free tracking despite model error (not in the paper).
     pid : str
         ``"paper"`` (Table I gains) or a Ziegler-Nichols rule name.
     pid_gains : PIDGains or None
@@ -78,6 +82,7 @@ class DesignParams:
     observer: str = "kalman"
     input_noise: float = 0.05
     sensor_noise: float = 0.05
+    disturbance_noise: float = 0.0
     pid: str = "paper"
     pid_gains: PIDGains | None = None
     limits: Limits = field(default_factory=Limits)
@@ -86,8 +91,10 @@ class DesignParams:
 def design_observer(model, params: DesignParams) -> Observer:
     """The observer ``params`` asks for."""
     if params.observer == "kalman":
-        return design_kalman(model, params.input_noise, params.sensor_noise)
+        return design_kalman(model, params.input_noise, params.sensor_noise, params.disturbance_noise)
     if params.observer == "deadbeat":
+        if params.disturbance_noise > 0:
+            raise EhatrackError("the disturbance estimate needs the Kalman observer")
         return design_deadbeat(model)
     raise EhatrackError(f"observer must be 'kalman' or 'deadbeat', got {params.observer!r}")
 
@@ -107,7 +114,7 @@ def state_feedback_spec(fb: StateFeedback, ff: Feedforward, obs: Observer, name:
     else:
         info.update(fb.info)
     return ControllerSpec(name=name, kind="state", ts=m.ts, model=m, observer_kind=obs.kind,
-                          observer_gain=obs.gain, k=fb.k, c=fb.c, k_sw=fb.k_sw, switching=fb.switching,
+                          disturbance=obs.disturbance, observer_gain=obs.gain, k=fb.k, c=fb.c, k_sw=fb.k_sw, switching=fb.switching,
                           boundary=fb.boundary, ff_method=ff.method, ff_b=ff.b, ff_a=ff.a,
                           preview=ff.preview, limits=limits or Limits(), info=info)
 

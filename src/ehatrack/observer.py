@@ -15,7 +15,21 @@ import scipy.linalg
 from .errors import EhatrackError
 from .model import as_model
 
-__all__ = ["Observer", "design_kalman", "design_deadbeat"]
+__all__ = ["Observer", "design_kalman", "design_deadbeat", "augment_disturbance"]
+
+
+def augment_disturbance(phi, gamma, psi):
+    """Model with a constant input disturbance d as an extra state.
+
+    ``x(k+1) = Phi x + Gamma (u + d)``, ``d(k+1) = d``, ``y = Psi x``: an
+    estimate of d lets the law cancel model error and load at DC (offset-free).
+    """
+    n = phi.shape[0]
+    pa = np.zeros((n + 1, n + 1))
+    pa[:n, :n] = phi
+    pa[:n, n] = gamma
+    pa[n, n] = 1.0
+    return pa, np.concatenate([gamma, [0.0]]), np.concatenate([psi, [0.0]])
 
 
 @dataclass(frozen=True)
@@ -25,15 +39,19 @@ class Observer:
     gain: np.ndarray
     kind: str
     params: dict
+    disturbance: bool = False
 
     def error_poles(self, model) -> np.ndarray:
-        """Eigenvalues of ``(I - M Psi) Phi``."""
-        phi, _, psi = as_model(model).canonical()
+        """Eigenvalues of ``(I - M Psi) Phi`` (of the augmented model with a disturbance state)."""
+        phi, gamma, psi = as_model(model).canonical()
+        if self.disturbance:
+            phi, gamma, psi = augment_disturbance(phi, gamma, psi)
         n = phi.shape[0]
         return np.linalg.eigvals((np.eye(n) - np.outer(self.gain, psi)) @ phi)
 
 
-def design_kalman(model, input_noise: float = 0.05, sensor_noise: float = 0.05) -> Observer:
+def design_kalman(model, input_noise: float = 0.05, sensor_noise: float = 0.05,
+                  disturbance_noise: float = 0.0) -> Observer:
     """Steady-state Kalman current estimator.
 
     Parameters
@@ -44,6 +62,9 @@ def design_kalman(model, input_noise: float = 0.05, sensor_noise: float = 0.05) 
         Standard deviation of a disturbance entering with the command, V.
     sensor_noise : float
         Standard deviation of the position noise, mm.
+    disturbance_noise : float
+        If > 0, also estimate a constant input disturbance (V) modelled as a
+        random walk with this step standard deviation, V per sample.
 
     Returns
     -------
@@ -55,15 +76,22 @@ def design_kalman(model, input_noise: float = 0.05, sensor_noise: float = 0.05) 
         raise EhatrackError(f"input noise must be a positive number (V), got {input_noise!r}")
     if not (np.isfinite(sensor_noise) and sensor_noise > 0):
         raise EhatrackError(f"sensor noise must be a positive number (mm), got {sensor_noise!r}")
+    if not (np.isfinite(disturbance_noise) and disturbance_noise >= 0):
+        raise EhatrackError(f"disturbance noise must be >= 0 (V per sample), got {disturbance_noise!r}")
     phi, gamma, psi = model.canonical()
     qn = np.outer(gamma, gamma) * input_noise**2
+    if disturbance_noise > 0:
+        phi, gamma, psi = augment_disturbance(phi, gamma, psi)
+        qn = np.pad(qn, ((0, 1), (0, 1)))
+        qn[-1, -1] = disturbance_noise**2
     rn = np.array([[sensor_noise**2]])
     try:
         p = scipy.linalg.solve_discrete_are(phi.T, psi[:, None], qn, rn)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise EhatrackError(f"the Kalman Riccati equation has no solution: {exc}") from None
     m = p @ psi / (psi @ p @ psi + sensor_noise**2)
-    return Observer(m, "kalman", {"input_noise": float(input_noise), "sensor_noise": float(sensor_noise)})
+    return Observer(m, "kalman", {"input_noise": float(input_noise), "sensor_noise": float(sensor_noise),
+                                  "disturbance_noise": float(disturbance_noise)}, disturbance_noise > 0)
 
 
 def design_deadbeat(model) -> Observer:

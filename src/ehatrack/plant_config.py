@@ -11,7 +11,7 @@ __all__ = ["PlantConfig", "build_plant", "describe_plant", "PLANT_KINDS", "DEFAU
 
 PLANT_KINDS = ("linear", "twin")
 #: The plant ``ehatrack reproduce`` runs on unless told otherwise.
-DEFAULT_PLANT = "linear"
+DEFAULT_PLANT = "twin"
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class PlantConfig:
         robustness studies.
     """
 
-    kind: str = "linear"
+    kind: str = DEFAULT_PLANT
     model: DiscreteModel | None = None
     deadband: float = 0.1
     noise_std: float = 0.05

@@ -10,7 +10,8 @@ from .reproduce import Reproduction
 
 __all__ = ["format_tables", "write_figures", "write_report"]
 
-COLORS = {"DSMC": "tab:red", "LQR": "tab:blue", "PID": "tab:green"}
+COLORS = {"DSMC": "tab:red", "LQR": "tab:blue", "PID": "tab:green", "DSMC+DOB": "tab:purple",
+          "LQR+DOB": "tab:cyan"}
 
 
 def _fmt_vec(v, p=4) -> str:
@@ -42,6 +43,9 @@ def _rows_table1(rep: Reproduction) -> list[tuple[str, str, str, str]]:
         ("LQR", "closed-loop poles", "-", _fmt_poles(lq["closed_loop_poles"])),
         ("PID", "Kp, Ki, Kd", f"{paper.PID_KP:g}, {paper.PID_KI:g}, {paper.PID_KD:g}",
          f"{pid['kp']:g}, {pid['ki']:g}, {pid['kd']:g} ({pid['tuning']})"),
+        ("PID", "margins on the model", "-",
+         f"gain {pid['gain_margin_db']:.2f} dB, phase {pid['phase_margin_deg']:.1f} deg"
+         if pid.get("gain_margin_db") is not None else "-"),
         ("PID", "Ziegler-Nichols on the model", "-",
          f"Ku {pid['ziegler_nichols']['Ku']:.3f} V/mm, Tu {pid['ziegler_nichols']['Tu'] * 1e3:.1f} ms -> "
          f"{pid['ziegler_nichols']['kp']:.3f}, {pid['ziegler_nichols']['ki']:.3f}, {pid['ziegler_nichols']['kd']:.3f}"),
@@ -67,16 +71,16 @@ def _table2_rows(rep: Reproduction):
             ours = rep.experiment.metrics[name]["sse"][i]
             ref = paper.TABLE2.get(name)
             pv = f"{ref[i]:+.4f}" if ref is not None and i < len(ref) else "-"
-            row.append(f"{ours:+.4f} ({pv})")
+            row.append(f"{ours:+.4f} ({pv})" if ref is not None else f"{ours:+.4f}")
         rows.append(row)
-    return ["Point"] + [f"{n} ours (paper)" for n in names], rows
+    return ["Point"] + [f"{n} ours (paper)" if n in paper.TABLE2 else f"{n} (ext.)" for n in names], rows
 
 
 def _table3_rows(rep: Reproduction):
     rows = []
     for name, m in rep.experiment.metrics.items():
         rows.append([name, f"{m['rmse']:.4f}", f"{m.get('rmse_first_100s', float('nan')):.4f}",
-                     f"{paper.TABLE3.get(name, float('nan')):.4f}", f"{m['max_error']:.4f}",
+                     f"{paper.TABLE3[name]:.4f}" if name in paper.TABLE3 else "-", f"{m['max_error']:.4f}",
                      f"{m['control_tv']:.1f}"])
     return ["Controller", "RMSE 0-end (mm)", "RMSE 0-100 s (mm)", "paper (mm)", "max |e| (mm)",
             "control TV (V)"], rows
@@ -91,8 +95,8 @@ def format_tables(rep: Reproduction) -> str:
         out.append(f"  {ctl:<8} {par:<{w}}  {pv:<38} {ov}")
     out += ["", "Table II - steady-state error per point, mm: ours (paper)"]
     header, rows = _table2_rows(rep)
-    out.append("  " + "".join(f"{h:<26}" for h in header))
-    out += ["  " + "".join(f"{c:<26}" for c in row) for row in rows]
+    out.append("  " + "".join(f"{h:<24}" for h in header))
+    out += ["  " + "".join(f"{c:<24}" for c in row) for row in rows]
     out += ["", "Table III - RMSE of the tracking error"]
     header, rows = _table3_rows(rep)
     out.append("  " + "".join(f"{h:<19}" for h in header))
@@ -122,7 +126,7 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
     ax.grid(alpha=0.3)
     files.append(_save(fig, out / "fig4_trajectory.png"))
 
-    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 2.2 * len(runs) + 0.6), sharex=True)
+    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 1.9 * len(runs) + 0.8), sharex=True)
     for ax, (name, res) in zip(np.atleast_1d(axes), runs.items()):
         ax.plot(t, res.error, lw=0.6, color=COLORS.get(name))
         m = rep.experiment.metrics[name]
@@ -133,7 +137,7 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
     fig.suptitle("Fig. 5 - trajectory tracking error r - y")
     files.append(_save(fig, out / "fig5_error.png"))
 
-    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 2.2 * len(runs) + 0.6), sharex=True)
+    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 1.9 * len(runs) + 0.8), sharex=True)
     for ax, (name, res) in zip(np.atleast_1d(axes), runs.items()):
         ax.plot(t, res.u, lw=0.5, color=COLORS.get(name))
         ax.set_ylabel(f"{name} u (V)")

@@ -21,7 +21,7 @@ from .statefeedback import design_dsmc, design_lqr
 from .trajectory import Trajectory, paper_trajectory
 from .zpetc import design_zpetc
 
-__all__ = ["Reproduction", "reproduce", "table1", "inconsistencies"]
+__all__ = ["Reproduction", "reproduce", "table1", "inconsistencies", "extension_designs"]
 
 
 def _poles(p) -> list:
@@ -40,6 +40,9 @@ def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: Desig
     lqr_fb = design_lqr(model, params.lqr_q, params.lqr_r)
     ku, tu = ultimate_gain(model)
     zn = ziegler_nichols(model, "classic")
+    import control
+    from .pid import PIDGains
+    gm, pm, _, _ = control.margin(PIDGains(pid.kp, pid.ki, pid.kd, pid.alpha).tf(ts) * model.tf())
     return {
         "dsmc": {
             "C": dsmc.c.tolist(), "q": dsmc.info["q"], "rho": dsmc.info["rho"], "K": dsmc.k.tolist(),
@@ -63,6 +66,8 @@ def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: Desig
                 "max_abs_diff_to_paper": float(np.max(np.abs(lqr.k - np.array(paper.LQR_K)))),
                 "closed_loop_poles": _poles(lqr.info["closed_loop_poles"])},
         "pid": {"kp": pid.kp, "ki": pid.ki, "kd": pid.kd, "alpha": pid.alpha, "tuning": pid.info["tuning"],
+                "gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else None,
+                "phase_margin_deg": float(pm) if np.isfinite(pm) else None,
                 "paper": {"kp": paper.PID_KP, "ki": paper.PID_KI, "kd": paper.PID_KD},
                 "ziegler_nichols": {"Ku": ku, "Tu": tu, "kp": zn.kp, "ki": zn.ki, "kd": zn.kd,
                                     "alpha": zn.alpha, "rule": "classic"}},
@@ -170,9 +175,27 @@ class Reproduction:
         }
 
 
+#: Disturbance-estimate random walk (V per sample) of the offset-free extensions.
+EXTENSION_DISTURBANCE_NOISE = 0.01
+
+
+def extension_designs(model, params: DesignParams) -> dict[str, ControllerSpec]:
+    """DSMC and LQR with a disturbance-estimating observer (offset-free; not in the paper)."""
+    from dataclasses import replace
+
+    dn = params.disturbance_noise or EXTENSION_DISTURBANCE_NOISE
+    ext = design_all(model, replace(params, disturbance_noise=dn))
+    out = {}
+    for name in ("DSMC", "LQR"):
+        spec = ext[name]
+        out[f"{name}+DOB"] = replace(spec, name=f"{name}+DOB", info={**spec.info, "extension": True})
+    return out
+
+
 def reproduce(model=None, params: DesignParams | None = None, plant_cfg: PlantConfig | None = None,
               traj: Trajectory | None = None, specs: dict[str, ControllerSpec] | None = None,
-              rmse_window: tuple[float, float] | None = None, progress: bool = True) -> Reproduction:
+              rmse_window: tuple[float, float] | None = None, progress: bool = True,
+              extensions: bool = True) -> Reproduction:
     """Design (unless ``specs`` are given), run the experiment, collect every number.
 
     Parameters
@@ -189,13 +212,18 @@ def reproduce(model=None, params: DesignParams | None = None, plant_cfg: PlantCo
         Controllers to run instead of designing them (name -> spec).
     rmse_window : tuple, optional
         RMSE window, s (default the whole run).
+    extensions : bool
+        Also run ``DSMC+DOB`` and ``LQR+DOB``: the same designs with an
+        observer that estimates and cancels a constant input disturbance.
     """
     model = paper_model() if model is None else as_model(model)
     params = params or DesignParams()
     plant_cfg = plant_cfg or PlantConfig()
     traj = traj or paper_trajectory(model.ts)
     designed = design_all(model, params)
-    run_specs = dict(specs) if specs else designed
+    run_specs = dict(specs) if specs else dict(designed)
+    if extensions and not specs and params.disturbance_noise == 0:
+        run_specs.update(extension_designs(model, params))
     t1 = table1(model, designed, params)
     extra = {"first_100s": (0.0, 100.0)} if traj.duration > 100.0 else {}
     exp = run_experiment(run_specs, plant_cfg, traj, rmse_window=rmse_window, extra_windows=extra,
@@ -203,5 +231,11 @@ def reproduce(model=None, params: DesignParams | None = None, plant_cfg: PlantCo
     notes = []
     if specs:
         notes.append("controllers loaded from spec files: " + ", ".join(sorted(specs)))
+    if any(name.endswith("+DOB") for name in run_specs):
+        notes.append("DSMC+DOB and LQR+DOB are ehatrack extensions, not in the paper: the same feedback and "
+                     "ZPETC, with a Kalman observer that also estimates a constant input disturbance "
+                     f"(random walk {EXTENSION_DISTURBANCE_NOISE} V/sample) which the law cancels. It removes the "
+                     "steady-state error that eq. (10)'s pole at 1.0018 (a plant that drifts, unlike a real "
+                     "cylinder) and friction leave with plain state feedback.")
     return Reproduction(model, params, run_specs, t1, exp, inconsistencies(model, t1, exp.metrics),
                         plant_cfg, notes)

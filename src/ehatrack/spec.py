@@ -10,7 +10,8 @@ File layout (TOML; JSON has the same nesting)::
 
     [controller]  name, kind ("state" | "pid"), ts (s)
     [model]       num, den            design model, descending powers of z
-    [observer]    kind, gain          current-estimator gain M
+    [observer]    kind, gain, disturbance   current-estimator gain M (n, or n+1 entries
+                  when disturbance = true: a constant input disturbance is estimated and cancelled)
     [law]         k, c, k_sw (V), switching ("none"|"sign"|"boundary"), boundary
     [feedforward] method, b, a (z^-1), preview (samples)
     [pid]         kp, ki, kd, alpha   per-sample gains
@@ -91,6 +92,7 @@ class ControllerSpec:
     ts: float
     model: DiscreteModel | None = None
     observer_kind: str = "none"
+    disturbance: bool = False
     observer_gain: np.ndarray = field(default_factory=lambda: np.zeros(0))
     k: np.ndarray = field(default_factory=lambda: np.zeros(0))
     c: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -146,7 +148,13 @@ class ControllerSpec:
             n = self.model.order
             if n > runtime.MAX_ORDER:
                 raise EhatrackError(f"model order {n} exceeds the runtime's limit {runtime.MAX_ORDER}")
-            for name, arr in (("observer.gain", self.observer_gain), ("law.k", self.k), ("law.c", self.c)):
+            if self.disturbance and n + 1 > runtime.MAX_ORDER:
+                raise EhatrackError(f"model order {n} plus a disturbance state exceeds the runtime's limit")
+            no = n + 1 if self.disturbance else n
+            if self.observer_gain.size != no:
+                raise EhatrackError(f"observer.gain has {self.observer_gain.size} entries; it needs {no} "
+                                    f"(model order {n}{' + disturbance state' if self.disturbance else ''})")
+            for name, arr in (("law.k", self.k), ("law.c", self.c)):
                 if arr.size != n:
                     raise EhatrackError(f"{name} has {arr.size} entries; the model order is {n}")
             if self.switching not in SWITCHING_MODES:
@@ -180,16 +188,24 @@ class ControllerSpec:
             cfg.u_eq = u_eq
         if self.kind == "state":
             phi, gamma, psi = self.model.canonical()
-            n = self.model.order
-            cfg.n = n
             phi_cl = phi - np.outer(gamma, self.k)
+            k, c = self.k, self.c
+            if self.disturbance:
+                # The runtime sees an (n+1)-state model whose last state is the input
+                # disturbance d: the law subtracts it (gain 1), the surface ignores it.
+                from .observer import augment_disturbance
+                phi, gamma, psi = augment_disturbance(phi, gamma, psi)
+                phi_cl = np.pad(phi_cl, ((0, 1), (0, 1)))
+                k, c, x_eq = np.append(k, 1.0), np.append(c, 0.0), np.append(x_eq, 0.0)
+            n = phi.shape[0]
+            cfg.n = n
             _fill(cfg.phi, phi.ravel())
             _fill(cfg.gamma, gamma)
             _fill(cfg.psi, psi)
             _fill(cfg.obs_gain, self.observer_gain)
             _fill(cfg.x_eq, x_eq)
-            _fill(cfg.k, self.k)
-            _fill(cfg.c, self.c)
+            _fill(cfg.k, k)
+            _fill(cfg.c, c)
             _fill(cfg.phi_cl, phi_cl.ravel())
             cfg.k_sw = self.k_sw
             cfg.switch_mode = SWITCHING_MODES[self.switching]
@@ -211,7 +227,8 @@ class ControllerSpec:
         if self.model is not None:
             d["model"] = {"num": self.model.num.tolist(), "den": self.model.den.tolist()}
         if self.kind == "state":
-            d["observer"] = {"kind": self.observer_kind, "gain": self.observer_gain.tolist()}
+            d["observer"] = {"kind": self.observer_kind, "gain": self.observer_gain.tolist(),
+                             "disturbance": self.disturbance}
             d["law"] = {"k": self.k.tolist(), "c": self.c.tolist(), "k_sw": self.k_sw,
                         "switching": self.switching, "boundary": self.boundary}
         d["feedforward"] = {"method": self.ff_method, "b": self.ff_b.tolist(), "a": self.ff_a.tolist(),
@@ -238,6 +255,7 @@ class ControllerSpec:
             if model is None:
                 raise EhatrackError(f"{source}: a state-feedback controller needs its design [model] (num, den)")
             kw.update(observer_kind=r.get("observer", "kind", str, "custom"),
+                      disturbance=r.get("observer", "disturbance", bool, False),
                       observer_gain=r.get("observer", "gain", list),
                       k=r.get("law", "k", list), c=r.get("law", "c", list, None) or [0.0] * len(r.get("law", "k", list)),
                       k_sw=r.get("law", "k_sw", float, 0.0), switching=r.get("law", "switching", str, "none"),

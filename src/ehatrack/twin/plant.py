@@ -85,6 +85,22 @@ class TwinPlant(runtime.Plant):
         self._y0 = 0.5 * params.stroke_mm
         self.reset(self._y0)
 
+    kind = "twin"
+
+    @property
+    def ts(self) -> float:
+        """Sample time, s."""
+        return self.params.sample_time_s
+
+    def describe(self) -> dict:
+        """Plain description for reports and JSON (parameters in file units)."""
+        p = self.params
+        return {"kind": self.kind,
+                "description": (f"nonlinear twin: {p.bore_mm:g}/{p.rod_mm:g}/{p.stroke_mm:g} mm cylinder, "
+                                f"{p.supply_bar:g} bar, {p.mass_kg:g} kg, valve {p.rated_flow_l_min:g} L/min, "
+                                f"Ts {p.sample_time_s * 1e3:g} ms"),
+                "params": p.to_dict()}
+
     # --- runtime.Plant ---------------------------------------------------
     def interface(self) -> runtime.CPlantInterface:
         """The ``eha_plant_t`` view for the C runner."""
