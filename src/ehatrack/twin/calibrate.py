@@ -22,7 +22,7 @@ from ..model import DiscreteModel, as_model, paper_model
 from .linearize import linearize
 from .params import TwinParams
 
-__all__ = ["CalibrationResult", "calibrate", "compare", "FITTED", "BAND_HZ"]
+__all__ = ["CalibrationResult", "calibrate", "compare", "FITTED", "BAND_HZ", "FIT_BAND_HZ"]
 
 #: The fitted parameters and their search bounds (file units).
 FITTED = {
@@ -33,6 +33,13 @@ FITTED = {
 }
 #: Acceptance band of the calibration, Hz.
 BAND_HZ = (0.5, 20.0)
+#: Band the fit sees, Hz.  It reaches past the acceptance band: fitted on
+#: 0.5-20 Hz alone, the spool comes out lightly damped (zeta ~ 0.26 at 29 Hz),
+#: 2 dB above eq. (10) at 25-28 Hz, right where the Table I PID crosses -180 deg
+#: with a 1.9 dB gain margin -- the PID then limit-cycles on the twin although
+#: it is stable on eq. (10).  Fitting to 30 Hz keeps the acceptance numbers and
+#: stays within 0.3 dB of eq. (10) up to 50 Hz.
+FIT_BAND_HZ = (0.5, 30.0)
 #: Phase error (deg) weighted like 1 dB of gain error.
 PHASE_PER_DB = 5.0
 
@@ -121,7 +128,8 @@ def compare(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ) 
     return CalibrationResult(params, freq, linearize(params).freqresp(freq), _reference_response(model, freq))
 
 
-def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ) -> CalibrationResult:
+def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ,
+              fit_band=FIT_BAND_HZ) -> CalibrationResult:
     """Fit :data:`FITTED` so the twin's sampled small-signal response matches ``reference``.
 
     Parameters
@@ -133,7 +141,9 @@ def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ
     n_freq : int
         Log-spaced frequencies in the band.
     band : tuple of float
-        Band, Hz.
+        Acceptance band, Hz: the result's errors are reported over it.
+    fit_band : tuple of float
+        Band the least-squares fit matches, Hz (see :data:`FIT_BAND_HZ`).
 
     Returns
     -------
@@ -142,7 +152,8 @@ def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ
     """
     model = paper_model() if reference is None else as_model(reference)
     start = compare(params, model, n_freq, band)
-    freq, ref = start.freq_hz, start.reference
+    fit = compare(params, model, n_freq, fit_band)
+    freq, ref = fit.freq_hz, fit.reference
     names = list(FITTED)
     lo = np.array([FITTED[n][0] for n in names])
     hi = np.array([FITTED[n][1] if FITTED[n][1] is not None else params.sample_time_s for n in names])
@@ -168,4 +179,4 @@ def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ
     initial = {n: float(getattr(params, n)) for n in names}
     initial["max_gain_error_db"] = start.max_gain_error_db
     initial["max_phase_error_deg"] = start.max_phase_error_deg
-    return CalibrationResult(best, freq, final.twin, ref, fitted, initial)
+    return CalibrationResult(best, final.freq_hz, final.twin, final.reference, fitted, initial)
