@@ -36,18 +36,25 @@ def arx_regression(u: np.ndarray, y: np.ndarray, na: int, nb: int, nk: int, n0: 
 
 
 def _lstsq(phi: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Least squares: scaled normal equations when well conditioned, else SVD.
+    """Least squares: scaled semi-normal equations when well conditioned, else SVD.
 
-    The normal equations cost one ``d × N`` product (about 5× faster than an
-    SVD for ``N = 40 000``); squaring the condition number is harmless up to a
-    scaled condition of 1e7, above which :func:`numpy.linalg.lstsq` is used.
+    The normal equations cost one ``d × N`` product (several times faster
+    than an SVD for ``N = 40 000``); one step of iterative refinement on the
+    residual (when the scaled condition exceeds 1e3) recovers the accuracy
+    lost by squaring the condition number, up
+    to a scaled condition of 1e8, above which :func:`numpy.linalg.lstsq` is used.
     """
     g = phi.T @ phi
     s = np.sqrt(np.diag(g))
     if np.all(s > 0):
         gs = g / np.outer(s, s)
-        if np.linalg.cond(gs) < 1e7:
-            return np.linalg.solve(gs, (phi.T @ target) / s) / s
+        cond = np.linalg.cond(gs)
+        if cond < 1e8:
+            theta = np.linalg.solve(gs, (phi.T @ target) / s) / s
+            if cond > 1e3:
+                resid = target - phi @ theta
+                theta = theta + np.linalg.solve(gs, (phi.T @ resid) / s) / s
+            return theta
     theta, *_ = np.linalg.lstsq(phi, target, rcond=None)
     return theta
 

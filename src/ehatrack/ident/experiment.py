@@ -141,6 +141,11 @@ def run_closed_loop_experiment(plant=None, kp: float = 1.0, n: int = 40000, ts: 
     sim = run(ControllerSpec.pid(kp, ts=ts, name="P (identification)"), plant, r, y0=r0)
     if not (np.all(np.isfinite(sim.y)) and np.all(np.isfinite(sim.u))):
         raise EhatrackError("the closed-loop experiment diverged: lower kp")
+    u_lim = getattr(plant, "u_limits", (-10.0, 10.0))
+    sat = float(np.mean((sim.u <= u_lim[0] + 1e-9) | (sim.u >= u_lim[1] - 1e-9)))
+    if sat > 0.01:
+        raise EhatrackError(f"the command saturates in {100 * sat:.0f} % of the samples: the loop is "
+                            "unstable or the excitation too large; lower kp or the amplitude")
     if np.max(np.abs(sim.y - r)) > 50.0:
         raise EhatrackError("the closed-loop experiment left the operating region (|r - y| > 50 mm): "
                             "check kp and the excitation amplitude")

@@ -9,9 +9,9 @@ and one ``N × d`` product.
 
 * **OE** ``y = B/F u + e``: ``ε = y - B/F u``, ``∂ε/∂b_j = -(1/F) u(k-nk-j)``,
   ``∂ε/∂f_i = (1/F) ŷ(k-i)``; the initial state is estimated and projected
-  out (:func:`~ehatrack.ident._poly.oe_residuals`).  Start: ARX, roots
-  reflected into the unit circle, then a few Steiglitz–McBride
-  (pre-filtered ARX) passes.
+  out (:func:`~ehatrack.ident._poly.oe_residuals`).  Start: the best (by
+  the OE criterion) of the ARX estimate, roots reflected into the unit
+  circle, and five Steiglitz–McBride (pre-filtered ARX) passes from it.
 * **ARMAX** ``A y = B u + C e``: ``ε = (A y - B u)/C``, ``∂ε/∂a_i = (1/C) y(k-i)``,
   ``∂ε/∂b_j = -(1/C) u(k-nk-j)``, ``∂ε/∂c_i = -(1/C) ε(k-i)``; ``A y - B u`` is
   formed from ``k = n0`` on (no invented pre-samples) and the initial state
@@ -159,15 +159,27 @@ def oe(data: IOData, nf: int = 3, nb: int = 3, nk: int = 1, maxiter: int = 100,
         warnings.append("OE on closed-loop data is biased (the input is correlated with the "
                         "noise); ARMAX (direct method) is consistent")
 
-    # Start: ARX, stabilised, then Steiglitz-McBride passes.
+    # Start: ARX, stabilised, then Steiglitz-McBride passes; keep the candidate
+    # with the smallest OE criterion (SM is biased under coloured noise, ARX under white).
+    def crit(bb, ff):
+        with np.errstate(all="ignore"):
+            e = oe_residuals(bb, ff, nk, u, y, n0)[0][n0:]
+        v = float(e @ e)
+        return v if np.isfinite(v) else np.inf
+
     f, b, *_ = arx_solve(u, y, nf, nb, nk, n0)
     f = stabilise(f)
+    best = (crit(b, f), b, f)
     for _ in range(5):
         uf, yf = lfilter([1.0], f, u), lfilter([1.0], f, y)
         f_new, b_new, *_ = arx_solve(uf, yf, nf, nb, nk, n0)
         if not np.all(np.isfinite(f_new)):
             break
         f, b = stabilise(f_new), b_new
+        v = crit(b, f)
+        if v < best[0]:
+            best = (v, b, f)
+    _, b, f = best
 
     lags_b = [nk + j for j in range(nb)]
     lags_f = list(range(1, nf + 1))

@@ -1,0 +1,121 @@
+"""``ehatrack identify``: outputs, JSON document, and bad input (exit 2, one line, no traceback)."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from ehatrack.cli import main
+from ehatrack.ident import load_model, prbs
+
+
+def _write(path, n=3000, cols=("t", "u", "y"), seed=0):
+    rng = np.random.default_rng(seed)
+    u = prbs(n, 1.0, hold=2, seed=seed)
+    u = u - u.mean()
+    y = lfilter([0, 0.2, 0.1, 0.05], [1, -1.6, 0.89, -0.18], u) + 0.01 * rng.standard_normal(n)
+    t = 0.005 * np.arange(n)
+    np.savetxt(path, np.c_[t, u, y], delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+    return path
+
+
+def test_json_document_has_the_promised_keys(tmp_path, capsys):
+    p = _write(tmp_path / "d.csv")
+    assert main(["identify", str(p), "--method", "oe", "--orders", "3,3,1", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    m = doc["model"]
+    assert m["a"][0] == 1.0 and len(m["a"]) == 4 and len(m["b"]) == 3 and m["nk"] == 1
+    assert m["ts"] == pytest.approx(0.005)
+    np.testing.assert_allclose(m["a"], [1, -1.6, 0.89, -0.18], atol=0.01)
+    for key in ("fit_simulation", "fit_prediction", "fpe", "loss", "residual_test", "parameters"):
+        assert key in doc
+    assert doc["fit_simulation"] > 95
+
+
+def test_out_dir_holds_model_report_and_figures(tmp_path, capsys):
+    p = _write(tmp_path / "d.csv", cols=("time", "cmd", "pos"))
+    out = tmp_path / "ident"
+    rc = main(["identify", str(p), "--method", "arx", "--orders", "3,3,1", "--input", "cmd",
+               "--output", "pos", "--time", "time", "--validation", "0.3", "--out", str(out),
+               "--format", "json"])
+    assert rc == 0
+    for f in ("model.json", "identification.json", "report.md", "residuals.png", "bode.png",
+              "compare.png"):
+        assert (out / f).stat().st_size > 0, f
+    text = capsys.readouterr().out
+    assert "(simulation" in text and "(one-step prediction)" in text and "validation data" in text
+    md = (out / "report.md").read_text()
+    assert "FPE" in md and "one-step" in md
+    model = load_model(out / "model.json")
+    assert model.order == 3
+    doc = json.loads((out / "identification.json").read_text())
+    assert "validation_fit_simulation" in doc
+
+
+def test_order_selection_from_the_cli(tmp_path, capsys):
+    p = _write(tmp_path / "d.csv")
+    assert main(["identify", str(p), "--method", "arx", "--select", "aic", "--na", "1:4",
+                 "--nb", "1:4", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["order_selection"]["criterion"] == "aic"
+    assert len(doc["order_selection"]["candidates"]) == 16
+
+
+BAD = {
+    "nan": "t,u,y\n0,1,2\n0.005,nan,3\n0.01,1,4\n",
+    "nonuniform": "t,u,y\n" + "\n".join(f"{t},{i % 2},{i}" for i, t in
+                                        enumerate([0, 0.005, 0.01, 0.02, 0.025] + [0.03 + 0.005 * k for k in range(40)])),
+    "decreasing": "t,u,y\n0,1,2\n0.005,0,3\n0.004,1,4\n0.01,0,1\n",
+    "constant": "t,u,y\n" + "\n".join(f"{0.005 * k},1,{k % 3}" for k in range(200)),
+    "few": "t,u,y\n" + "\n".join(f"{0.005 * k},{k % 2},{k % 3}" for k in range(10)),
+}
+
+
+@pytest.mark.parametrize("case, extra, msg", [
+    ("nan", [], "non-finite"),
+    ("nonuniform", [], "not uniform"),
+    ("decreasing", [], "time must increase"),
+    ("constant", [], "constant"),
+    ("few", [], "too few samples"),
+    ("constant", ["--orders", "3,3"], "orders for ARMAX"),
+    ("constant", ["--orders", "3,3,0"], "nk must be at least 1"),
+    ("constant", ["--orders", "a,b,c"], "must be integers"),
+    ("constant", ["--input", "valve"], "no column 'valve'"),
+])
+def test_bad_input_exit_2_one_line(tmp_path, capsys, case, extra, msg):
+    p = tmp_path / "bad.csv"
+    p.write_text(BAD[case])
+    assert main(["identify", str(p)] + extra) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ehatrack: error:") and msg in err
+    assert "\n" not in err and "Traceback" not in err
+
+
+def test_missing_data_and_both_sources(tmp_path, capsys):
+    assert main(["identify"]) == 2
+    assert "either a data file or --from-twin" in capsys.readouterr().err
+    assert main(["identify", str(tmp_path / "none.csv")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_subprocess_no_traceback(tmp_path):
+    p = tmp_path / "bad.csv"
+    p.write_text(BAD["nan"])
+    r = subprocess.run([sys.executable, "-m", "ehatrack.cli", "identify", str(p)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.slow
+def test_from_twin_end_to_end(tmp_path, capsys):
+    out = tmp_path / "twin"
+    assert main(["identify", "--from-twin", "--samples", "20000", "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["method"] == "armax" and "fit_closed_loop_simulation" in doc
+    assert doc["experiment"]["kp"] == 1.0
+    model = load_model(out / "model.toml")
+    # an integrator near z = 1, as the bench has
+    assert np.min(np.abs(model.poles() - 1.0)) < 0.02
