@@ -138,6 +138,32 @@ class Plant:
     def reset(self, y0: float) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    # Single samples through the C callbacks of interface(): the same code the runner calls.
+    def _callbacks(self):
+        cb = getattr(self, "_cb", None)
+        if cb is None:
+            iface = self.interface()
+            getter = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p)
+            stepper = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_double)
+            cb = (iface.self, getter(iface.measure), getter(iface.position), stepper(iface.step))
+            self._cb = cb
+        return cb
+
+    def measure(self) -> float:
+        """Sensor reading of the present sample, mm (call once per sample)."""
+        inst, measure, _, _ = self._callbacks()
+        return measure(inst)
+
+    def position(self) -> float:
+        """True position, mm."""
+        inst, _, position, _ = self._callbacks()
+        return position(inst)
+
+    def step(self, u: float) -> None:
+        """Hold ``u`` (V) over one sample."""
+        inst, _, _, step = self._callbacks()
+        step(inst, float(u))
+
 
 @dataclass
 class Log:
