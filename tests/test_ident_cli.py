@@ -109,7 +109,6 @@ def test_subprocess_no_traceback(tmp_path):
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
 
 
-@pytest.mark.slow
 def test_from_twin_end_to_end(tmp_path, capsys):
     out = tmp_path / "twin"
     assert main(["identify", "--from-twin", "--samples", "20000", "--out", str(out), "--json"]) == 0

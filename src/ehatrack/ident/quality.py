@@ -350,6 +350,10 @@ class Quality:
              f"{self.fit_prediction:.2f} % (one-step prediction)")
         if self.fit_closed_loop is not None:
             s += f", {self.fit_closed_loop:.2f} % (closed-loop simulation r -> y)"
+        if self.fit_simulation < 0:
+            s += ("\n  note: the open-loop simulation drifts (an integrating or unstable model "
+                  "driven by the logged input); judge it by the prediction"
+                  + (" and closed-loop fits" if self.fit_closed_loop is not None else " fit"))
         s += (f"\n  residuals ({self.label}): whiteness {'passed' if r.white else 'FAILED'} "
               f"(p = {r.p_white:.3g}), independence from u {'passed' if r.independent else 'FAILED'} "
               f"(p = {r.p_indep:.3g}), 99 % bounds, {int(r.lags[-1])} lags")
