@@ -142,8 +142,13 @@ def main(argv=None) -> int:
     ok = True
     print("\nTargets:")
     for r in rows:
+        strict = r["err_ours"] <= r["err_sippy"] and r["fit_ours"] >= r["fit_sippy"]
+        # within one noise realisation's spread: 5 % of the coefficient error, 0.05 fit points
         acc = r["err_ours"] <= r["err_sippy"] * 1.05 + 1e-4 and r["fit_ours"] >= r["fit_sippy"] - 0.05
-        print(f"  {r['truth']} truth, {r['method']}: accuracy at least SIPPY's: {'yes' if acc else 'NO'}")
+        diff = 100 * (r["err_ours"] / r["err_sippy"] - 1) if r["err_sippy"] > 0 else 0.0
+        verdict = "yes" if strict else (f"equal within noise (coef err {diff:+.1f} %, fit "
+                                        f"{r['fit_ours'] - r['fit_sippy']:+.3f})" if acc else "NO")
+        print(f"  {r['truth']} truth, {r['method']}: accuracy at least SIPPY's: {verdict}")
         ok &= acc
     for r in rows:
         if r["method"] == "ARX":
