@@ -143,3 +143,47 @@ def test_paper_pid_is_stable_on_eq10():
     assert np.max(np.abs(cl.poles())) < 1.0
     with pytest.raises(EhatrackError):
         PIDGains(1.0, 0.0, 0.0, alpha=1.0)
+
+
+def test_zmetc_is_all_pass_and_npz_ignore_has_unit_dc_gain():
+    from ehatrack.zpetc import design_feedforward
+    loop = _zpetc_loop()
+    w = np.linspace(0.01, np.pi / M.ts * 0.999, 300)
+    T = loop.tf()(np.exp(1j * w * M.ts))
+    zm = design_feedforward(loop, "zmetc")
+    assert zm.preview == 1 and zm.method == "zmetc"
+    assert np.allclose(np.abs(T * zm.frequency_response(w, M.ts)), 1.0, atol=1e-9)
+    npz = design_feedforward(loop, "npz-ignore")
+    assert npz.preview == 2 and np.isclose(npz.dc_gain() * loop.dc_gain(), 1.0)
+    zu = 11.641814740415718
+    expect = (np.exp(1j * w * M.ts) - zu) / (1 - zu)   # z^s B-(z^-1) / B-(1)
+    assert np.allclose(T * npz.frequency_response(w, M.ts), expect, atol=1e-9)
+    with pytest.raises(EhatrackError, match="feedforward must be"):
+        design_feedforward(loop, "magic")
+
+
+def test_power_rate_reaching_law_holds_after_the_deadbeat_observer_settles():
+    from ehatrack.controller import Controller
+    from ehatrack.designs import DesignParams, design_all
+    spec = design_all(M, DesignParams(switching="power", exponent=0.5, observer="deadbeat",
+                                      dsmc_surface="table"))["DSMC"]
+    assert spec.switching == "power" and spec.boundary == 0.5
+    ctl = Controller(spec)
+    phi, gamma, psi = M.canonical()
+    lam = 1 - P.DSMC_Q * M.ts
+    rho_ts = P.DSMC_RHO * M.ts
+    ctl.reset(0.0, 0.0)
+    x = np.array([2.0, 1.5, 1.0])
+    xd = np.zeros(3)
+    svals = []
+    for k in range(60):
+        u = ctl.step(psi @ x, 0.0)
+        if k >= 3:   # estimate exact from here on: s = C (x - x_d), x_d stays 0 with r = 0
+            svals.append(spec.c @ (x - xd))
+        x = phi @ x + gamma * u
+    svals = np.array(svals)
+    pred = lam * svals[:-1] - rho_ts * np.sign(svals[:-1]) * np.abs(svals[:-1]) ** 0.5
+    assert abs(svals[0]) > 0.1
+    assert np.allclose(svals[1:], pred, atol=1e-9)
+    with pytest.raises(EhatrackError, match="exponent"):
+        design_dsmc(M, P.DSMC_C, P.DSMC_Q, P.DSMC_RHO, "power", exponent=1.5)

@@ -50,3 +50,16 @@ def test_robustness_cli_full(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["rows"]) == 18 * 5
     assert (tmp_path / "robustness.png").stat().st_size > 0
+
+
+def test_variants_small_grid_and_cli(tmp_path, capsys):
+    from ehatrack.variants import compare_variants
+    traj = point_to_point([60.0, 80.0], start=60.0, duration=8.0, transition=1.0, ts=0.005)
+    grid = {"feedforward": ("zpetc", "zmetc"), "switching": (("boundary", 2.0),), "disturbance_noise": (0.01,)}
+    res = compare_variants(traj, PlantConfig(kind="linear"), grid=grid, progress=False)
+    assert [r["feedforward"] for r in res.rows] == ["zpetc", "zmetc"]
+    # ZPETC's zero phase beats ZMETC's zero-magnitude (phase error) on a smooth move
+    assert res.rows[0]["rmse"] < res.rows[1]["rmse"]
+    assert main(["variants", "--plant", "linear", "--quiet", "--json", "--transition", "1.0"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(doc["rows"]) == 18

@@ -14,7 +14,7 @@ eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k,
         return EHA_ERR_ARG;
     }
     if (mode != EHA_SWITCH_NONE && mode != EHA_SWITCH_SIGN &&
-        mode != EHA_SWITCH_BOUNDARY) {
+        mode != EHA_SWITCH_BOUNDARY && mode != EHA_SWITCH_POWER) {
         return EHA_ERR_ARG;
     }
     if (!eha_all_finite(k, n) || !eha_all_finite(c, n) ||
@@ -23,6 +23,9 @@ eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k,
         return EHA_ERR_VALUE;
     }
     if (mode == EHA_SWITCH_BOUNDARY && !(phi_bl > 0.0 && isfinite(phi_bl))) {
+        return EHA_ERR_VALUE;
+    }
+    if (mode == EHA_SWITCH_POWER && !(phi_bl > 0.0 && phi_bl < 1.0)) {
         return EHA_ERR_VALUE;
     }
     memset(law, 0, sizeof(*law));
@@ -53,6 +56,10 @@ static double switching(const eha_sfb_t *law, double s)
     case EHA_SWITCH_BOUNDARY: {
         const double w = s / law->phi_bl;
         return w > 1.0 ? 1.0 : (w < -1.0 ? -1.0 : w);
+    }
+    case EHA_SWITCH_POWER: {
+        const double sg = (double)((s > 0.0) - (s < 0.0));
+        return sg * pow(fabs(s), law->phi_bl);
     }
     case EHA_SWITCH_NONE:
     default:

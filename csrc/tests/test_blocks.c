@@ -106,6 +106,13 @@ static void test_sfb_switching(void)
     u = eha_sfb_step(&law, xb, 0.0);
     CHECK_NEAR(u, -0.05 - 0.2 * 0.25, 1e-15);
     CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_BOUNDARY, 0.0, phi_cl, gamma) == EHA_ERR_VALUE);
+    /* power-rate: sw = |s|^0.5 sign(s); s = 0.04 gives 0.2 * 0.2 */
+    CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_POWER, 0.5, phi_cl, gamma) == EHA_OK);
+    eha_sfb_reset(&law, NULL);
+    const double xp[2] = {-0.04, 0.0};
+    u = eha_sfb_step(&law, xp, 0.0);
+    CHECK_NEAR(u, 0.02 + 0.2 * 0.2, 1e-15);
+    CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_POWER, 1.0, phi_cl, gamma) == EHA_ERR_VALUE);
     CHECK(eha_sfb_init(&law, 2, k, c, -1.0, EHA_SWITCH_SIGN, 0.0, phi_cl, gamma) == EHA_ERR_VALUE);
 }
 

@@ -23,7 +23,7 @@ from .observer import Observer, design_deadbeat, design_kalman
 from .pid import PAPER_PID, PIDGains, ziegler_nichols
 from .spec import ControllerSpec, Limits
 from .statefeedback import StateFeedback, design_dsmc, design_lqr, surface_from_gain
-from .zpetc import Feedforward, design_zpetc
+from .zpetc import Feedforward, design_feedforward
 
 __all__ = ["DesignParams", "state_feedback_spec", "pid_spec", "design_all", "paper_designs",
            "design_observer"]
@@ -49,9 +49,13 @@ class DesignParams:
     dsmc_rho : float
         Switching amplitude rho_sw.
     switching : str
-        ``"sign"`` or ``"boundary"``.
+        ``"sign"`` (the paper), ``"boundary"`` or ``"power"`` (power-rate reaching law).
     boundary : float
         Boundary-layer width for ``"boundary"``.
+    exponent : float
+        Power-rate exponent in (0, 1) for ``"power"``.
+    feedforward : str
+        ``"zpetc"`` (the paper), ``"zmetc"`` or ``"npz-ignore"`` (see :mod:`ehatrack.zpetc`).
     zero_radius : float
         ZPETC: zeros with ``|z| >= zero_radius`` are not inverted.
     observer : str
@@ -78,6 +82,8 @@ class DesignParams:
     dsmc_rho: float = paper.DSMC_RHO
     switching: str = "sign"
     boundary: float = 0.0
+    exponent: float = 0.5
+    feedforward: str = "zpetc"
     zero_radius: float = 1.0
     observer: str = "kalman"
     input_noise: float = 0.05
@@ -147,13 +153,13 @@ def design_all(model=None, params: DesignParams | None = None) -> dict[str, Cont
         c, q = np.asarray(params.dsmc_c, dtype=float), float(params.dsmc_q)
     else:
         raise EhatrackError(f"dsmc_surface must be 'lqr' or 'table', got {params.dsmc_surface!r}")
-    dsmc = design_dsmc(model, c, q, params.dsmc_rho, params.switching, params.boundary)
+    dsmc = design_dsmc(model, c, q, params.dsmc_rho, params.switching, params.boundary, params.exponent)
     specs = {}
     for name, fb in (("DSMC", dsmc), ("LQR", lqr)):
         if not np.all(np.abs(fb.closed_loop_poles()) < 1.0):
             raise EhatrackError(f"the {name} loop is unstable on this model: poles "
                                 f"{np.array2string(fb.closed_loop_poles(), precision=4)}")
-        ff = design_zpetc(fb.closed_loop(), params.zero_radius)
+        ff = design_feedforward(fb.closed_loop(), params.feedforward, params.zero_radius)
         specs[name] = state_feedback_spec(fb, ff, obs, name, params.limits)
     if params.pid_gains is not None:
         gains, tuning = params.pid_gains, "given"

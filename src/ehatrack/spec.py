@@ -12,7 +12,8 @@ File layout (TOML; JSON has the same nesting)::
     [model]       num, den            design model, descending powers of z
     [observer]    kind, gain, disturbance   current-estimator gain M (n, or n+1 entries
                   when disturbance = true: a constant input disturbance is estimated and cancelled)
-    [law]         k, c, k_sw (V), switching ("none"|"sign"|"boundary"), boundary
+    [law]         k, c, k_sw (V), switching ("none"|"sign"|"boundary"|"power"),
+                  boundary (layer width, or the power-rate exponent in (0, 1))
     [feedforward] method, b, a (z^-1), preview (samples)
     [pid]         kp, ki, kd, alpha   per-sample gains
     [limits]      u_min, u_max (V), du_max (V/sample, 0 = off),
@@ -163,6 +164,8 @@ class ControllerSpec:
                 raise EhatrackError("law.k_sw must be >= 0")
             if self.switching == "boundary" and not self.boundary > 0:
                 raise EhatrackError("law.boundary must be > 0 for switching = 'boundary'")
+            if self.switching == "power" and not 0 < self.boundary < 1:
+                raise EhatrackError("law.boundary (the power-rate exponent) must lie in (0, 1) for switching = 'power'")
         elif not 0.0 <= self.alpha < 1.0:
             raise EhatrackError("pid.alpha must be in [0, 1)")
 

@@ -18,7 +18,7 @@ __all__ = ["StateFeedback", "design_dsmc", "design_lqr", "surface_from_gain",
            "surface_from_poles", "SWITCHING_MODES"]
 
 #: Switching functions of the runtime (law.h), by name.
-SWITCHING_MODES = {"none": 0, "sign": 1, "boundary": 2}
+SWITCHING_MODES = {"none": 0, "sign": 1, "boundary": 2, "power": 3}
 
 
 @dataclass(frozen=True)
@@ -36,9 +36,10 @@ class StateFeedback:
     k_sw : float
         Switching gain ``(C Gamma)^-1 rho Ts``, V (0 for LQR).
     switching : str
-        ``"none"``, ``"sign"`` or ``"boundary"``.
+        ``"none"``, ``"sign"``, ``"boundary"`` or ``"power"``.
     boundary : float
-        Boundary-layer width in units of s (for ``"boundary"``).
+        Boundary-layer width in units of s (``"boundary"``), or the exponent
+        alpha in (0, 1) of the power-rate law ``|s|^alpha sign(s)`` (``"power"``).
     q, rho : float
         Reaching-law parameters (NaN for LQR).
     kind : str
@@ -100,7 +101,7 @@ def _check_model(model) -> DiscreteModel:
 
 
 def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
-                boundary: float = 0.0) -> StateFeedback:
+                boundary: float = 0.0, exponent: float = 0.5) -> StateFeedback:
     """Discrete sliding mode control with the reaching law (13), eq. (19).
 
     Parameters
@@ -113,10 +114,14 @@ def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
         Reaching-law rate, 1/s; needs ``0 < 1 - q Ts < 1``.
     rho : float
         Switching amplitude ``rho_sw = eta + L_d`` (units of s per s), >= 0.
-    switching : {"sign", "boundary", "none"}
-        Switching function: ``sign`` (sign(0) = 0) or boundary layer.
+    switching : {"sign", "boundary", "power", "none"}
+        Switching function: ``sign`` (sign(0) = 0, the paper's), boundary
+        layer ``sat(s/phi)``, or the power-rate reaching law
+        ``s(k+1) = (1-qTs) s - rho Ts |s|^alpha sign(s)`` (less chattering near s = 0).
     boundary : float
         Boundary-layer width phi (units of s) for ``switching="boundary"``.
+    exponent : float
+        alpha in (0, 1) for ``switching="power"``.
 
     Returns
     -------
@@ -149,6 +154,8 @@ def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
         raise EhatrackError(f"switching must be one of {sorted(SWITCHING_MODES)}, got {switching!r}")
     if switching == "boundary" and not (np.isfinite(boundary) and boundary > 0):
         raise EhatrackError(f"the boundary layer needs a positive width, got {boundary!r}")
+    if switching == "power" and not (np.isfinite(exponent) and 0.0 < exponent < 1.0):
+        raise EhatrackError(f"the power-rate exponent must lie in (0, 1), got {exponent!r}")
     if switching == "boundary" and boundary <= rho * model.ts / (1.0 + lam):
         # Inside the layer s(k+1) = (lam - rho Ts / phi) s: stable only if rho Ts / phi < 1 + lam.
         raise EhatrackError(
@@ -161,11 +168,19 @@ def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
     k_sw = rho * model.ts / cg if switching != "none" else 0.0
     if k_sw < 0:
         raise EhatrackError("C Gamma < 0 makes the switching gain negative: flip the sign of C")
-    fb = StateFeedback(model, k, c, float(k_sw), switching, float(boundary), float(q), float(rho), "dsmc")
+    param = float(exponent) if switching == "power" else float(boundary)
+    fb = StateFeedback(model, k, c, float(k_sw), switching, param, float(q), float(rho), "dsmc")
     poles = fb.closed_loop_poles()
+    if switching == "power":
+        # s = rho Ts s^alpha / (1 + lam) at the steady two-cycle
+        cycle = (rho * model.ts / (1.0 + lam)) ** (1.0 / (1.0 - exponent)) if rho > 0 else 0.0
+    elif switching == "sign":
+        cycle = rho * model.ts / (1.0 + lam)
+    else:
+        cycle = 0.0  # inside a stable boundary layer s decays to zero on the nominal plant
     info = {"reaching_pole": lam, "c_gamma": cg,
             "quasi_sliding_band": fb.quasi_sliding_band(),
-            "two_cycle_amplitude": rho * model.ts / (2.0 - q * model.ts),
+            "two_cycle_amplitude": cycle,
             "max_disturbance_bound": fb.max_disturbance_bound(),
             "stable": bool(np.all(np.abs(poles) < 1.0))}
     object.__setattr__(fb, "info", info)

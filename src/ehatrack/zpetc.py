@@ -9,6 +9,14 @@ with ``B-*`` the coefficient-reversed ``B-`` and ``s = deg B-``.  The
 compensated loop ``B-(z^-1) B-(z) / B-(1)^2`` has zero phase at every
 frequency and unit gain at DC.  With no unacceptable zero this is the direct
 inverse ``A / B+`` with preview d.
+
+Two alternatives for the unacceptable zeros, side by side (as in
+arminwitte/llsi's controller designer):
+
+* ZMETC (zero magnitude error): ``v = A / (B+ B-*) . r(k+d)``; the loop
+  ``B- / B-*`` is all-pass: unit gain at every frequency, a phase error.
+* NPZ-ignore: ``v = A / (B+ B-(1)) . r(k+d+s)``; the loop
+  ``z^s B-(z^-1) / B-(1)``: unit DC gain, small gain and phase errors.
 """
 from __future__ import annotations
 
@@ -19,7 +27,8 @@ import numpy as np
 from .errors import EhatrackError
 from .model import DiscreteModel, as_model
 
-__all__ = ["Feedforward", "design_zpetc", "design_inverse", "passthrough"]
+__all__ = ["Feedforward", "design_zpetc", "design_zmetc", "design_npz_ignore", "design_inverse",
+           "design_feedforward", "passthrough", "FEEDFORWARD_METHODS"]
 
 
 @dataclass(frozen=True)
@@ -132,3 +141,40 @@ def design_inverse(loop) -> Feedforward:
 def passthrough() -> Feedforward:
     """No feedforward: ``v = r`` (used by the PID baseline)."""
     return Feedforward(np.ones(1), np.ones(1), 0, 0, np.zeros(0), np.zeros(0), 1.0, "none")
+
+
+def design_zmetc(loop, radius: float = 1.0) -> Feedforward:
+    """Zero magnitude error tracking feedforward: unit gain at every frequency, phase error.
+
+    The unacceptable zeros are mirrored into the unit circle: ``v = A / (B+ B-*) r(k + d)``.
+    """
+    base = design_zpetc(loop, radius)
+    if base.unacceptable_zeros.size == 0:
+        return base
+    b_minus_star = _real_poly(base.unacceptable_zeros)[::-1]
+    loop = as_model(loop)
+    return Feedforward(loop.den.copy(), np.convolve(base.a, b_minus_star), base.delay, base.delay,
+                       base.unacceptable_zeros, base.acceptable_zeros, 1.0, "zmetc")
+
+
+def design_npz_ignore(loop, radius: float = 1.0) -> Feedforward:
+    """Non-minimum-phase-zero-ignore feedforward: ``v = A / (B+ B-(1)) r(k + d + s)``."""
+    base = design_zpetc(loop, radius)
+    if base.unacceptable_zeros.size == 0:
+        return base
+    loop = as_model(loop)
+    gain = float(np.sum(_real_poly(base.unacceptable_zeros)))
+    return Feedforward(loop.den / gain, base.a.copy(), base.preview, base.delay,
+                       base.unacceptable_zeros, base.acceptable_zeros, 1.0 / gain, "npz-ignore")
+
+
+#: Feedforward designers by name.
+FEEDFORWARD_METHODS = {"zpetc": design_zpetc, "zmetc": design_zmetc, "npz-ignore": design_npz_ignore,
+                       "inverse": lambda loop, radius=1.0: design_inverse(loop)}
+
+
+def design_feedforward(loop, method: str = "zpetc", radius: float = 1.0) -> Feedforward:
+    """The feedforward ``method`` (see :data:`FEEDFORWARD_METHODS`) of ``loop``."""
+    if method not in FEEDFORWARD_METHODS:
+        raise EhatrackError(f"feedforward must be one of {', '.join(FEEDFORWARD_METHODS)}, got {method!r}")
+    return FEEDFORWARD_METHODS[method](loop, radius)

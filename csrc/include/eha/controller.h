@@ -45,7 +45,7 @@ typedef struct {
     double phi_cl[EHA_MAX_ORDER * EHA_MAX_ORDER];
     double k_sw;                                /**< switching gain, V */
     int switch_mode;                            /**< eha_switch_t */
-    double phi_bl;                              /**< boundary layer width */
+    double phi_bl;                              /**< boundary width, or power-law exponent */
     int ff_nb, ff_na, ff_preview;
     double ff_b[EHA_MAX_FF_COEFS];
     double ff_a[EHA_MAX_FF_COEFS];

@@ -6,7 +6,9 @@
  *   x_d(k+1) = Phi_cl x_d(k) + Gamma v(k)       nominal desired state
  *   s(k)     = C (xhat(k) - x_d(k))              sliding variable
  *   u(k)     = v(k) - K xhat(k) - K_sw sw(s(k))
- * with sw = sign (sign(0) = 0) or the boundary layer sat(s / phi).
+ * with sw = sign (sign(0) = 0), the boundary layer sat(s / phi), or the
+ * power-rate law |s|^alpha sign(s) (0 < alpha < 1), which shrinks the
+ * switching as s approaches zero.
  * On the nominal plant with xhat = x_d the feedback part is exactly zero.
  *
  * PID, positional form with a filtered derivative and clamping anti-windup:
@@ -28,7 +30,8 @@ extern "C" {
 typedef enum {
     EHA_SWITCH_NONE = 0,      /**< plain state feedback (LQR) */
     EHA_SWITCH_SIGN = 1,      /**< sign(s), sign(0) = 0 */
-    EHA_SWITCH_BOUNDARY = 2   /**< sat(s / phi) */
+    EHA_SWITCH_BOUNDARY = 2,  /**< sat(s / phi) */
+    EHA_SWITCH_POWER = 3      /**< |s|^alpha sign(s), alpha = phi in (0, 1) */
 } eha_switch_t;
 
 typedef struct {
@@ -36,7 +39,7 @@ typedef struct {
     double k[EHA_MAX_ORDER];                    /**< state gain K, V per state unit */
     double c[EHA_MAX_ORDER];                    /**< sliding surface C */
     double k_sw;                                /**< switching gain, V */
-    double phi_bl;                              /**< boundary layer width (> 0) */
+    double phi_bl;                              /**< boundary width, or power-law exponent */
     eha_switch_t mode;
     double phi_cl[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< Phi - Gamma K, row-major */
     double gamma[EHA_MAX_ORDER];

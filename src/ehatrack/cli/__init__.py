@@ -14,7 +14,7 @@ import sys
 from ..errors import EhatrackError
 
 #: Sub-command modules, in the order ``--help`` lists them.
-_COMMANDS = ("reproduce", "design", "export", "robustness", "realtime", "twin", "identify")
+_COMMANDS = ("reproduce", "design", "export", "robustness", "variants", "realtime", "twin", "identify")
 
 
 def build_parser() -> argparse.ArgumentParser:

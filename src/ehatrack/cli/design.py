@@ -26,6 +26,8 @@ def register(sub) -> None:
         q.add_argument("--sensor-noise", type=float, default=0.05, help="Kalman sensor noise, mm")
         q.add_argument("--zero-radius", type=float, default=1.0,
                        help="ZPETC: zeros with |z| >= this are not inverted (default 1)")
+        q.add_argument("--feedforward", choices=("zpetc", "zmetc", "npz-ignore", "inverse"), default="zpetc",
+                       help="feedforward design (default zpetc, the paper's)")
 
     d = kinds.add_parser("dsmc", help="discrete sliding mode control + ZPETC")
     common(d)
@@ -35,8 +37,10 @@ def register(sub) -> None:
     d.add_argument("--rho", type=float, default=200.0, help="switching amplitude rho_sw (default 200)")
     d.add_argument("--sliding-poles", help="choose C from these n-1 sliding poles (with --q)")
     d.add_argument("--r", type=float, default=27.8, help="LQR R used when C comes from the LQR")
-    d.add_argument("--switching", choices=("sign", "boundary"), default="sign")
+    d.add_argument("--switching", choices=("sign", "boundary", "power"), default="sign",
+                   help="sign (the paper), boundary layer, or power-rate reaching law")
     d.add_argument("--boundary", type=float, default=0.0, help="boundary-layer width (units of s)")
+    d.add_argument("--exponent", type=float, default=0.5, help="power-rate exponent in (0, 1)")
 
     lq = kinds.add_parser("lqr", help="discrete LQR + ZPETC")
     common(lq)
@@ -75,7 +79,7 @@ def run(args) -> int:
     from ..pid import PAPER_PID, PIDGains, ziegler_nichols
     from ..spec import Limits, save_spec
     from ..statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
-    from ..zpetc import design_zpetc
+    from ..zpetc import design_feedforward
 
     model = _model(args)
     if not (args.u_limit > 0 and np.isfinite(args.u_limit)):
@@ -103,11 +107,11 @@ def run(args) -> int:
                 if args.q is not None:
                     raise EhatrackError("--q goes with --c or --sliding-poles (otherwise q comes from the LQR)")
                 c, q = surface_from_gain(model, design_lqr(model, None, args.r).k)
-            fb = design_dsmc(model, c, q, args.rho, args.switching, args.boundary)
+            fb = design_dsmc(model, c, q, args.rho, args.switching, args.boundary, args.exponent)
         if not np.all(np.abs(fb.closed_loop_poles()) < 1):
             raise EhatrackError("the designed loop is unstable on the model: poles "
                                 + np.array2string(fb.closed_loop_poles(), precision=4))
-        ff = design_zpetc(fb.closed_loop(), args.zero_radius)
+        ff = design_feedforward(fb.closed_loop(), args.feedforward, args.zero_radius)
         spec = state_feedback_spec(fb, ff, obs, args.name or args.kind.upper(), limits)
         print(f"{spec.name}: K = {np.array2string(fb.k, precision=5)}, K_sw = {fb.k_sw:.5g} V, "
               f"closed-loop poles {np.array2string(fb.closed_loop_poles(), precision=4)}, "

@@ -1,0 +1,45 @@
+"""``ehatrack variants``: DSMC feedforward / reaching-law / observer variants compared."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .common import dumps
+
+
+def register(sub) -> None:
+    p = sub.add_parser("variants", help="compare DSMC feedforwards, reaching laws and observers",
+                       description="Run DSMC with ZPETC / ZMETC / NPZ-ignore feedforward, sign / boundary-"
+                                   "layer / power-rate switching, with and without the disturbance "
+                                   "estimate, on one plant and trajectory; table and figure sorted by RMSE.")
+    p.add_argument("--plant", choices=("twin", "linear"), default="twin")
+    p.add_argument("--config", type=Path, help="experiment TOML (model, design, trajectory, plant)")
+    p.add_argument("--transition", type=float, help="quintic transition time of the paper's trajectory, s")
+    p.add_argument("--out", type=Path, help="folder for variants.png/.md/.json")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from dataclasses import replace
+
+    from ..config import config_from_dict, load_config
+    from ..errors import EhatrackError
+    from ..trajectory import paper_trajectory
+    from ..variants import compare_variants, write_variants
+
+    cfg = load_config(args.config, args.plant) if args.config else config_from_dict({}, plant_kind=args.plant)
+    traj = cfg.trajectory
+    if args.transition is not None:
+        if args.config:
+            raise EhatrackError("--transition changes the paper's trajectory; set it in the config instead")
+        traj = paper_trajectory(cfg.model.ts, transition=args.transition)
+    res = compare_variants(traj, cfg.plant, cfg.model, replace(cfg.params), progress=not args.quiet)
+    if args.out:
+        files = write_variants(res, args.out)
+        (args.out / "variants.json").write_text(dumps({"rows": res.rows}) + "\n")
+        if not args.quiet:
+            print(f"wrote {', '.join(str(f) for f in files)}", file=sys.stderr)
+    print(dumps({"rows": res.rows}) if args.json else res.table())
+    return 0
