@@ -100,3 +100,16 @@ def test_malformed_spec_file_on_export(tmp_path):
     bad = tmp_path / "s.json"
     bad.write_text("{not json")
     assert_clean_error(run_cli("export", bad, "-o", tmp_path / "x.h"), "not valid JSON")
+
+
+def test_identify_from_twin_feeds_reproduce(tmp_path, capsys):
+    assert main(["identify", "--from-twin", "--out", str(tmp_path), "--json"]) == 0
+    ident = json.loads(capsys.readouterr().out)
+    assert ident["model"]["a"][0] == 1.0 and ident["model"]["nk"] >= 1
+    assert main(["reproduce", "--model", str(tmp_path / "model.toml"), "--plant", "linear", "--json",
+                 "--quiet"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["model"]["den"] != [1.0, -1.887, 1.056, -0.1695]
+    gain = next(i for i in doc["inconsistencies"] if i["what"].startswith("eq. (27)"))
+    assert gain["computed"] == pytest.approx(0.00883, abs=1e-5)   # still about eq. (10)
+    assert any("eq. (10)" in n for n in doc["notes"])

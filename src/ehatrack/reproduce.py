@@ -237,5 +237,11 @@ def reproduce(model=None, params: DesignParams | None = None, plant_cfg: PlantCo
                      f"(random walk {EXTENSION_DISTURBANCE_NOISE} V/sample) which the law cancels. It removes the "
                      "steady-state error that eq. (10)'s pole at 1.0018 (a plant that drifts, unlike a real "
                      "cylinder) and friction leave with plain state feedback.")
-    return Reproduction(model, params, run_specs, t1, exp, inconsistencies(model, t1, exp.metrics),
+    # The paper's contradictions are about its own inputs: always evaluate them on eq. (10).
+    eq10 = paper_model()
+    same = model.order == eq10.order and np.allclose(model.num, eq10.num) and np.allclose(model.den, eq10.den)
+    t1_paper = t1 if same else table1(eq10, design_all(eq10, params), params)
+    if not same:
+        notes.append(f"designs use the model {model.name!r}; the paper's contradictions are evaluated on eq. (10)")
+    return Reproduction(model, params, run_specs, t1, exp, inconsistencies(eq10, t1_paper, exp.metrics),
                         plant_cfg, notes)
