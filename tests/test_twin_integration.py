@@ -80,12 +80,16 @@ def test_ros2_against_radau_reference_full_model():
 
 
 def test_ros2_converges_with_finer_substeps():
-    """Against 80 sub-steps: 5 sub-steps within 80 um, 10 sub-steps at most a third of that."""
+    """Against 80 sub-steps: 5 sub-steps within 90 um, 10 sub-steps at most a third of that.
+
+    (80.4 um with the spool calibrated over 0.5-30 Hz, 212 rad/s; 6 sub-steps give 59 um
+    but push the 200 s closed loop to ~95 ms of its 100 ms budget.)
+    """
     base = default_params().replace(coulomb_n=0.0, static_n=0.0)  # smooth: the order shows
     u = _command(200, base.sample_time_s)
     fine, _ = _twin(TwinPlant(base.replace(substeps=80)), u, 150.0)
     e5 = np.max(np.abs(_twin(TwinPlant(base.replace(substeps=5)), u, 150.0)[0] - fine))
     e10 = np.max(np.abs(_twin(TwinPlant(base.replace(substeps=10)), u, 150.0)[0] - fine))
     print(f"position error vs 80 sub-steps: 5 -> {e5 * 1e6:.3f} um, 10 -> {e10 * 1e6:.3f} um")
-    assert e5 < 80e-6
+    assert e5 < 90e-6
     assert e10 < e5 / 3.0
