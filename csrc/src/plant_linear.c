@@ -57,12 +57,13 @@ void eha_plant_linear_reset(eha_plant_linear_t *p, const double *x0)
     for (int i = 0; i < p->n; ++i) {
         p->x[i] = x0 ? x0[i] : 0.0;
     }
+    p->y = eha_dot(p->n, p->psi, p->x);
     eha_rng_seed(&p->rng, p->seed);
 }
 
 double eha_plant_linear_position(const eha_plant_linear_t *p)
 {
-    return eha_dot(p->n, p->psi, p->x);
+    return p->y;
 }
 
 double eha_plant_linear_measure(eha_plant_linear_t *p)
@@ -85,6 +86,7 @@ void eha_plant_linear_step(eha_plant_linear_t *p, double u)
     for (int i = 0; i < p->n; ++i) {
         p->x[i] = xn[i] + p->gamma[i] * ue;
     }
+    p->y = eha_dot(p->n, p->psi, p->x);
 }
 
 static double measure_cb(void *self) { return eha_plant_linear_measure(self); }

@@ -34,6 +34,7 @@ typedef struct {
     double gamma[EHA_MAX_ORDER];
     double psi[EHA_MAX_ORDER];
     double x[EHA_MAX_ORDER];
+    double y;            /**< Psi x, kept current by reset and step */
     double u_min, u_max, deadband;
     double noise_std, quant;
     uint64_t seed;
