@@ -124,7 +124,7 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
     ax.set(xlabel="time (s)", ylabel="position (mm)", title="Fig. 4 - point-to-point trajectory")
     ax.legend(loc="upper right")
     ax.grid(alpha=0.3)
-    files.append(_save(fig, out / "fig4_trajectory.png"))
+    files.append(save_figure(fig, out / "fig4_trajectory.png"))
 
     fig, axes = plt.subplots(len(runs), 1, figsize=(10, 1.9 * len(runs) + 0.8), sharex=True)
     for ax, (name, res) in zip(np.atleast_1d(axes), runs.items()):
@@ -135,7 +135,7 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel("time (s)")
     fig.suptitle("Fig. 5 - trajectory tracking error r - y")
-    files.append(_save(fig, out / "fig5_error.png"))
+    files.append(save_figure(fig, out / "fig5_error.png"))
 
     fig, axes = plt.subplots(len(runs), 1, figsize=(10, 1.9 * len(runs) + 0.8), sharex=True)
     for ax, (name, res) in zip(np.atleast_1d(axes), runs.items()):
@@ -144,7 +144,7 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel("time (s)")
     fig.suptitle("Fig. 6 - control signal")
-    files.append(_save(fig, out / "fig6_control.png"))
+    files.append(save_figure(fig, out / "fig6_control.png"))
 
     if "DSMC" in runs:
         res = runs["DSMC"]
@@ -157,11 +157,12 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
         ax.set(xlabel="time (s)", ylabel="s", title="DSMC sliding variable (zoom)")
         ax.legend(loc="upper right")
         ax.grid(alpha=0.3)
-        files.append(_save(fig, out / "dsmc_sliding_variable.png"))
+        files.append(save_figure(fig, out / "dsmc_sliding_variable.png"))
     return files
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
+    """Lay out, write as PNG and close a matplotlib figure."""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     import matplotlib.pyplot as plt

@@ -140,7 +140,7 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .report import COLORS
+    from .report import COLORS, save_figure
 
     out.mkdir(parents=True, exist_ok=True)
     nv = len(result.variations)
@@ -160,10 +160,7 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     axes[1, 0].set_ylabel("worst |steady-state error| (mm)")
     axes[0, 0].legend()
     fig.suptitle("Robustness on the twin: controllers designed on eq. (10), one quantity varied at a time")
-    fig.tight_layout()
-    png = out / "robustness.png"
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    png = save_figure(fig, out / "robustness.png")
     md = out / "robustness.md"
     md.write_text("# Robustness study on the twin\n\nRMSE (mm) / worst |steady-state error| (mm)\n\n```\n"
                   + result.table() + "\n```\n\n![robustness](robustness.png)\n")

@@ -73,6 +73,8 @@ def write_variants(result: VariantsResult, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .report import save_figure
+
     out.mkdir(parents=True, exist_ok=True)
     rows = sorted(result.rows, key=lambda r: r["rmse"])
     labels = [f"{r['feedforward']}/{r['switching']}/{r['observer']}" for r in rows]
@@ -89,10 +91,7 @@ def write_variants(result: VariantsResult, out: Path) -> list[Path]:
     for a in ax:
         a.grid(alpha=0.3, axis="x", which="both")
     fig.suptitle("DSMC variants: feedforward / switching / observer")
-    fig.tight_layout()
-    png = out / "variants.png"
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    png = save_figure(fig, out / "variants.png")
     md = out / "variants.md"
     md.write_text("# DSMC variants\n\n```\n" + result.table() + "\n```\n\n![variants](variants.png)\n")
     return [png, md]
