@@ -85,6 +85,7 @@ def test_bad_input_exits_2_without_traceback(tmp_path, args, fragment):
     ('[model]\nnum = [1, 2, 3]\nden = [1, 0.5]\nts = 0.005\n', "not proper"),
     ('[design]\nobserver = "magic"\n', "observer"),
     ('[design]\nbogus = 1\n', "unknown key"),
+    ('[design]\npid_alpha = 0.5\n', "pid_alpha needs"),
     ('[plant\n', "not valid TOML"),
     ('[controllers]\nDSMC = "nothere.toml"\n', "no such spec file"),
     ('[model]\nnum = [0, 1, -1]\nden = [1, -1.5, 0.56]\nts = 0.005\n', "zero at z = 1"),

@@ -120,6 +120,8 @@ def config_from_dict(d: dict, base: Path = Path("."), source: str = "config",
     allowed = {f.name for f in fields(DesignParams)} - {"limits", "pid_gains"} | {"pid_kp", "pid_ki", "pid_kd", "pid_alpha"}
     _check_keys(des, allowed, f"{source} [design]")
     gains = None
+    if "pid_alpha" in des and not any(k.startswith("pid_k") for k in des):
+        raise EhatrackError(f"{source} [design]: pid_alpha needs the gains pid_kp, pid_ki, pid_kd")
     if any(k.startswith("pid_k") for k in des):
         gains = PIDGains(_num(des.pop("pid_kp", 0.0), "design.pid_kp"), _num(des.pop("pid_ki", 0.0), "design.pid_ki"),
                          _num(des.pop("pid_kd", 0.0), "design.pid_kd"), _num(des.pop("pid_alpha", 0.0), "design.pid_alpha"))
