@@ -84,8 +84,11 @@ def test_spec_arrays_are_copies():
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
-def test_c_header_compiles_and_runs_like_the_binding(tmp_path):
-    spec = SPECS["DSMC"]
+@pytest.mark.parametrize("dob", [False, True])
+def test_c_header_compiles_and_runs_like_the_binding(tmp_path, dob):
+    from ehatrack.designs import DesignParams
+    spec = design_all(None, DesignParams(disturbance_noise=0.01))["DSMC"] if dob else SPECS["DSMC"]
+    assert spec.disturbance == dob
     (tmp_path / "dsmc_config.h").write_text(spec_to_c_header(spec))
     main = tmp_path / "main.c"
     main.write_text("""

@@ -107,7 +107,26 @@ def design_observer(model, params: DesignParams) -> Observer:
 
 def state_feedback_spec(fb: StateFeedback, ff: Feedforward, obs: Observer, name: str,
                         limits: Limits | None = None) -> ControllerSpec:
-    """Bundle a state-feedback law, its feedforward and observer into a spec."""
+    """Bundle a state-feedback law, its feedforward and observer into a spec.
+
+    Parameters
+    ----------
+    fb : StateFeedback
+        DSMC or LQR law (gain, surface, switching) on its design model.
+    ff : Feedforward
+        Feedforward of the law's closed loop (ZPETC and friends).
+    obs : Observer
+        Current-estimator gain for the model's canonical state.
+    name : str
+        Controller name.
+    limits : Limits, optional
+        Safety limits (default +-10 V, no stroke guard).
+
+    Returns
+    -------
+    ControllerSpec
+        Design details (poles, ZPETC zeros, reaching-law figures) go into ``info``.
+    """
     m = fb.model
     info = {"design": fb.kind, "closed_loop_poles": fb.closed_loop_poles().tolist(),
             "observer_poles": obs.error_poles(m).tolist(), "observer": obs.params,
@@ -127,7 +146,21 @@ def state_feedback_spec(fb: StateFeedback, ff: Feedforward, obs: Observer, name:
 
 def pid_spec(gains: PIDGains, model, name: str = "PID", limits: Limits | None = None,
              tuning: str = "given") -> ControllerSpec:
-    """A PID spec; the model sets the rest command and the sample time."""
+    """A PID spec on ``e = r - y``.
+
+    Parameters
+    ----------
+    gains : PIDGains
+        Per-sample gains.
+    model : DiscreteModel or control.TransferFunction
+        Sets the sample time and the rest command used at reset.
+    name : str
+        Controller name.
+    limits : Limits, optional
+        Safety limits (default +-10 V).
+    tuning : str
+        Where the gains come from, for reports.
+    """
     model = as_model(model)
     return ControllerSpec(name=name, kind="pid", ts=model.ts, model=model, kp=gains.kp, ki=gains.ki,
                           kd=gains.kd, alpha=gains.alpha, limits=limits or Limits(),

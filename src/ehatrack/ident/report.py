@@ -43,7 +43,17 @@ def _clean(obj):
 
 
 def result_document(res, val_quality=None, extra: dict | None = None) -> dict:
-    """The JSON document of a result: model (b, a, nk, ts), fits, FPE, tests (non-finite -> null)."""
+    """The JSON document of a result: model (b, a, nk, ts), fits, FPE, tests (non-finite -> null).
+
+    Parameters
+    ----------
+    res : IdentResult
+        The estimate.
+    val_quality : optional
+        Quality measures on validation data, merged into the document.
+    extra : dict, optional
+        Further top-level entries (e.g. the experiment settings).
+    """
     doc = res.to_dict()
     doc["format"] = "ehatrack.model"
     doc["version"] = 1
