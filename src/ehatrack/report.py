@@ -57,8 +57,8 @@ def _rows_table1(rep: Reproduction) -> list[tuple[str, str, str, str]]:
 
 
 def _markdown_table(header, rows) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
@@ -176,11 +176,11 @@ def write_report(rep: Reproduction, out: Path, figures: list[Path]) -> Path:
     exp = rep.experiment
     plant = exp.plant
     lines = ["# ehatrack reproduction of Ghazali et al., 2-DOF DSMC for a non-minimum-phase EHA", "",
-             f"Plant that produced these numbers: **{plant.get('kind')}**"
+             f"- Plant that produced these numbers: **{plant.get('kind')}**"
              + (f" ({plant.get('description')})" if plant.get("description") else ""),
-             f"Design model: {rep.model.name}, `num = {_fmt_vec(rep.model.num, 5)}`, "
+             f"- Design model: {rep.model.name}, `num = {_fmt_vec(rep.model.num, 5)}`, "
              f"`den = {_fmt_vec(rep.model.den, 5)}`, Ts = {rep.model.ts * 1e3:g} ms.",
-             f"Trajectory: {', '.join(f'{p:g}' for p in exp.trajectory.points)} mm over "
+             f"- Trajectory: {', '.join(f'{p:g}' for p in exp.trajectory.points)} mm over "
              f"{exp.trajectory.duration:g} s; steady-state error = mean of r - y over the last "
              f"{exp.trajectory.meta.get('sse_window', 1.0):g} s of each hold.", ""]
     lines += ["## Table I - controller parameters", "",
