@@ -189,6 +189,10 @@ def write_report(rep: Reproduction, out: Path, figures: list[Path]) -> Path:
     lines += ["## Table II - steady-state error (mm)", "", _markdown_table(h, rows), ""]
     h, rows = _table3_rows(rep)
     lines += ["## Table III - RMSE", "", _markdown_table(h, rows), "",
+              "Ranking by RMSE on this plant: " + " < ".join(
+                  f"{n} ({m['rmse']:.4f})" for n, m in sorted(rep.experiment.metrics.items(),
+                                                              key=lambda kv: kv[1]["rmse"]))
+              + "; the paper's: DSMC < LQR < PID.", "",
               "The paper's numbers come from its physical bench; ours from the plant named above.", ""]
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
     lines += ["## Where the paper contradicts itself", ""]
