@@ -33,6 +33,7 @@ import tomli_w
 
 from . import runtime
 from .errors import EhatrackError
+from .jsonutil import to_plain
 from .model import DiscreteModel
 from .statefeedback import SWITCHING_MODES
 
@@ -241,7 +242,7 @@ class ControllerSpec:
         lim = {k: v for k, v in vars(self.limits).items() if v is not None}
         d["limits"] = lim
         if self.info:
-            d["info"] = _plain(self.info)
+            d["info"] = to_plain(self.info, nonfinite="keep")
         return d
 
     @classmethod
@@ -330,19 +331,6 @@ class _Reader:
 def _fill(carr, values) -> None:
     for i, v in enumerate(np.asarray(values, dtype=float).ravel()):
         carr[i] = float(v)
-
-
-def _plain(obj):
-    """Make numpy values and complex numbers serialisable."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, np.ndarray)):
-        return [_plain(v) for v in (obj.tolist() if isinstance(obj, np.ndarray) else obj)]
-    if isinstance(obj, (complex, np.complexfloating)):
-        return [float(np.real(obj)), float(np.imag(obj))]
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    return obj
 
 
 def save_spec(spec: ControllerSpec, path) -> Path:

@@ -1,12 +1,12 @@
 """Helpers shared by sub-commands."""
 from __future__ import annotations
 
-import json
 import math
 
-import numpy as np
-
 from ..errors import EhatrackError
+from ..jsonutil import dumps  # noqa: F401  (sub-commands print JSON through it)
+
+__all__ = ["parse_floats", "dumps"]
 
 
 def parse_floats(text: str, what: str) -> list[float]:
@@ -19,28 +19,3 @@ def parse_floats(text: str, what: str) -> list[float]:
         raise EhatrackError(f"{what} must be comma-separated finite numbers, got {text!r}")
     return vals
 
-
-def _default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, complex):
-        return [o.real, o.imag]
-    raise TypeError(f"not serialisable: {type(o).__name__}")
-
-
-def _finite(o):
-    """Replace NaN/inf (not JSON) by None."""
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_finite(v) for v in o]
-    return o
-
-
-def dumps(doc) -> str:
-    """Strict JSON (no NaN) of a document with numpy values."""
-    return json.dumps(_finite(json.loads(json.dumps(doc, default=_default))), indent=2, allow_nan=False)

@@ -10,11 +10,11 @@ Examples::
 """
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 from ..errors import EhatrackError
+from .common import dumps
 
 
 def register(sub) -> None:
@@ -122,7 +122,7 @@ def run(args) -> int:
         paths = write_report(res, args.out, vq, fmt=args.format, reference=reference, extra=extra,
                              extra_lines=lines)
     if args.json:
-        print(json.dumps(result_document(res, vq, extra), indent=2))
+        print(dumps(result_document(res, vq, extra)))
     else:
         print(res.summary())
         if vq is not None:

@@ -1,8 +1,9 @@
 """``ehatrack twin calibrate|check``: the nonlinear bench twin."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
+
+from .common import dumps
 
 
 def register(sub) -> None:
@@ -44,7 +45,7 @@ def _check(params, args) -> int:
         "ok": True,
     }
     if args.json:
-        print(json.dumps(info))
+        print(dumps(info))
     else:
         print(f"{args.params}: valid")
         print(f"  A_A = {info['area_a_m2']:.4e} m^2, A_B = {info['area_b_m2']:.4e} m^2")
@@ -68,7 +69,7 @@ def _calibrate(params, args) -> int:
                                 comment="calibrated by `ehatrack twin calibrate` against eq. (10)")
         doc["params_file"] = str(toml_path)
     if args.json:
-        print(json.dumps(doc))
+        print(dumps(doc))
         return 0
     lo, hi = doc["band_hz"]
     print(f"twin small-signal response at mid-stroke vs eq. (10), {lo:g}-{hi:g} Hz, Ts = {params.sample_time_s} s")

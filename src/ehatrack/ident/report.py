@@ -15,31 +15,17 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
+from ..jsonutil import to_plain
 from .modelio import save_model
 
 __all__ = ["write_report", "result_document"]
 
 #: Samples shown in the time-domain comparison.
 COMPARE_SAMPLES = 2000
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def result_document(res, val_quality=None, extra: dict | None = None) -> dict:
@@ -61,7 +47,7 @@ def result_document(res, val_quality=None, extra: dict | None = None) -> dict:
         doc.update(val_quality.to_dict())
     if extra:
         doc.update(extra)
-    return _clean(doc)
+    return to_plain(doc)
 
 
 def _freq(model, w):
