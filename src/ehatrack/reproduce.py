@@ -13,6 +13,7 @@ import numpy as np
 from . import __version__, paper
 from .designs import DesignParams, design_all
 from .experiment import ExperimentResult, run_experiment
+from .jsonutil import to_plain
 from .model import DiscreteModel, as_model, paper_model
 from .pid import ultimate_gain, ziegler_nichols
 from .plant_config import PlantConfig
@@ -25,7 +26,8 @@ __all__ = ["Reproduction", "reproduce", "table1", "inconsistencies", "extension_
 
 
 def _poles(p) -> list:
-    return [[float(np.real(z)), float(np.imag(z))] for z in p]
+    """Complex values as ``[re, im]`` pairs."""
+    return to_plain(np.asarray(p, dtype=complex))
 
 
 def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: DesignParams) -> dict:
