@@ -90,9 +90,10 @@ def main():
     print(f"  ratio             : {t_pc / t_c:8.0f} x faster")
     print(f"  agreement         : max |y_C - y_pc| = {dy:.2e} mm, u equal (1e-6 V) on {agree * 100:.2f} % of samples")
     t0 = time.perf_counter()
-    reproduce(progress=False)
+    rep = reproduce(progress=False)
     t_rep = time.perf_counter() - t0
-    print(f"whole reproduction (design + 3 controllers x 40,000 steps + metrics, no figures): {t_rep * 1e3:.0f} ms")
+    print(f"whole reproduction on the {rep.experiment.plant['kind']} plant (design + {len(rep.specs)} controllers "
+          f"x {ref.size} steps + metrics, no figures): {t_rep * 1e3:.0f} ms")
 
 
 if __name__ == "__main__":
