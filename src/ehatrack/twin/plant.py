@@ -113,18 +113,8 @@ class TwinPlant(runtime.Plant):
             raise EhatrackError(f"twin reset position must be finite, got {y0!r}")
         self._so.eha_twin_reset(self._buf, y0)
 
-    # --- single samples --------------------------------------------------
-    def measure(self) -> float:
-        """Sensor reading of the present sample, mm."""
-        return self._so.eha_twin_measure(self._buf)
-
-    def position(self) -> float:
-        """True piston position, mm."""
-        return self._so.eha_twin_position(self._buf)
-
-    def step(self, u: float) -> None:
-        """Hold ``u`` (V) over one sample."""
-        self._so.eha_twin_step(self._buf, float(u))
+    # measure() / position() / step(u) for single samples come from runtime.Plant,
+    # through the same C callbacks the runner calls.
 
     @property
     def state(self) -> np.ndarray:
