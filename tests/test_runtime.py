@@ -16,9 +16,8 @@ from ehatrack.designs import DesignParams, design_all, pid_spec
 from ehatrack.pid import PIDGains
 from ehatrack.plants import LinearPlant
 from ehatrack.simulate import simulate
-from ehatrack.statefeedback import design_dsmc, design_lqr
+from ehatrack.statefeedback import design_lqr
 from ehatrack.trajectory import point_to_point
-from ehatrack.zpetc import design_zpetc
 
 M = paper_model()
 TS = M.ts
@@ -110,23 +109,9 @@ def test_pid_loop_matches_python_control_feedback():
 def test_observer_converges_from_a_wrong_start_and_deadbeat_in_n_steps():
     spec = _specs(observer="deadbeat")["LQR"]
     ctl = Controller(spec)
-    plant_x = np.zeros(3)
     phi, gamma, psi = M.canonical()
-    ctl.reset(0.0, 0.0)
-    # the controller believes the plant is at rest at 0; it actually moves
-    u = 0.0
-    plant_x = np.array([1.0, -0.5, 0.25])
-    ys = []
-    for k in range(8):
-        y = psi @ plant_x
-        u = ctl.step(y, 0.0)
-        plant_x = phi @ plant_x + gamma * u
-        ys.append(y)
-    # after n = 3 samples the deadbeat estimate is exact: the LQR then regulates the
-    # true state, so y obeys the closed loop from k = 3 on
-    phi_cl = phi - np.outer(gamma, spec.k)
-    x3 = None
-    # reconstruct: with an exact estimate u = -K x, so x(k+1) = Phi_cl x(k)
+    # the controller believes the plant is at rest at 0; it is not.  After n = 3
+    # samples the deadbeat estimate is exact, so the LQR applies u = -K x (r = 0).
     plant_x = np.array([1.0, -0.5, 0.25])
     ctl.reset(0.0, 0.0)
     traj = []

@@ -125,7 +125,6 @@ def config_from_dict(d: dict, base: Path = Path("."), source: str = "config",
     if any(k.startswith("pid_k") for k in des):
         gains = PIDGains(_num(des.pop("pid_kp", 0.0), "design.pid_kp"), _num(des.pop("pid_ki", 0.0), "design.pid_ki"),
                          _num(des.pop("pid_kd", 0.0), "design.pid_kd"), _num(des.pop("pid_alpha", 0.0), "design.pid_alpha"))
-    des.pop("pid_alpha", None)
     if "dsmc_c" in des:
         des["dsmc_c"] = tuple(float(x) for x in des["dsmc_c"])
     try:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import control
 import numpy as np
 
 from . import __version__, paper
@@ -15,12 +16,11 @@ from .designs import DesignParams, design_all
 from .experiment import ExperimentResult, run_experiment
 from .jsonutil import to_plain
 from .model import DiscreteModel, as_model, paper_model
-from .pid import ultimate_gain, ziegler_nichols
+from .pid import PIDGains, ultimate_gain, ziegler_nichols
 from .plant_config import PlantConfig
 from .spec import ControllerSpec
 from .statefeedback import design_dsmc, design_lqr
 from .trajectory import Trajectory, paper_trajectory
-from .zpetc import design_zpetc
 
 __all__ = ["Reproduction", "reproduce", "table1", "inconsistencies", "extension_designs"]
 
@@ -42,8 +42,6 @@ def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: Desig
     lqr_fb = design_lqr(model, params.lqr_q, params.lqr_r)
     ku, tu = ultimate_gain(model)
     zn = ziegler_nichols(model, "classic")
-    import control
-    from .pid import PIDGains
     gm, pm, _, _ = control.margin(PIDGains(pid.kp, pid.ki, pid.kd, pid.alpha).tf(ts) * model.tf())
     return {
         "dsmc": {

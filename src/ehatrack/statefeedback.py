@@ -242,16 +242,21 @@ def surface_from_gain(model, k) -> tuple[np.ndarray, float]:
     if k.size != model.order:
         raise EhatrackError(f"K needs {model.order} entries, got {k.size}")
     phi_cl = phi - np.outer(gamma, k)
-    w, vl = np.linalg.eig(phi_cl.T)
-    real = [i for i in range(w.size) if abs(w[i].imag) < 1e-9 and 0.0 < w[i].real < 1.0]
+    w = np.linalg.eigvals(phi_cl)
+    real = [z.real for z in w if abs(z.imag) < 1e-9 and 0.0 < z.real < 1.0]
     if not real:
         raise EhatrackError("Phi - Gamma K has no real eigenvalue in (0, 1) to serve as 1 - q Ts")
-    i = min(real, key=lambda j: w[j].real)
-    c = np.real(vl[:, i])
+    lam = min(real)
+    return _surface_for(phi_cl, lam), float((1.0 - lam) / model.ts)
+
+
+def _surface_for(phi_cl: np.ndarray, lam: float) -> np.ndarray:
+    """Left eigenvector C of ``Phi_cl`` for the eigenvalue ``lam`` (C Phi_cl = lam C), scaled to c1 = 1."""
+    w, vl = np.linalg.eig(phi_cl.T)
+    c = np.real(vl[:, int(np.argmin(np.abs(w - lam)))])
     if abs(c[0]) < 1e-12:
         raise EhatrackError("the left eigenvector has c1 = 0 and cannot be normalised")
-    c = c / c[0]
-    return c, float((1.0 - w[i].real) / model.ts)
+    return c / c[0]
 
 
 def surface_from_poles(model, sliding_poles, q: float) -> np.ndarray:
@@ -280,12 +285,4 @@ def surface_from_poles(model, sliding_poles, q: float) -> np.ndarray:
         k = control.place(phi, gamma[:, None], np.concatenate([poles, [lam]]))
     except Exception as exc:
         raise EhatrackError(f"cannot place the poles: {exc}") from None
-    c, _ = surface_from_gain(model, np.asarray(k).ravel())
-    # surface_from_gain picks the smallest real eigenvalue; make sure it is lam.
-    c_check = (c @ (phi - np.outer(gamma, np.asarray(k).ravel())))
-    if not np.allclose(c_check, lam * c, atol=1e-8):
-        w, vl = np.linalg.eig((phi - np.outer(gamma, np.asarray(k).ravel())).T)
-        i = int(np.argmin(np.abs(w - lam)))
-        c = np.real(vl[:, i])
-        c = c / c[0]
-    return c
+    return _surface_for(phi - np.outer(gamma, np.asarray(k).ravel()), lam)

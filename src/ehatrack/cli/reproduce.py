@@ -33,7 +33,7 @@ def run(args) -> int:
     from ..trajectory import paper_trajectory
 
     cfg: ExperimentConfig = load_config(args.config, args.plant) if args.config else \
-        config_from_dict({}, plant_kind=args.plant or _default_plant())
+        config_from_dict({}, plant_kind=args.plant)
     if args.model:
         model = load_model_file(args.model)
         traj = cfg.trajectory if args.config else paper_trajectory(model.ts)
@@ -57,8 +57,3 @@ def run(args) -> int:
     else:
         print(format_tables(rep))
     return 0
-
-
-def _default_plant() -> str:
-    from ..plant_config import DEFAULT_PLANT
-    return DEFAULT_PLANT
