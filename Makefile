@@ -11,7 +11,7 @@ OUT ?= out
 
 .PHONY: demo test test-python test-c test-c-sanitize bench clean
 
-$(STAMP): pyproject.toml setup.py $(wildcard csrc/src/*.c csrc/include/eha/*.h)
+$(STAMP): pyproject.toml setup.py $(shell find csrc/src csrc/include -name "*.[ch]")
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'

@@ -9,7 +9,7 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 HERE = Path(__file__).parent
-SOURCES = sorted(str(p.relative_to(HERE)) for p in (HERE / "csrc" / "src").glob("*.c"))
+SOURCES = sorted(str(p.relative_to(HERE)) for p in (HERE / "csrc" / "src").rglob("*.c"))
 
 
 class BuildRuntime(build_ext):
@@ -24,7 +24,7 @@ setup(
         Extension(
             "ehatrack._eharuntime",
             sources=SOURCES,
-            include_dirs=["csrc/include"],
+            include_dirs=["csrc/include", "csrc/src"],
             extra_compile_args=["-std=c99", "-O2", "-flto", "-fno-semantic-interposition", "-Wall", "-Wextra", "-Werror"],
             # LTO and no semantic interposition let the compiler inline the blocks
             # into the runner across files: about 25 % off the closed-loop step.

@@ -12,9 +12,12 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-file(GLOB EHA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.c)
+# One folder per stage: common/ (shared helpers), control/ (the controller
+# blocks and their chain), plant/ (linear plant, twin), run/ (closed-loop runner).
+file(GLOB_RECURSE EHA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.c)
 add_library(eharuntime ${EHA_SOURCES})
-target_include_directories(eharuntime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(eharuntime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_options(eharuntime PRIVATE -Wall -Wextra -Wpedantic -Wshadow
   -Wconversion -Wno-sign-conversion -Werror)
 find_library(MATH_LIB m)

@@ -93,7 +93,7 @@ def test_c_header_compiles_and_runs_like_the_binding(tmp_path, dob):
     main = tmp_path / "main.c"
     main.write_text("""
 #include <stdio.h>
-#include "eha/controller.h"
+#include "eha/control/controller.h"
 #include "dsmc_config.h"
 int main(void) {
     static eha_controller_t ctl;
@@ -103,10 +103,10 @@ int main(void) {
     return EHA_CONFIG_DSMC_PREVIEW == 2 ? 0 : 2;
 }
 """)
-    srcs = sorted(str(p) for p in (ROOT / "csrc" / "src").glob("*.c"))
+    srcs = sorted(str(p) for p in (ROOT / "csrc" / "src").rglob("*.c"))
     exe = tmp_path / "main"
     subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-I", str(ROOT / "csrc" / "include"),
-                    "-I", str(tmp_path), str(main), *srcs, "-lm", "-o", str(exe)], check=True)
+                    "-I", str(ROOT / "csrc" / "src"), "-I", str(tmp_path), str(main), *srcs, "-lm", "-o", str(exe)], check=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
     ctl = Controller(spec)
     ctl.reset(0.0, 0.0)

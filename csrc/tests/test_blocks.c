@@ -2,7 +2,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "eha/controller.h"
+#include "eha/control/controller.h"
 
 static void test_observer_error_dynamics(void)
 {

@@ -2,7 +2,8 @@
 #include <string.h>
 
 #include "check.h"
-#include "eha/runner.h"
+#include "eha/plant/linear.h"
+#include "eha/run/runner.h"
 
 static void test_plant_markov(void)
 {

@@ -2,7 +2,7 @@
 #include <string.h>
 
 #include "check.h"
-#include "eha/twin.h"
+#include "eha/plant/twin.h"
 
 static eha_twin_params_t bench(void)
 {

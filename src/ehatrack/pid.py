@@ -1,6 +1,6 @@
 """PID baseline: discrete positional PID and Ziegler-Nichols tuning.
 
-The runtime law (law.h) is ``u = Kp e + Ki sum(e) + Kd d`` with per-sample
+The runtime law (control/pid.h) is ``u = Kp e + Ki sum(e) + Kd d`` with per-sample
 gains and a first-order filtered difference ``d``.  Continuous settings map
 as ``Ki = Kp Ts / Ti`` and ``Kd = Kp Td / Ts``.
 """

@@ -1,4 +1,4 @@
-"""The discrete linear plant of the C runtime (``plant.h``).
+"""The discrete linear plant of the C runtime (``plant/linear.h``).
 
 Eq. (10) (or any :class:`~ehatrack.model.DiscreteModel`) with the
 non-idealities the paper names: command saturation, valve dead band and a

@@ -38,7 +38,7 @@ def check_status(code: int, what: str) -> None:
 
 
 class ControllerConfig(ctypes.Structure):
-    """Mirror of ``eha_controller_config_t`` (controller.h)."""
+    """Mirror of ``eha_controller_config_t`` (control/controller.h)."""
 
     _fields_ = [
         ("kind", ctypes.c_int), ("n", ctypes.c_int),

@@ -17,7 +17,7 @@ from .model import DiscreteModel, as_model
 __all__ = ["StateFeedback", "design_dsmc", "design_lqr", "surface_from_gain",
            "surface_from_poles", "SWITCHING_MODES"]
 
-#: Switching functions of the runtime (law.h), by name.
+#: Switching functions of the runtime (control/sfb.h), by name.
 SWITCHING_MODES = {"none": 0, "sign": 1, "boundary": 2, "power": 3}
 
 

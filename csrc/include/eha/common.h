@@ -30,6 +30,11 @@ typedef enum {
     EHA_ERR_UNSTABLE = -3  /**< numerical instability detected */
 } eha_status_t;
 
+/** Dead zone of half-width db: 0 inside, u - sign(u) db outside. */
+double eha_deadzone(double u, double db);
+/** Clamp u to [lo, hi]. */
+double eha_clamp(double u, double lo, double hi);
+
 /** Library version, "major.minor.patch". */
 const char *eha_version(void);
 

@@ -1,6 +1,6 @@
 """Nonlinear digital twin of the bench (DESIGN.md section 5).
 
-The physics is C (``csrc/src/twin.c``, equations in ``twin.h``); this package
+The physics is C (``csrc/src/plant/twin.c``, equations in ``twin.h``); this package
 holds its parameters (:mod:`.params`), the plant binding (:mod:`.plant`), the
 small-signal linearisation (:mod:`.linearize`) and the calibration against
 eq. (10) (:mod:`.calibrate`).

@@ -3,7 +3,7 @@
 The file has one table per part of the bench and every key carries its unit
 in its name (``supply_bar``, ``bore_mm``, ``mass_kg`` ...).  :class:`TwinParams`
 holds the values in those file units; :meth:`TwinParams.to_c` converts them to
-the SI struct of ``csrc/include/eha/twin.h``.  The shipped default
+the SI struct of ``csrc/include/eha/plant/twin.h``.  The shipped default
 (``ehatrack/data/twin_default.toml``) is the paper's bench (63/30/300 mm
 cylinder, 80 bar, 5 ms sampling) with the valve dynamics and delay
 calibrated against eq. (10) by ``ehatrack twin calibrate``.
@@ -289,7 +289,7 @@ def load_params(path) -> TwinParams:
 
 _HEADER = """\
 # ehatrack nonlinear twin parameters.  Units are part of every key name;
-# pressures are absolute.  Equations: csrc/include/eha/twin.h.
+# pressures are absolute.  Equations: csrc/include/eha/plant/twin.h.
 """
 
 

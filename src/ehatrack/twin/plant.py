@@ -1,6 +1,6 @@
 """The C twin as a plant the closed-loop runner drives (:class:`TwinPlant`).
 
-All physics is C (``csrc/src/twin.c``); this module only declares the C
+All physics is C (``csrc/src/plant/twin.c``); this module only declares the C
 functions' argument types and moves numbers across.
 """
 from __future__ import annotations

@@ -43,11 +43,11 @@
  * core (F_c/v_eps / m ~ 1e6 1/s) are stiff; an explicit method would need
  * sub-steps of ~1 us near zero velocity, ROS2 stays stable at any step.
  */
-#ifndef EHA_TWIN_H
-#define EHA_TWIN_H
+#ifndef EHA_PLANT_TWIN_H
+#define EHA_PLANT_TWIN_H
 
 #include "eha/common.h"
-#include "eha/plant.h"
+#include "eha/plant/plant.h"
 #include "eha/rng.h"
 
 #ifdef __cplusplus
@@ -138,4 +138,4 @@ size_t eha_sizeof_twin_params(void);
 }
 #endif
 
-#endif /* EHA_TWIN_H */
+#endif /* EHA_PLANT_TWIN_H */

@@ -10,8 +10,8 @@
  * a deadbeat one; both are designed off line.  The applied (saturated)
  * command is handed back with eha_observer_commit().
  */
-#ifndef EHA_OBSERVER_H
-#define EHA_OBSERVER_H
+#ifndef EHA_CONTROL_OBSERVER_H
+#define EHA_CONTROL_OBSERVER_H
 
 #include "eha/common.h"
 
@@ -48,4 +48,4 @@ void eha_observer_commit(eha_observer_t *obs, double u_applied);
 }
 #endif
 
-#endif /* EHA_OBSERVER_H */
+#endif /* EHA_CONTROL_OBSERVER_H */

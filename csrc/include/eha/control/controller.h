@@ -12,14 +12,15 @@
  *
  * r_preview is r(k + P): the reference P samples ahead (P = ff_preview).
  */
-#ifndef EHA_CONTROLLER_H
-#define EHA_CONTROLLER_H
+#ifndef EHA_CONTROL_CONTROLLER_H
+#define EHA_CONTROL_CONTROLLER_H
 
 #include "eha/common.h"
-#include "eha/feedforward.h"
-#include "eha/law.h"
-#include "eha/observer.h"
-#include "eha/safety.h"
+#include "eha/control/feedforward.h"
+#include "eha/control/sfb.h"
+#include "eha/control/pid.h"
+#include "eha/control/observer.h"
+#include "eha/control/safety.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -84,4 +85,4 @@ size_t eha_sizeof_controller(void);
 }
 #endif
 
-#endif /* EHA_CONTROLLER_H */
+#endif /* EHA_CONTROL_CONTROLLER_H */

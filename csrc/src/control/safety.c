@@ -1,6 +1,4 @@
-#include "eha/safety.h"
-
-#include "eha/plant.h"
+#include "eha/control/safety.h"
 
 #include <math.h>
 #include <string.h>

@@ -1,27 +1,18 @@
 /**
- * @file plant.h
- * @brief Plant interface used by the runner, and the discrete linear plant.
- *
- * A plant is sampled: measure() returns the sensor reading y(k) (mm) of the
- * present sample, step(u) holds the command u(k) (V) over one sample and
- * advances to k+1.  Call measure() exactly once per sample.
+ * @file linear.h
+ * @brief The discrete linear plant (eq. 10 or any model) with dead band,
+ *        saturation and a noisy, quantised sensor.
  */
-#ifndef EHA_PLANT_H
-#define EHA_PLANT_H
+#ifndef EHA_PLANT_LINEAR_H
+#define EHA_PLANT_LINEAR_H
 
 #include "eha/common.h"
+#include "eha/plant/plant.h"
 #include "eha/rng.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-typedef struct {
-    void *self;
-    double (*measure)(void *self);      /**< sensor reading, mm */
-    double (*position)(void *self);     /**< true position, mm */
-    void (*step)(void *self, double u); /**< hold u over one sample */
-} eha_plant_t;
 
 /**
  * Discrete linear plant x(k+1) = Phi x + Gamma u_eff, y = Psi x, with
@@ -58,13 +49,8 @@ eha_plant_t eha_plant_linear_interface(eha_plant_linear_t *p);
 /** sizeof(eha_plant_linear_t), for bindings that allocate instances. */
 size_t eha_sizeof_plant_linear(void);
 
-/** Dead zone of half-width db: 0 inside, u - sign(u) db outside. */
-double eha_deadzone(double u, double db);
-/** Clamp u to [lo, hi]. */
-double eha_clamp(double u, double lo, double hi);
-
 #ifdef __cplusplus
 }
 #endif
 
-#endif /* EHA_PLANT_H */
+#endif /* EHA_PLANT_LINEAR_H */

@@ -3,8 +3,8 @@
 #include <math.h>
 #include <string.h>
 
-#include "eha/twin.h"
-#include "internal.h"
+#include "eha/plant/twin.h"
+#include "common/internal.h"
 
 #define N EHA_TWIN_NSTATE
 /* state indices */

@@ -1,8 +1,8 @@
-#include "eha/observer.h"
+#include "eha/control/observer.h"
 
 #include <string.h>
 
-#include "internal.h"
+#include "common/internal.h"
 
 eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi,
                                const double *gamma, const double *psi,

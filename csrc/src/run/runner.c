@@ -1,4 +1,4 @@
-#include "eha/runner.h"
+#include "eha/run/runner.h"
 
 #include <math.h>
 

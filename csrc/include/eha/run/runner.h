@@ -6,11 +6,11 @@
  * step(u).  The reference beyond the end is held at its last value.
  * Controller and plant are used as they are (reset them first).
  */
-#ifndef EHA_RUNNER_H
-#define EHA_RUNNER_H
+#ifndef EHA_RUN_RUNNER_H
+#define EHA_RUN_RUNNER_H
 
-#include "eha/controller.h"
-#include "eha/plant.h"
+#include "eha/control/controller.h"
+#include "eha/plant/plant.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -34,4 +34,4 @@ eha_status_t eha_run(eha_controller_t *ctl, const eha_plant_t *plant,
 }
 #endif
 
-#endif /* EHA_RUNNER_H */
+#endif /* EHA_RUN_RUNNER_H */

@@ -1,8 +1,8 @@
-#include "eha/controller.h"
+#include "eha/control/controller.h"
 
 #include <string.h>
 
-#include "internal.h"
+#include "common/internal.h"
 
 eha_status_t eha_controller_init(eha_controller_t *ctl,
                                  const eha_controller_config_t *cfg)

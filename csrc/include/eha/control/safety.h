@@ -6,8 +6,8 @@
  * (0 disables the rate limit).  If the measured position leaves
  * [y_min, y_max] the block latches a fault and commands u_fault until reset.
  */
-#ifndef EHA_SAFETY_H
-#define EHA_SAFETY_H
+#ifndef EHA_CONTROL_SAFETY_H
+#define EHA_CONTROL_SAFETY_H
 
 #include "eha/common.h"
 
@@ -35,4 +35,4 @@ double eha_safety_step(eha_safety_t *sf, double u_raw, double y);
 }
 #endif
 
-#endif /* EHA_SAFETY_H */
+#endif /* EHA_CONTROL_SAFETY_H */

@@ -1,6 +1,6 @@
 /**
- * @file law.h
- * @brief Feedback laws: state feedback with sliding-mode switching, and PID.
+ * @file sfb.h
+ * @brief State feedback with sliding-mode switching (DSMC, LQR).
  *
  * State feedback in the 2-DOF structure (DSMC eq. 19, LQR with K_sw = 0):
  *   x_d(k+1) = Phi_cl x_d(k) + Gamma v(k)       nominal desired state
@@ -10,16 +10,9 @@
  * power-rate law |s|^alpha sign(s) (0 < alpha < 1), which shrinks the
  * switching as s approaches zero.
  * On the nominal plant with xhat = x_d the feedback part is exactly zero.
- *
- * PID, positional form with a filtered derivative and clamping anti-windup:
- *   d(k) = alpha d(k-1) + (1 - alpha) (e(k) - e(k-1))
- *   u(k) = Kp e(k) + Ki sum_{j<=k} e(j) + Kd d(k)
- * Ki and Kd are per-sample gains (Ki = Kp Ts / Ti, Kd = Kp Td / Ts).
- * The integral is frozen while the output is saturated in the direction
- * the error pushes it.
  */
-#ifndef EHA_LAW_H
-#define EHA_LAW_H
+#ifndef EHA_CONTROL_SFB_H
+#define EHA_CONTROL_SFB_H
 
 #include "eha/common.h"
 
@@ -58,25 +51,8 @@ void eha_sfb_reset(eha_sfb_t *law, const double *xd0);
 /** u(k) from xhat(k) and v(k); advances x_d. */
 double eha_sfb_step(eha_sfb_t *law, const double *xhat, double v);
 
-typedef struct {
-    double kp, ki, kd;      /**< gains, V/mm, V/(mm sample), V sample/mm */
-    double alpha;           /**< derivative filter pole in [0, 1) */
-    double u_min, u_max;    /**< limits used by the anti-windup, V */
-    double integ;           /**< sum of e, mm sample */
-    double e_prev, d;       /**< previous error, filtered difference */
-} eha_pid_t;
-
-eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd,
-                          double alpha, double u_min, double u_max);
-
-/** Integral to integ0 and previous error to e0. */
-void eha_pid_reset(eha_pid_t *pid, double integ0, double e0);
-
-/** u(k) from e(k) = r(k) - y(k). */
-double eha_pid_step(eha_pid_t *pid, double e);
-
 #ifdef __cplusplus
 }
 #endif
 
-#endif /* EHA_LAW_H */
+#endif /* EHA_CONTROL_SFB_H */

@@ -1,24 +1,8 @@
 #include <math.h>
 #include <string.h>
 
-#include "eha/plant.h"
-#include "internal.h"
-
-/* Both written as selects so that gcc/clang emit min/max instructions: a
- * command chattering around zero must not cost branch mispredictions. */
-double eha_clamp(double u, double lo, double hi)
-{
-    const double a = u < hi ? u : hi;
-    return a > lo ? a : lo;
-}
-
-double eha_deadzone(double u, double db)
-{
-    const double above = u - db, below = u + db;
-    const double a = above > 0.0 ? above : 0.0;
-    const double b = below < 0.0 ? below : 0.0;
-    return a + b; /* at most one is non-zero for db >= 0 */
-}
+#include "eha/plant/linear.h"
+#include "common/internal.h"
 
 eha_status_t eha_plant_linear_init(eha_plant_linear_t *p, int n,
                                    const double *phi, const double *gamma,

@@ -1,9 +1,9 @@
-#include "eha/feedforward.h"
+#include "eha/control/feedforward.h"
 
 #include <math.h>
 #include <string.h>
 
-#include "internal.h"
+#include "common/internal.h"
 
 eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na,
                          const double *a, int preview)

@@ -10,8 +10,8 @@
  * sample, is available to the feedback law.  P = 0 with b = a = {1} is a
  * pass-through (no feedforward).
  */
-#ifndef EHA_FEEDFORWARD_H
-#define EHA_FEEDFORWARD_H
+#ifndef EHA_CONTROL_FEEDFORWARD_H
+#define EHA_CONTROL_FEEDFORWARD_H
 
 #include "eha/common.h"
 
@@ -48,4 +48,4 @@ double eha_ff_step(eha_ff_t *ff, double r_ahead, double *r_now);
 }
 #endif
 
-#endif /* EHA_FEEDFORWARD_H */
+#endif /* EHA_CONTROL_FEEDFORWARD_H */

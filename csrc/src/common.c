@@ -1,3 +1,0 @@
-#include "eha/common.h"
-
-const char *eha_version(void) { return "0.1.0"; }
