@@ -39,4 +39,4 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf build $(VENV) $(OUT) src/ehatrack/_eharuntime*.so
+	rm -rf build $(VENV) $(OUT) src/ehatrack/runtime/_eharuntime*.so

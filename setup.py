@@ -1,6 +1,6 @@
 """Builds the C runtime (csrc/) into a shared library the package loads with ctypes.
 
-The library has no Python API of its own; ``ehatrack.runtime`` binds its C
+The library has no Python API of its own; ``ehatrack.runtime.binding`` binds its C
 functions.  Sources are the same files CMake builds for embedded targets.
 """
 from pathlib import Path
@@ -22,7 +22,7 @@ class BuildRuntime(build_ext):
 setup(
     ext_modules=[
         Extension(
-            "ehatrack._eharuntime",
+            "ehatrack.runtime._eharuntime",
             sources=SOURCES,
             include_dirs=["csrc/include", "csrc/src"],
             extra_compile_args=["-std=c99", "-O2", "-flto", "-fno-semantic-interposition", "-Wall", "-Wextra", "-Werror"],

@@ -11,13 +11,13 @@ import time
 import control
 import numpy as np
 
-from ehatrack import runtime
-from ehatrack.controller import Controller
-from ehatrack.designs import paper_designs
-from ehatrack.model import paper_model
-from ehatrack.plants import LinearPlant
-from ehatrack.reproduce import reproduce
-from ehatrack.trajectory import paper_trajectory
+from ehatrack.runtime import binding
+from ehatrack.runtime.controller import Controller
+from ehatrack.design.api import paper_designs
+from ehatrack.model.discrete import paper_model
+from ehatrack.runtime.linear_plant import LinearPlant
+from ehatrack.study.reproduce import reproduce
+from ehatrack.experiment.trajectory import paper_trajectory
 
 
 def c_loop(spec, model, ref, repeats=20):
@@ -29,7 +29,7 @@ def c_loop(spec, model, ref, repeats=20):
         plant.reset(0.0)
         ctl.reset(0.0, ref[0])
         t0 = time.perf_counter()
-        log = runtime.run_loop(ctl.handle, plant, ref)
+        log = binding.run_loop(ctl.handle, plant, ref)
         best = min(best, time.perf_counter() - t0)
     return best, log
 

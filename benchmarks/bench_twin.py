@@ -18,9 +18,9 @@ import time
 import control
 import numpy as np
 
-from ehatrack.designs import paper_designs
-from ehatrack.simulate import simulate
-from ehatrack.trajectory import paper_trajectory
+from ehatrack.design.api import paper_designs
+from ehatrack.runtime.simulate import simulate
+from ehatrack.experiment.trajectory import paper_trajectory
 from ehatrack.twin import TwinPlant, default_params
 
 WINDOW_S = 0.5

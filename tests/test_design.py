@@ -5,11 +5,11 @@ import pytest
 import scipy.linalg
 
 from ehatrack import EhatrackError, paper_model
-from ehatrack import paper as P
-from ehatrack.observer import design_deadbeat, design_kalman
-from ehatrack.pid import PAPER_PID, PIDGains, ultimate_gain, ziegler_nichols
-from ehatrack.statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
-from ehatrack.zpetc import design_inverse, design_zpetc
+from ehatrack.model import paper as P
+from ehatrack.design.observer import design_deadbeat, design_kalman
+from ehatrack.design.pid import PAPER_PID, PIDGains, ultimate_gain, ziegler_nichols
+from ehatrack.design.statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
+from ehatrack.design.feedforward import design_inverse, design_zpetc
 
 M = paper_model()
 
@@ -146,7 +146,7 @@ def test_paper_pid_is_stable_on_eq10():
 
 
 def test_zmetc_is_all_pass_and_npz_ignore_has_unit_dc_gain():
-    from ehatrack.zpetc import design_feedforward
+    from ehatrack.design.feedforward import design_feedforward
     loop = _zpetc_loop()
     w = np.linspace(0.01, np.pi / M.ts * 0.999, 300)
     T = loop.tf()(np.exp(1j * w * M.ts))
@@ -163,8 +163,8 @@ def test_zmetc_is_all_pass_and_npz_ignore_has_unit_dc_gain():
 
 
 def test_power_rate_reaching_law_holds_after_the_deadbeat_observer_settles():
-    from ehatrack.controller import Controller
-    from ehatrack.designs import DesignParams, design_all
+    from ehatrack.runtime.controller import Controller
+    from ehatrack.design.api import DesignParams, design_all
     spec = design_all(M, DesignParams(switching="power", exponent=0.5, observer="deadbeat",
                                       dsmc_surface="table"))["DSMC"]
     assert spec.switching == "power" and spec.boundary == 0.5

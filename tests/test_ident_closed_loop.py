@@ -2,10 +2,11 @@
 import numpy as np
 import pytest
 
-from ehatrack.ident import identify_closed_loop, run_closed_loop_experiment
-from ehatrack.ident.experiment import closed_loop_simulation, reference_signal
-from ehatrack.model import paper_model
-from ehatrack.plants import LinearPlant
+from ehatrack.ident import identify_closed_loop
+from ehatrack.study.ident_experiment import run_closed_loop_experiment
+from ehatrack.ident.closed_loop import closed_loop_simulation, reference_signal
+from ehatrack.model.discrete import paper_model
+from ehatrack.runtime.linear_plant import LinearPlant
 
 
 @pytest.fixture(scope="module")
@@ -82,10 +83,10 @@ def test_bad_experiment_settings():
 
 def test_round_trip_identify_design_simulate(experiment, tmp_path):
     """The identified model, through a model file, gives designs that track on the true plant."""
-    from ehatrack.designs import design_all
+    from ehatrack.design.api import design_all
     from ehatrack.ident import load_model, save_model
-    from ehatrack.simulate import simulate
-    from ehatrack.trajectory import point_to_point
+    from ehatrack.runtime.simulate import simulate
+    from ehatrack.experiment.trajectory import point_to_point
 
     res, _ = identify_closed_loop(experiment, (3, 3, 1), "armax")
     model = load_model(save_model(res, tmp_path / "model.toml"))

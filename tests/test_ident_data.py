@@ -4,8 +4,16 @@ import pytest
 from scipy.io import savemat
 
 from ehatrack.errors import EhatrackError
-from ehatrack.ident import (check_excitation, detrend, excitation_order, from_arrays, load_data,
-                            multisine, prbs, split)
+from ehatrack.ident import (
+    check_excitation,
+    detrend,
+    excitation_order,
+    from_arrays,
+    load_data,
+    multisine,
+    prbs,
+    split,
+)
 
 
 def _csv(tmp_path, text, name="d.csv"):

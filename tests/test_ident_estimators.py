@@ -5,7 +5,7 @@ from scipy.signal import lfilter
 
 from ehatrack.errors import EhatrackError
 from ehatrack.ident import armax, arx, from_arrays, identify, oe, prbs
-from ehatrack.model import DiscreteModel
+from ehatrack.model.discrete import DiscreteModel
 
 A = np.array([1.0, -1.5, 0.7, -0.1])          # poles 0.73, 0.43, 0.34 (stable)
 B = np.array([1.0, 0.5, 0.2])                 # nk = 1

@@ -7,7 +7,7 @@ from scipy.signal import lfilter
 
 from ehatrack.errors import EhatrackError
 from ehatrack.ident import arx, from_arrays, load_model, save_model, select_orders
-from ehatrack.model import paper_model
+from ehatrack.model.discrete import paper_model
 
 
 @pytest.mark.parametrize("ext", ["toml", "json"])

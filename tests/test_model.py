@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ehatrack import DiscreteModel, EhatrackError, as_model, paper_model
-from ehatrack.physical import LinearisedEHA, continuous_tf, discretize
+from ehatrack.model.physical import LinearisedEHA, continuous_tf, discretize
 
 
 def test_paper_model_zeros_and_poles_match_design_facts():

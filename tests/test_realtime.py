@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from ehatrack.cli import main
-from ehatrack.designs import design_all
+from ehatrack.design.api import design_all
 from ehatrack.errors import EhatrackError
-from ehatrack.hil import PlantServer
-from ehatrack.plants import LinearPlant
-from ehatrack.model import paper_model
-from ehatrack.realtime import LocalPlantIO, UdpPlantIO, run_realtime
-from ehatrack.simulate import simulate
-from ehatrack.spec import save_spec
-from ehatrack.trajectory import point_to_point
+from ehatrack.realtime.hil import PlantServer
+from ehatrack.runtime.linear_plant import LinearPlant
+from ehatrack.model.discrete import paper_model
+from ehatrack.realtime.loop import LocalPlantIO, UdpPlantIO, run_realtime
+from ehatrack.runtime.simulate import simulate
+from ehatrack.spec.files import save_spec
+from ehatrack.experiment.trajectory import point_to_point
 from ehatrack.twin import TwinPlant
 
 SPECS = design_all()

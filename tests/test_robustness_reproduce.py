@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from ehatrack.cli import main
-from ehatrack.designs import design_all
+from ehatrack.design.api import design_all
 from ehatrack.errors import EhatrackError
-from ehatrack.plant_config import DEFAULT_PLANT, PlantConfig
-from ehatrack.robustness import Variation, robustness_study
-from ehatrack.trajectory import point_to_point
+from ehatrack.experiment.plant_config import DEFAULT_PLANT, PlantConfig
+from ehatrack.study.robustness import Variation, robustness_study
+from ehatrack.experiment.trajectory import point_to_point
 
 
 def test_reproduce_defaults_to_the_twin_and_says_so(tmp_path, capsys):
@@ -53,7 +53,7 @@ def test_robustness_cli_full(tmp_path, capsys):
 
 
 def test_variants_small_grid_and_cli(tmp_path, capsys):
-    from ehatrack.variants import compare_variants
+    from ehatrack.study.variants import compare_variants
     traj = point_to_point([60.0, 80.0], start=60.0, duration=8.0, transition=1.0, ts=0.005)
     grid = {"feedforward": ("zpetc", "zmetc"), "switching": (("boundary", 2.0),), "disturbance_noise": (0.01,)}
     res = compare_variants(traj, PlantConfig(kind="linear"), grid=grid, progress=False)

@@ -10,14 +10,14 @@ import pytest
 import scipy.signal
 
 from ehatrack import EhatrackError, paper_model
-from ehatrack import paper as P
-from ehatrack.controller import Controller
-from ehatrack.designs import DesignParams, design_all, pid_spec
-from ehatrack.pid import PIDGains
-from ehatrack.plants import LinearPlant
-from ehatrack.simulate import simulate
-from ehatrack.statefeedback import design_lqr
-from ehatrack.trajectory import point_to_point
+from ehatrack.model import paper as P
+from ehatrack.runtime.controller import Controller
+from ehatrack.design.api import DesignParams, design_all, pid_spec
+from ehatrack.design.pid import PIDGains
+from ehatrack.runtime.linear_plant import LinearPlant
+from ehatrack.runtime.simulate import simulate
+from ehatrack.design.statefeedback import design_lqr
+from ehatrack.experiment.trajectory import point_to_point
 
 M = paper_model()
 TS = M.ts
@@ -150,7 +150,7 @@ def test_bad_run_inputs():
     with pytest.raises(EhatrackError, match="empty"):
         simulate(spec, LinearPlant(M), np.array([]))
     with pytest.raises(EhatrackError, match="Ts"):
-        from ehatrack.model import DiscreteModel
+        from ehatrack.model.discrete import DiscreteModel
         simulate(spec, LinearPlant(DiscreteModel(M.num, M.den, 0.01)), np.zeros(5))
     with pytest.raises(EhatrackError, match="seed"):
         LinearPlant(M, seed=-1)
@@ -160,7 +160,7 @@ def test_diverging_loop_is_reported():
     # a destabilising PID on a plant without saturation limits diverges to inf
     spec = pid_spec(PIDGains(-30.0, 0.0, 0.0), M)
     big = LinearPlant(M, u_limits=(-1e300, 1e300))
-    from ehatrack.spec import Limits
+    from ehatrack.spec.controller_spec import Limits
     spec = spec.with_limits(Limits(-1e300, 1e300))
     with pytest.raises(EhatrackError, match="diverged"):
         simulate(spec, big, np.full(200000, 10.0), y0=0.0)
@@ -174,7 +174,7 @@ def test_disturbance_observer_keeps_the_identity_and_removes_offset():
     assert np.max(np.abs(res.u - _openloop_zpetc(r))) < 1e-8
     # a plant that is a pure integrator where eq. (10) has its pole at 1.0018: plain
     # state feedback leaves an error growing with position, the estimate removes it
-    from ehatrack.model import DiscreteModel
+    from ehatrack.model.discrete import DiscreteModel
     poles = np.roots(M.den)
     den = np.real(np.poly([1.0 if abs(p - 1.0018) < 1e-3 else p for p in poles]))
     integrating = DiscreteModel(M.num, den, TS)

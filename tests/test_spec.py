@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from ehatrack import EhatrackError
-from ehatrack.cheader import spec_to_c_header
-from ehatrack.controller import Controller
-from ehatrack.designs import design_all
-from ehatrack.spec import ControllerSpec, Limits, load_spec, save_spec
+from ehatrack.spec.cheader import spec_to_c_header
+from ehatrack.runtime.controller import Controller
+from ehatrack.design.api import design_all
+from ehatrack.spec.controller_spec import ControllerSpec, Limits
+from ehatrack.spec.files import load_spec, save_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = design_all()
@@ -86,7 +87,7 @@ def test_spec_arrays_are_copies():
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 @pytest.mark.parametrize("dob", [False, True])
 def test_c_header_compiles_and_runs_like_the_binding(tmp_path, dob):
-    from ehatrack.designs import DesignParams
+    from ehatrack.design.api import DesignParams
     spec = design_all(None, DesignParams(disturbance_noise=0.01))["DSMC"] if dob else SPECS["DSMC"]
     assert spec.disturbance == dob
     (tmp_path / "dsmc_config.h").write_text(spec_to_c_header(spec))

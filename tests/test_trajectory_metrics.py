@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from ehatrack import EhatrackError
-from ehatrack.metrics import rmse, steady_state_errors
-from ehatrack.trajectory import PAPER_POINTS, from_csv, paper_trajectory, point_to_point
+from ehatrack.experiment.metrics import rmse, steady_state_errors
+from ehatrack.experiment.trajectory import PAPER_POINTS, from_csv, paper_trajectory, point_to_point
 
 
 def test_paper_trajectory_shape():

@@ -9,7 +9,7 @@ import pytest
 
 from ehatrack.twin import TwinPlant, default_params
 from ehatrack.twin.calibrate import compare
-from ehatrack.trajectory import paper_trajectory
+from ehatrack.experiment.trajectory import paper_trajectory
 
 
 def _hydraulic_eigs(params, y_mm):

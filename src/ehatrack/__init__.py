@@ -1,7 +1,24 @@
-"""ehatrack: 2-DOF robust position control of non-minimum-phase electro-hydraulic actuators."""
-from .errors import EhatrackError
-from .model import DiscreteModel, as_model, paper_model
+"""ehatrack: 2-DOF robust position control of non-minimum-phase electro-hydraulic actuators.
+
+The package follows the product's flow, one subpackage per stage (see
+ARCHITECTURE.md)::
+
+    ident -> model -> design -> spec -> runtime (C) -> twin / realtime -> experiment -> study
+
+Importing ``ehatrack`` is cheap: the names below load their module on first use.
+"""
+from ehatrack.errors import EhatrackError
 
 __version__ = "0.1.0"
 
 __all__ = ["EhatrackError", "DiscreteModel", "as_model", "paper_model", "__version__"]
+
+_LAZY = {"DiscreteModel": "ehatrack.model.discrete", "as_model": "ehatrack.model.discrete",
+         "paper_model": "ehatrack.model.discrete"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'ehatrack' has no attribute {name!r}")

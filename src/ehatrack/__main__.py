@@ -1,6 +1,6 @@
 """``python -m ehatrack``: the command line."""
 import sys
 
-from .cli import main
+from ehatrack.cli import main
 
 sys.exit(main())

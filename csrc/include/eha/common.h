@@ -38,6 +38,11 @@ double eha_clamp(double u, double lo, double hi);
 /** Library version, "major.minor.patch". */
 const char *eha_version(void);
 
+/** The size limits above, for bindings that check they agree. */
+int eha_max_order(void);
+int eha_max_ff_coefs(void);
+int eha_max_preview(void);
+
 #ifdef __cplusplus
 }
 #endif

@@ -17,3 +17,7 @@ double eha_deadzone(double u, double db)
     const double b = below < 0.0 ? below : 0.0;
     return a + b; /* at most one is non-zero for db >= 0 */
 }
+
+int eha_max_order(void) { return EHA_MAX_ORDER; }
+int eha_max_ff_coefs(void) { return EHA_MAX_FF_COEFS; }
+int eha_max_preview(void) { return EHA_MAX_PREVIEW; }

@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from ..errors import EhatrackError
+from ehatrack.errors import EhatrackError
 
 #: Sub-command modules, in the order ``--help`` lists them.
 _COMMANDS = ("reproduce", "design", "export", "robustness", "variants", "realtime", "twin", "identify")
@@ -22,7 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ehatrack",
         description="Two-degree-of-freedom robust position control of electro-hydraulic actuators.")
-    from .. import __version__
+    from ehatrack import __version__
     parser.add_argument("--version", action="version", version=f"ehatrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:

@@ -1,6 +1,6 @@
 """``python -m ehatrack.cli``."""
 import sys
 
-from . import main
+from ehatrack.cli import main
 
 sys.exit(main())

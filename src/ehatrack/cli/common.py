@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import math
 
-from ..errors import EhatrackError
-from ..jsonutil import dumps  # noqa: F401  (sub-commands print JSON through it)
+from ehatrack.errors import EhatrackError
+from ehatrack.jsonutil import dumps  # noqa: F401  (sub-commands print JSON through it)
 
 __all__ = ["parse_floats", "dumps"]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import parse_floats
+from ehatrack.cli.common import parse_floats
 
 
 def register(sub) -> None:
@@ -60,9 +60,9 @@ def register(sub) -> None:
 
 
 def _model(args):
-    from ..config import load_model_file
-    from ..errors import EhatrackError
-    from ..model import paper_model
+    from ehatrack.experiment.config import load_model_file
+    from ehatrack.errors import EhatrackError
+    from ehatrack.model.discrete import paper_model
 
     model = load_model_file(args.model) if args.model else paper_model()
     if args.ts is not None and abs(args.ts - model.ts) > 1e-12:
@@ -74,12 +74,13 @@ def _model(args):
 def run(args) -> int:
     import numpy as np
 
-    from ..designs import DesignParams, design_observer, pid_spec, state_feedback_spec
-    from ..errors import EhatrackError
-    from ..pid import PAPER_PID, PIDGains, ziegler_nichols
-    from ..spec import Limits, save_spec
-    from ..statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
-    from ..zpetc import design_feedforward
+    from ehatrack.design.api import DesignParams, design_observer, pid_spec, state_feedback_spec
+    from ehatrack.errors import EhatrackError
+    from ehatrack.design.pid import PAPER_PID, PIDGains, ziegler_nichols
+    from ehatrack.spec.controller_spec import Limits
+    from ehatrack.spec.files import save_spec
+    from ehatrack.design.statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
+    from ehatrack.design.feedforward import design_feedforward
 
     model = _model(args)
     if not (args.u_limit > 0 and np.isfinite(args.u_limit)):
@@ -132,6 +133,6 @@ def run(args) -> int:
         save_spec(spec, args.output)
         print(f"wrote {args.output}", file=sys.stderr)
     else:
-        from .common import dumps
+        from ehatrack.cli.common import dumps
         print(dumps(spec.to_dict()))
     return 0

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import EhatrackError
+from ehatrack.errors import EhatrackError
 
 
 def register(sub) -> None:
@@ -17,8 +17,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..cheader import spec_to_c_header
-    from ..spec import load_spec, save_spec
+    from ehatrack.spec.cheader import spec_to_c_header
+    from ehatrack.spec.files import load_spec, save_spec
 
     spec = load_spec(args.spec)
     if args.symbol is not None and not args.symbol.isidentifier():

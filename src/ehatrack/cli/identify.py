@@ -13,8 +13,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import EhatrackError
-from .common import dumps
+from ehatrack.errors import EhatrackError
+from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
@@ -60,9 +60,9 @@ def register(sub) -> None:
 
 
 def _twin_experiment(args):
-    from ..ident.experiment import run_closed_loop_experiment
+    from ehatrack.study.ident_experiment import run_closed_loop_experiment
     try:
-        from ..twin import TwinPlant, default_params, load_params
+        from ehatrack.twin import TwinPlant, default_params, load_params
     except ImportError as exc:
         raise EhatrackError(f"the digital twin is not available ({exc})") from None
     params = load_params(args.params) if args.params else default_params()
@@ -73,14 +73,14 @@ def _twin_experiment(args):
 
 
 def run(args) -> int:
-    from ..ident.data import detrend, load_data, split
-    from ..ident.estimate import identify
-    from ..ident.experiment import identify_closed_loop
-    from ..ident.orders import parse_orders
-    from ..ident.quality import evaluate
-    from ..ident.report import result_document, write_report
-    from ..ident.selection import select_orders
-    from ..model import paper_model
+    from ehatrack.ident.data import detrend, load_data, split
+    from ehatrack.ident.estimate import identify
+    from ehatrack.ident.closed_loop import identify_closed_loop
+    from ehatrack.ident.orders import parse_orders
+    from ehatrack.ident.quality import evaluate
+    from ehatrack.ident.report import result_document, write_report
+    from ehatrack.ident.selection import select_orders
+    from ehatrack.model.discrete import paper_model
 
     if args.from_twin == (args.data is not None):
         raise EhatrackError("give either a data file or --from-twin (one of them)")

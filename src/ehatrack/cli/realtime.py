@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import dumps
+from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
@@ -36,9 +36,9 @@ def register(sub) -> None:
 
 
 def run_hil(args) -> int:
-    from ..errors import EhatrackError
-    from ..hil import PlantServer
-    from ..plant_config import PlantConfig, build_plant
+    from ehatrack.errors import EhatrackError
+    from ehatrack.realtime.hil import PlantServer
+    from ehatrack.experiment.plant_config import PlantConfig, build_plant
 
     if args.seed < 0:
         raise EhatrackError("--seed must be a non-negative integer")
@@ -64,14 +64,14 @@ def run_hil(args) -> int:
 def run_realtime_cmd(args) -> int:
     import numpy as np
 
-    from ..config import load_config
-    from ..errors import EhatrackError
-    from ..metrics import tracking_metrics
-    from ..plant_config import PlantConfig, build_plant
-    from ..realtime import LocalPlantIO, UdpPlantIO, run_realtime
-    from ..simulate import SimulationResult
-    from ..spec import load_spec
-    from ..trajectory import paper_trajectory
+    from ehatrack.experiment.config import load_config
+    from ehatrack.errors import EhatrackError
+    from ehatrack.experiment.metrics import tracking_metrics
+    from ehatrack.experiment.plant_config import PlantConfig, build_plant
+    from ehatrack.realtime.loop import LocalPlantIO, UdpPlantIO, run_realtime
+    from ehatrack.runtime.simulate import SimulationResult
+    from ehatrack.spec.files import load_spec
+    from ehatrack.experiment.trajectory import paper_trajectory
 
     spec = load_spec(args.spec)
     traj = load_config(args.config).trajectory if args.config else paper_trajectory(spec.ts)

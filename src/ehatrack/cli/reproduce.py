@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import dumps
+from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
@@ -26,11 +26,11 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
-    from ..config import ExperimentConfig, config_from_dict, load_config, load_model_file
-    from ..errors import EhatrackError
-    from ..reproduce import reproduce
-    from ..report import format_tables, write_figures, write_report
-    from ..trajectory import paper_trajectory
+    from ehatrack.experiment.config import ExperimentConfig, config_from_dict, load_config, load_model_file
+    from ehatrack.errors import EhatrackError
+    from ehatrack.study.reproduce import reproduce
+    from ehatrack.study.report import format_tables, write_figures, write_report
+    from ehatrack.experiment.trajectory import paper_trajectory
 
     cfg: ExperimentConfig = load_config(args.config, args.plant) if args.config else \
         config_from_dict({}, plant_kind=args.plant)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import dumps
+from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
@@ -24,10 +24,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
-    from ..config import config_from_dict, load_config, load_model_file
-    from ..designs import design_all
-    from ..robustness import robustness_study, write_robustness
-    from ..trajectory import paper_trajectory
+    from ehatrack.experiment.config import config_from_dict, load_config, load_model_file
+    from ehatrack.design.api import design_all
+    from ehatrack.study.robustness import robustness_study, write_robustness
+    from ehatrack.experiment.trajectory import paper_trajectory
 
     cfg = load_config(args.config, "twin") if args.config else config_from_dict({}, plant_kind="twin")
     if args.model:
@@ -35,7 +35,7 @@ def run(args) -> int:
         cfg = replace(cfg, model=model, trajectory=cfg.trajectory if args.config else paper_trajectory(model.ts))
     specs = cfg.specs
     if not specs:
-        from ..reproduce import extension_designs
+        from ehatrack.study.reproduce import extension_designs
         specs = {**design_all(cfg.model, cfg.params), **extension_designs(cfg.model, cfg.params)}
     result = robustness_study(specs, cfg.trajectory, cfg.plant, progress=not args.quiet)
     out = args.out if args.out is not None else (None if args.json else Path("out"))

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import dumps
+from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
@@ -30,7 +30,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..twin import default_params, load_params
+    from ehatrack.twin import default_params, load_params
     params = load_params(args.params) if args.params else default_params()
     if args.twin_command == "check":
         return _check(params, args)
@@ -54,9 +54,9 @@ def _check(params, args) -> int:
 
 
 def _calibrate(params, args) -> int:
-    from ..twin.calibrate import calibrate, compare
-    from ..twin.params import save_params
-    from ..twin.report import bode_figure
+    from ehatrack.twin.calibrate import calibrate, compare
+    from ehatrack.twin.params import save_params
+    from ehatrack.twin.report import bode_figure
 
     result = compare(params) if args.no_fit else calibrate(params)
     out = Path(args.out)

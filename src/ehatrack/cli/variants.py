@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import dumps
+from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
@@ -24,10 +24,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
-    from ..config import config_from_dict, load_config
-    from ..errors import EhatrackError
-    from ..trajectory import paper_trajectory
-    from ..variants import compare_variants, write_variants
+    from ehatrack.experiment.config import config_from_dict, load_config
+    from ehatrack.errors import EhatrackError
+    from ehatrack.experiment.trajectory import paper_trajectory
+    from ehatrack.study.variants import compare_variants, write_variants
 
     cfg = load_config(args.config, args.plant) if args.config else config_from_dict({}, plant_kind=args.plant)
     traj = cfg.trajectory

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import EhatrackError
-from .data import IOData
-from .excitation import check_excitation
-from .orders import check_samples, make_orders
-from .quality import evaluate
-from .result import IdentResult
+from ehatrack.errors import EhatrackError
+from ehatrack.ident.data import IOData
+from ehatrack.ident.excitation import check_excitation
+from ehatrack.ident.orders import check_samples, make_orders
+from ehatrack.ident.quality import evaluate
+from ehatrack.ident.result import IdentResult
 
 __all__ = ["arx", "arx_regression", "arx_solve"]
 

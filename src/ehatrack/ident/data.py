@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import EhatrackError
+from ehatrack.errors import EhatrackError
 
 __all__ = ["IOData", "from_arrays", "load_csv", "load_mat", "load_data", "detrend",
            "split", "check_sample_time"]

@@ -1,11 +1,11 @@
 """One entry point for every estimator: :func:`identify`."""
 from __future__ import annotations
 
-from .arx import arx
-from .data import IOData
-from .orders import make_orders, parse_orders
-from .pem import armax, oe
-from .result import IdentResult
+from ehatrack.ident.arx import arx
+from ehatrack.ident.data import IOData
+from ehatrack.ident.orders import make_orders, parse_orders
+from ehatrack.ident.pem import armax, oe
+from ehatrack.ident.result import IdentResult
 
 __all__ = ["identify"]
 

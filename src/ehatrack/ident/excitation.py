@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import max_len_seq
 
-from ..errors import EhatrackError
+from ehatrack.errors import EhatrackError
 
 __all__ = ["prbs", "multisine", "excitation_order", "check_excitation"]
 

@@ -4,7 +4,7 @@ The file describes ``y(k) = q^-nk B(q^-1)/A(q^-1) u(k)`` with
 ``B = b[0] + b[1] q^-1 + ...`` and ``A = 1 + a[1] q^-1 + ...`` (``a[0] = 1``),
 sample time ``ts`` in s.  Layout (TOML shown; JSON has the same keys)::
 
-    format = "ehatrack.model"
+    format = "ehatrack.model.discrete"
     version = 1
 
     [model]
@@ -31,13 +31,13 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from ..errors import EhatrackError
-from ..model import DiscreteModel, as_model
+from ehatrack.errors import EhatrackError
+from ehatrack.model.discrete import DiscreteModel, as_model
 
 __all__ = ["save_model", "load_model", "model_to_zinv", "FORMAT"]
 
 #: Value of the ``format`` key.
-FORMAT = "ehatrack.model"
+FORMAT = "ehatrack.model.discrete"
 
 
 def model_to_zinv(model) -> dict:

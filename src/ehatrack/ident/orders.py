@@ -8,7 +8,7 @@ proper as the design code requires.
 """
 from __future__ import annotations
 
-from ..errors import EhatrackError
+from ehatrack.errors import EhatrackError
 
 __all__ = ["METHODS", "make_orders", "parse_orders", "n_params", "check_samples"]
 

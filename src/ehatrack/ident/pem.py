@@ -31,15 +31,23 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
-from ..errors import EhatrackError
-from ._poly import (bfull, is_stable, max_root, noise_residuals, oe_residuals, project_out,
-                    shifted, stabilise)
-from .arx import arx_regression, arx_solve
-from .data import IOData
-from .excitation import check_excitation
-from .orders import check_samples, make_orders
-from .quality import evaluate
-from .result import IdentResult
+from ehatrack.errors import EhatrackError
+from ehatrack.ident._poly import (
+    bfull,
+    is_stable,
+    max_root,
+    noise_residuals,
+    oe_residuals,
+    project_out,
+    shifted,
+    stabilise,
+)
+from ehatrack.ident.arx import arx_regression, arx_solve
+from ehatrack.ident.data import IOData
+from ehatrack.ident.excitation import check_excitation
+from ehatrack.ident.orders import check_samples, make_orders
+from ehatrack.ident.quality import evaluate
+from ehatrack.ident.result import IdentResult
 
 __all__ = ["oe", "armax", "levenberg_marquardt"]
 

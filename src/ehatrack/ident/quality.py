@@ -20,8 +20,8 @@ from scipy.linalg import toeplitz
 from scipy.signal import lfilter
 from scipy.stats import chi2, norm
 
-from ..errors import EhatrackError
-from ._poly import bfull, noise_residuals, oe_residuals
+from ehatrack.errors import EhatrackError
+from ehatrack.ident._poly import bfull, noise_residuals, oe_residuals
 
 __all__ = ["fit_percent", "loss", "fpe", "aic", "simulate", "prediction_errors", "predict",
            "residual_analysis", "evaluate", "ResidualTest", "Quality", "warmup"]

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..jsonutil import to_plain
-from .modelio import save_model
+from ehatrack.jsonutil import to_plain
+from ehatrack.ident.modelio import save_model
 
 __all__ = ["write_report", "result_document"]
 
@@ -41,7 +41,7 @@ def result_document(res, val_quality=None, extra: dict | None = None) -> dict:
         Further top-level entries (e.g. the experiment settings).
     """
     doc = res.to_dict()
-    doc["format"] = "ehatrack.model"
+    doc["format"] = "ehatrack.model.discrete"
     doc["version"] = 1
     if val_quality is not None:
         doc.update(val_quality.to_dict())

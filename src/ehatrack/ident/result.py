@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..model import DiscreteModel
+from ehatrack.model.discrete import DiscreteModel
 
 __all__ = ["IdentResult"]
 
@@ -90,7 +90,7 @@ class IdentResult:
     # --- models -----------------------------------------------------------
     @property
     def model(self) -> DiscreteModel:
-        """The plant ``z^-nk B/A`` as the project's :class:`~ehatrack.model.DiscreteModel`."""
+        """The plant ``z^-nk B/A`` as the project's :class:`~ehatrack.model.discrete.DiscreteModel`."""
         name = f"{self.method.upper()}({self.orders['na']},{self.orders['nb']},{self.orders['nk']})"
         return DiscreteModel.from_zinv(self.b, self.a, self.nk, self.ts, name)
 

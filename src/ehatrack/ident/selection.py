@@ -6,10 +6,10 @@ from itertools import product
 
 import numpy as np
 
-from ..errors import EhatrackError
-from .data import IOData
-from .estimate import identify
-from .result import IdentResult
+from ehatrack.errors import EhatrackError
+from ehatrack.ident.data import IOData
+from ehatrack.ident.estimate import identify
+from ehatrack.ident.result import IdentResult
 
 __all__ = ["select_orders", "Selection", "parse_range"]
 

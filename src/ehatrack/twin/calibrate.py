@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import EhatrackError
-from ..model import DiscreteModel, as_model, paper_model
-from .linearize import linearize
-from .params import TwinParams
+from ehatrack.errors import EhatrackError
+from ehatrack.model.discrete import DiscreteModel, as_model, paper_model
+from ehatrack.twin.linearize import linearize
+from ehatrack.twin.params import TwinParams
 
 __all__ = ["CalibrationResult", "calibrate", "compare", "FITTED", "BAND_HZ", "FIT_BAND_HZ"]
 

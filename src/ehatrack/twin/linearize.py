@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import TwinParams
-from .plant import NSTATE, TwinPlant
+from ehatrack.twin.params import TwinParams
+from ehatrack.twin.plant import NSTATE, TwinPlant
 
 __all__ = ["SampledLinearization", "linearize", "small_signal_params"]
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import tomli_w
 
-from ..errors import EhatrackError
+from ehatrack.errors import EhatrackError
 
 __all__ = ["TwinParams", "CTwinParams", "load_params", "save_params", "default_params",
            "params_from_dict", "SCHEMA"]

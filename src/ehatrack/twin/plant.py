@@ -10,9 +10,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from .. import runtime
-from ..errors import EhatrackError
-from .params import CTwinParams, TwinParams, default_params
+from ehatrack.runtime import binding
+from ehatrack.errors import EhatrackError
+from ehatrack.twin.params import CTwinParams, TwinParams, default_params
 
 __all__ = ["TwinPlant", "NSTATE", "STATE_NAMES"]
 
@@ -26,7 +26,7 @@ _dbl_p = ctypes.POINTER(ctypes.c_double)
 
 @lru_cache(maxsize=1)
 def _lib() -> ctypes.CDLL:
-    so = runtime.lib()
+    so = binding.lib()
     vp = ctypes.c_void_p
     so.eha_sizeof_twin.restype = ctypes.c_size_t
     so.eha_sizeof_twin_params.restype = ctypes.c_size_t
@@ -47,13 +47,13 @@ def _lib() -> ctypes.CDLL:
     so.eha_twin_rhs.argtypes = [vp, _dbl_p, ctypes.c_double, _dbl_p, _dbl_p]
     so.eha_twin_rhs.restype = None
     so.eha_twin_interface.argtypes = [vp]
-    so.eha_twin_interface.restype = runtime.CPlantInterface
+    so.eha_twin_interface.restype = binding.CPlantInterface
     if so.eha_sizeof_twin_params() != ctypes.sizeof(CTwinParams):
         raise EhatrackError("the C runtime does not match this ehatrack version (twin parameter layout); reinstall")
     return so
 
 
-class TwinPlant(runtime.Plant):
+class TwinPlant(binding.Plant):
     """Nonlinear twin of the bench, run in C.
 
     Parameters
@@ -78,9 +78,9 @@ class TwinPlant(runtime.Plant):
             params = params.replace(seed=int(seed))
         self.params = params
         so = _lib()
-        self._buf = runtime.instance_buffer(so.eha_sizeof_twin())
+        self._buf = binding.instance_buffer(so.eha_sizeof_twin())
         self._c_params = params.to_c()
-        runtime.check_status(so.eha_twin_init(self._buf, ctypes.byref(self._c_params)), "twin parameters")
+        binding.check_status(so.eha_twin_init(self._buf, ctypes.byref(self._c_params)), "twin parameters")
         self._so = so
         self._y0 = 0.5 * params.stroke_mm
         self.reset(self._y0)
@@ -101,8 +101,8 @@ class TwinPlant(runtime.Plant):
                                 f"Ts {p.sample_time_s * 1e3:g} ms"),
                 "params": p.to_dict()}
 
-    # --- runtime.Plant ---------------------------------------------------
-    def interface(self) -> runtime.CPlantInterface:
+    # --- binding.Plant ---------------------------------------------------
+    def interface(self) -> binding.CPlantInterface:
         """The ``eha_plant_t`` view for the C runner."""
         return self._so.eha_twin_interface(self._buf)
 
@@ -113,7 +113,7 @@ class TwinPlant(runtime.Plant):
             raise EhatrackError(f"twin reset position must be finite, got {y0!r}")
         self._so.eha_twin_reset(self._buf, y0)
 
-    # measure() / position() / step(u) for single samples come from runtime.Plant,
+    # measure() / position() / step(u) for single samples come from binding.Plant,
     # through the same C callbacks the runner calls.
 
     @property
@@ -128,7 +128,7 @@ class TwinPlant(runtime.Plant):
         x = np.asarray(x, dtype=float)
         if x.shape != (NSTATE + 1,):
             raise EhatrackError(f"twin state must have {NSTATE + 1} entries, got shape {x.shape}")
-        runtime.check_status(self._so.eha_twin_set_state(self._buf, runtime.as_c_array(x)), "twin state")
+        binding.check_status(self._so.eha_twin_set_state(self._buf, binding.as_c_array(x)), "twin state")
 
     def rhs(self, y, u_applied: float, jacobian: bool = False):
         """Right-hand side ``f(y, u)`` of the twin's ODE (C), and optionally its Jacobian.
@@ -142,7 +142,7 @@ class TwinPlant(runtime.Plant):
         jacobian : bool
             Also return the 6 x 6 Jacobian.
         """
-        yc = runtime.as_c_array(np.asarray(y, dtype=float))
+        yc = binding.as_c_array(np.asarray(y, dtype=float))
         dy = (ctypes.c_double * NSTATE)()
         if jacobian:
             jac = (ctypes.c_double * (NSTATE * NSTATE))()

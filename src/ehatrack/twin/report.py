@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .calibrate import CalibrationResult
+from ehatrack.twin.calibrate import CalibrationResult
 
 __all__ = ["bode_figure"]
 

@@ -1,0 +1,208 @@
+"""ctypes binding of the C runtime (``csrc/``).
+
+This module only moves numbers across: every run-time step (observer,
+feedforward, laws, safety, plants, the closed-loop runner) is C.  Instances
+live in ctypes buffers sized by the library itself, so the Python side does
+not depend on the layout of the instance structs; the one struct Python fills,
+:class:`ControllerConfig`, is checked against the library's ``sizeof``.
+"""
+from __future__ import annotations
+
+import ctypes
+import sysconfig
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ehatrack.errors import EhatrackError
+from ehatrack.spec.vocabulary import MAX_FF_COEFS, MAX_ORDER, MAX_PREVIEW
+
+__all__ = ["lib", "ControllerConfig", "Plant", "CPlantInterface", "MAX_ORDER",
+           "MAX_FF_COEFS", "MAX_PREVIEW", "check_status", "Log", "run_loop"]
+
+_STATUS = {0: "ok", -1: "bad argument (size or NULL)", -2: "invalid parameter value",
+           -3: "the loop diverged (non-finite signal)"}
+
+_dbl_p = ctypes.POINTER(ctypes.c_double)
+
+
+def check_status(code: int, what: str) -> None:
+    """Raise :class:`EhatrackError` for a non-zero C status code."""
+    if code != 0:
+        raise EhatrackError(f"{what}: {_STATUS.get(code, f'status {code}')}")
+
+
+class ControllerConfig(ctypes.Structure):
+    """Mirror of ``eha_controller_config_t`` (control/controller.h)."""
+
+    _fields_ = [
+        ("kind", ctypes.c_int), ("n", ctypes.c_int),
+        ("phi", ctypes.c_double * (MAX_ORDER * MAX_ORDER)),
+        ("gamma", ctypes.c_double * MAX_ORDER), ("psi", ctypes.c_double * MAX_ORDER),
+        ("obs_gain", ctypes.c_double * MAX_ORDER), ("x_eq", ctypes.c_double * MAX_ORDER),
+        ("u_eq", ctypes.c_double),
+        ("k", ctypes.c_double * MAX_ORDER), ("c", ctypes.c_double * MAX_ORDER),
+        ("phi_cl", ctypes.c_double * (MAX_ORDER * MAX_ORDER)),
+        ("k_sw", ctypes.c_double), ("switch_mode", ctypes.c_int), ("phi_bl", ctypes.c_double),
+        ("ff_nb", ctypes.c_int), ("ff_na", ctypes.c_int), ("ff_preview", ctypes.c_int),
+        ("ff_b", ctypes.c_double * MAX_FF_COEFS), ("ff_a", ctypes.c_double * MAX_FF_COEFS),
+        ("kp", ctypes.c_double), ("ki", ctypes.c_double), ("kd", ctypes.c_double),
+        ("alpha", ctypes.c_double),
+        ("u_min", ctypes.c_double), ("u_max", ctypes.c_double), ("du_max", ctypes.c_double),
+        ("y_min", ctypes.c_double), ("y_max", ctypes.c_double), ("u_fault", ctypes.c_double),
+    ]
+
+    @classmethod
+    def from_numbers(cls, numbers: dict) -> "ControllerConfig":
+        """The struct holding ``numbers`` (:func:`ehatrack.spec.numbers.config_numbers`)."""
+        cfg = cls()
+        for name, value in numbers.items():
+            if isinstance(value, np.ndarray):
+                target = getattr(cfg, name)
+                for i, v in enumerate(value):
+                    target[i] = float(v)
+            else:
+                setattr(cfg, name, value)
+        return cfg
+
+
+class CPlantInterface(ctypes.Structure):
+    """Mirror of ``eha_plant_t``: an instance pointer and three callbacks."""
+
+    _fields_ = [("self", ctypes.c_void_p), ("measure", ctypes.c_void_p),
+                ("position", ctypes.c_void_p), ("step", ctypes.c_void_p)]
+
+
+class CLog(ctypes.Structure):
+    """Mirror of ``eha_log_t``."""
+
+    _fields_ = [(name, _dbl_p) for name in ("y_meas", "y_true", "u", "u_raw", "v", "r", "s")]
+
+
+def _library_path() -> Path:
+    here = Path(__file__).parent
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    path = here / f"_eharuntime{suffix}"
+    if path.exists():
+        return path
+    found = sorted(here.glob("_eharuntime*.so")) + sorted(here.glob("_eharuntime*.pyd"))
+    if not found:
+        raise EhatrackError("the C runtime is not built: reinstall ehatrack (pip install -e .)")
+    return found[0]
+
+
+@lru_cache(maxsize=1)
+def lib() -> ctypes.CDLL:
+    """The loaded runtime library, with argument types declared."""
+    so = ctypes.CDLL(str(_library_path()))
+    vp = ctypes.c_void_p
+    so.eha_version.restype = ctypes.c_char_p
+    so.eha_sizeof_controller_config.restype = ctypes.c_size_t
+    so.eha_sizeof_controller.restype = ctypes.c_size_t
+    so.eha_sizeof_plant_linear.restype = ctypes.c_size_t
+    so.eha_controller_init.argtypes = [vp, ctypes.POINTER(ControllerConfig)]
+    so.eha_controller_init.restype = ctypes.c_int
+    so.eha_controller_reset.argtypes = [vp, ctypes.c_double, ctypes.c_double]
+    so.eha_controller_reset.restype = None
+    so.eha_controller_step.argtypes = [vp, ctypes.c_double, ctypes.c_double]
+    so.eha_controller_step.restype = ctypes.c_double
+    so.eha_plant_linear_init.argtypes = [vp, ctypes.c_int, _dbl_p, _dbl_p, _dbl_p,
+                                         ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                                         ctypes.c_double, ctypes.c_double, ctypes.c_uint64]
+    so.eha_plant_linear_init.restype = ctypes.c_int
+    so.eha_plant_linear_reset.argtypes = [vp, _dbl_p]
+    so.eha_plant_linear_reset.restype = None
+    so.eha_plant_linear_interface.argtypes = [vp]
+    so.eha_plant_linear_interface.restype = CPlantInterface
+    so.eha_run.argtypes = [vp, ctypes.POINTER(CPlantInterface), _dbl_p, ctypes.c_size_t,
+                           ctypes.POINTER(CLog)]
+    so.eha_run.restype = ctypes.c_int
+    if so.eha_sizeof_controller_config() != ctypes.sizeof(ControllerConfig):
+        raise EhatrackError("the C runtime does not match this ehatrack version (config layout); reinstall")
+    for name, value in (("order", MAX_ORDER), ("ff_coefs", MAX_FF_COEFS), ("preview", MAX_PREVIEW)):
+        getter = getattr(so, f"eha_max_{name}")
+        getter.restype = ctypes.c_int
+        if getter() != value:
+            raise EhatrackError(f"the C runtime's EHA_MAX_{name.upper()} is {getter()}, this ehatrack "
+                                f"expects {value}; reinstall")
+    return so
+
+
+def instance_buffer(size: int) -> ctypes.Array:
+    """Zeroed, 16-byte aligned storage for one C instance struct."""
+    return (ctypes.c_double * ((size + 15) // 8 + 2))()
+
+
+def as_c_array(x) -> ctypes.Array:
+    """A fresh C double array holding a copy of ``x`` (caller data stays untouched)."""
+    a = np.ascontiguousarray(x, dtype=float).ravel()
+    return (ctypes.c_double * max(a.size, 1))(*a.tolist())
+
+
+class Plant:
+    """Base of plants the C runner can drive.
+
+    Subclasses own a C instance and return its ``eha_plant_t`` view from
+    :meth:`interface`; :meth:`reset` puts the plant at rest at a position (mm).
+    """
+
+    def interface(self) -> CPlantInterface:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def reset(self, y0: float) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # Single samples through the C callbacks of interface(): the same code the runner calls.
+    def _callbacks(self):
+        cb = getattr(self, "_cb", None)
+        if cb is None:
+            iface = self.interface()
+            getter = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p)
+            stepper = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_double)
+            cb = (iface.self, getter(iface.measure), getter(iface.position), stepper(iface.step))
+            self._cb = cb
+        return cb
+
+    def measure(self) -> float:
+        """Sensor reading of the present sample, mm (call once per sample)."""
+        inst, measure, _, _ = self._callbacks()
+        return measure(inst)
+
+    def position(self) -> float:
+        """True position, mm."""
+        inst, _, position, _ = self._callbacks()
+        return position(inst)
+
+    def step(self, u: float) -> None:
+        """Hold ``u`` (V) over one sample."""
+        inst, _, _, step = self._callbacks()
+        step(inst, float(u))
+
+
+@dataclass
+class Log:
+    """Per-sample signals of one closed-loop run (each of length N)."""
+
+    y_meas: np.ndarray
+    y_true: np.ndarray
+    u: np.ndarray
+    u_raw: np.ndarray
+    v: np.ndarray
+    r: np.ndarray
+    s: np.ndarray
+
+
+def run_loop(controller_buf, plant: Plant, ref: np.ndarray) -> Log:
+    """Run the C closed-loop runner over ``ref`` (one reference sample per step)."""
+    so = lib()
+    ref_c = np.ascontiguousarray(ref, dtype=float).copy()
+    n = ref_c.size
+    arrays = {name: np.empty(n) for name, _ in CLog._fields_}
+    clog = CLog(**{k: v.ctypes.data_as(_dbl_p) for k, v in arrays.items()})
+    iface = plant.interface()
+    code = so.eha_run(controller_buf, ctypes.byref(iface), ref_c.ctypes.data_as(_dbl_p),
+                      n, ctypes.byref(clog))
+    check_status(code, "closed-loop run")
+    return Log(**arrays)

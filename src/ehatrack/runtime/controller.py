@@ -1,0 +1,51 @@
+"""A C controller instance built from a :class:`~ehatrack.spec.controller_spec.ControllerSpec`.
+
+Used step by step in real time (:meth:`Controller.step`) and by the batch
+runner (:func:`ehatrack.runtime.simulate.simulate`); both run the same C code.
+"""
+from __future__ import annotations
+
+import ctypes
+
+from ehatrack.runtime import binding
+from ehatrack.spec.controller_spec import ControllerSpec
+
+__all__ = ["Controller"]
+
+
+class Controller:
+    """One ``eha_controller_t``.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        The controller to run.
+
+    Examples
+    --------
+    >>> ctl = Controller(spec)            # doctest: +SKIP
+    >>> ctl.reset(y0=0.0, r0=0.0)         # doctest: +SKIP
+    >>> u = ctl.step(y_measured, r_ahead) # every Ts; r_ahead = r(k + preview)  # doctest: +SKIP
+    """
+
+    def __init__(self, spec: ControllerSpec):
+        so = binding.lib()
+        self.spec = spec
+        self.preview = int(spec.preview)
+        self._cfg = binding.ControllerConfig.from_numbers(spec.config_numbers())
+        self._buf = binding.instance_buffer(so.eha_sizeof_controller())
+        binding.check_status(so.eha_controller_init(self._buf, ctypes.byref(self._cfg)),
+                             f"controller {spec.name!r}")
+
+    @property
+    def handle(self):
+        """The C instance (for the runner)."""
+        return self._buf
+
+    def reset(self, y0: float, r0: float) -> None:
+        """Start at rest at measured position ``y0`` (mm) with reference history ``r0`` (mm)."""
+        binding.lib().eha_controller_reset(self._buf, float(y0), float(r0))
+
+    def step(self, y: float, r_preview: float) -> float:
+        """Apply one sample: measured ``y(k)`` and ``r(k + preview)`` (mm) -> ``u(k)`` (V)."""
+        return binding.lib().eha_controller_step(self._buf, float(y), float(r_preview))

@@ -1,0 +1,92 @@
+"""Closed-loop simulation through the C runner."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ehatrack.runtime import binding
+from ehatrack.runtime.controller import Controller
+from ehatrack.errors import EhatrackError
+from ehatrack.spec.controller_spec import ControllerSpec
+
+__all__ = ["SimulationResult", "simulate"]
+
+
+@dataclass
+class SimulationResult:
+    """Signals of one closed-loop run, one value per sample.
+
+    Attributes
+    ----------
+    time : ndarray
+        Sample instants, s.
+    r : ndarray
+        Reference r(k), mm.
+    y : ndarray
+        Measured position (sensor), mm.
+    y_true : ndarray
+        True position, mm.
+    u : ndarray
+        Applied command, V.
+    u_raw : ndarray
+        Command before the safety block, V.
+    v : ndarray
+        Feedforward output, V.
+    s : ndarray
+        Sliding variable (0 for PID).
+    name : str
+        Controller name.
+    """
+
+    time: np.ndarray
+    r: np.ndarray
+    y: np.ndarray
+    y_true: np.ndarray
+    u: np.ndarray
+    u_raw: np.ndarray
+    v: np.ndarray
+    s: np.ndarray
+    name: str = ""
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error ``r - y`` on the measured position, mm."""
+        return self.r - self.y
+
+
+def simulate(spec: ControllerSpec, plant: binding.Plant, ref, y0: float | None = None) -> SimulationResult:
+    """Run ``spec`` against ``plant`` over the reference samples ``ref``.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        Controller to run (built into a C instance).
+    plant : ehatrack.runtime.binding.Plant
+        A plant of the C runtime (:class:`~ehatrack.runtime.linear_plant.LinearPlant`,
+        :class:`~ehatrack.twin.TwinPlant`).
+    ref : array_like
+        Reference r(k), mm, one per sample at ``spec.ts``; the runner feeds
+        the controller ``r(k + preview)`` (held at the last value at the end).
+    y0 : float, optional
+        Initial position, mm, at rest; ``ref[0]`` if omitted.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    ref = np.array(ref, dtype=float).ravel()
+    if ref.size == 0:
+        raise EhatrackError("the reference is empty")
+    if not np.all(np.isfinite(ref)):
+        raise EhatrackError("the reference contains NaN or infinite samples")
+    plant_ts = getattr(plant, "ts", spec.ts)
+    if abs(plant_ts - spec.ts) > 1e-12:
+        raise EhatrackError(f"the controller runs at Ts = {spec.ts} s but the plant at {plant_ts} s")
+    y0 = float(ref[0] if y0 is None else y0)
+    plant.reset(y0)
+    ctl = Controller(spec)
+    ctl.reset(y0, ref[0])
+    log = binding.run_loop(ctl.handle, plant, ref)
+    time = np.arange(ref.size) * spec.ts
+    return SimulationResult(time, log.r, log.y_meas, log.y_true, log.u, log.u_raw, log.v, log.s, spec.name)

@@ -1,0 +1,167 @@
+"""Robustness study on the twin: the test the paper proposes and does not do.
+
+Each controller, designed once on the nominal model, runs the same trajectory
+on twins whose supply pressure, moving mass, friction and bulk modulus are
+varied one at a time.  Reported per run: RMSE and the worst steady-state error.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ehatrack.errors import EhatrackError
+from ehatrack.reporting.progress import Progress
+from ehatrack.experiment.metrics import tracking_metrics
+from ehatrack.experiment.plant_config import PlantConfig, build_plant
+from ehatrack.runtime.simulate import simulate
+from ehatrack.spec.controller_spec import ControllerSpec
+from ehatrack.experiment.trajectory import Trajectory
+
+__all__ = ["Variation", "DEFAULT_VARIATIONS", "robustness_study", "RobustnessResult", "write_robustness"]
+
+
+@dataclass(frozen=True)
+class Variation:
+    """One varied quantity: the twin parameters it sets for each value.
+
+    Attributes
+    ----------
+    name : str
+        Label, e.g. ``"supply pressure"``.
+    unit : str
+        Unit of ``values`` for tables.
+    values : tuple of float
+        Values studied (absolute, or factors of the nominal when ``relative``).
+    keys : tuple of str
+        Twin parameters set (all scaled alike when ``relative``).
+    relative : bool
+        Values are factors of the nominal parameters.
+    """
+
+    name: str
+    unit: str
+    values: tuple
+    keys: tuple
+    relative: bool = False
+
+    def overrides(self, value: float, nominal) -> dict:
+        """Parameter changes for one value."""
+        return {k: (getattr(nominal, k) * value if self.relative else value) for k in self.keys}
+
+
+DEFAULT_VARIATIONS = (
+    Variation("supply pressure", "bar", (50.0, 60.0, 70.0, 80.0, 90.0, 100.0), ("supply_bar",)),
+    Variation("moving mass", "x nominal", (0.5, 1.0, 2.0, 3.0), ("mass_kg",), True),
+    Variation("friction", "x nominal", (0.5, 1.0, 2.0, 3.0), ("coulomb_n", "static_n", "viscous_n_s_m"), True),
+    Variation("bulk modulus", "x nominal", (0.5, 0.75, 1.0, 1.5), ("bulk_modulus_mpa",), True),
+)
+
+
+@dataclass
+class RobustnessResult:
+    """Rows of the study: one per (variation, value, controller)."""
+
+    rows: list[dict]
+    variations: tuple
+    controllers: tuple
+
+    def to_json(self) -> dict:
+        """Plain document: rows and the varied quantities."""
+        return {"rows": self.rows, "controllers": list(self.controllers),
+                "variations": [{"name": v.name, "unit": v.unit, "values": list(v.values), "keys": list(v.keys),
+                                "relative": v.relative} for v in self.variations]}
+
+    def table(self) -> str:
+        """Plain-text table: RMSE / worst |SSE| per controller."""
+        head = f"{'variation':<16} {'value':>8}  " + "  ".join(f"{c + ' RMSE/|SSE|max':>22}" for c in self.controllers)
+        lines = [head, "-" * len(head)]
+        for v in self.variations:
+            for val in v.values:
+                cells = []
+                for c in self.controllers:
+                    r = next(r for r in self.rows if r["variation"] == v.name and r["value"] == val
+                             and r["controller"] == c)
+                    cells.append(f"{r['rmse']:>10.4f} / {r['worst_sse']:<9.4f}" if r["ok"] else f"{'failed':>22}")
+                lines.append(f"{v.name:<16} {val:>8g}  " + "  ".join(f"{x:>22}" for x in cells))
+        return "\n".join(lines)
+
+
+def robustness_study(specs: dict[str, ControllerSpec], traj: Trajectory, base: PlantConfig | None = None,
+                     variations=DEFAULT_VARIATIONS, progress: bool = True) -> RobustnessResult:
+    """Run every controller on twins varied one quantity at a time.
+
+    Parameters
+    ----------
+    specs : dict
+        Controller name -> spec (designed on the nominal model).
+    traj : Trajectory
+        Reference.
+    base : PlantConfig, optional
+        Nominal twin (``kind`` must be ``"twin"``).
+    variations : sequence of Variation
+        What to vary.
+    """
+    base = base or PlantConfig(kind="twin")
+    if base.kind != "twin":
+        raise EhatrackError("the robustness study varies twin parameters: use the twin plant")
+    from ehatrack import twin
+    nominal = twin.load_params(base.twin_params) if base.twin_params else twin.default_params()
+    for v in variations:
+        for k in v.keys:
+            if not hasattr(nominal, k):
+                raise EhatrackError(f"unknown twin parameter {k!r} in variation {v.name!r}")
+    total = sum(len(v.values) for v in variations) * len(specs)
+    bar = Progress(total, "robustness", progress)
+    rows = []
+    for v in variations:
+        for val in v.values:
+            cfg = replace(base, overrides={**base.overrides, **v.overrides(val, nominal)})
+            for name, spec in specs.items():
+                row = {"variation": v.name, "value": float(val), "unit": v.unit, "controller": name}
+                try:
+                    res = simulate(spec, build_plant(cfg), traj.r, y0=traj.r[0])
+                    m = tracking_metrics(res, traj)
+                    sse = np.abs(np.asarray(m["sse"]))
+                    row.update(ok=True, rmse=m["rmse"], worst_sse=float(np.max(sse)) if sse.size else float("nan"),
+                               max_error=m["max_error"], control_tv=m["control_tv"])
+                except EhatrackError as exc:
+                    row.update(ok=False, error=str(exc), rmse=float("nan"), worst_sse=float("nan"),
+                               max_error=float("nan"), control_tv=float("nan"))
+                rows.append(row)
+                bar.step(f"{v.name} {val:g} {name}")
+    return RobustnessResult(rows, tuple(variations), tuple(specs))
+
+
+def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
+    """``robustness.png`` (RMSE and worst steady-state error vs each quantity) and ``robustness.md``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ehatrack.reporting.figures import COLORS, save_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    nv = len(result.variations)
+    fig, axes = plt.subplots(2, nv, figsize=(3.6 * nv, 6), squeeze=False)
+    for j, v in enumerate(result.variations):
+        for c in result.controllers:
+            rows = [r for r in result.rows if r["variation"] == v.name and r["controller"] == c]
+            x = [r["value"] for r in rows]
+            axes[0, j].plot(x, [r["rmse"] for r in rows], "o-", color=COLORS.get(c), label=c)
+            axes[1, j].plot(x, [r["worst_sse"] for r in rows], "s--", color=COLORS.get(c), label=c)
+        axes[0, j].set_title(v.name)
+        axes[1, j].set_xlabel(f"{v.name} ({v.unit})")
+        for ax in axes[:, j]:
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3, which="both")
+    axes[0, 0].set_ylabel("RMSE (mm)")
+    axes[1, 0].set_ylabel("worst |steady-state error| (mm)")
+    axes[0, 0].legend()
+    fig.suptitle("Robustness on the twin: controllers designed on eq. (10), one quantity varied at a time")
+    png = save_figure(fig, out / "robustness.png")
+    md = out / "robustness.md"
+    md.write_text("# Robustness study on the twin\n\nRMSE (mm) / worst |steady-state error| (mm)\n\n```\n"
+                  + result.table() + "\n```\n\n![robustness](robustness.png)\n")
+    return [png, md]
