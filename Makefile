@@ -9,7 +9,7 @@ BUILD := build/csrc
 BUILD_SAN := build/csrc-sanitize
 OUT ?= out
 
-.PHONY: demo test test-python test-c test-c-sanitize bench clean
+.PHONY: demo test test-python test-c test-c-sanitize lint bench clean
 
 $(STAMP): pyproject.toml setup.py $(shell find csrc/src csrc/include -name "*.[ch]")
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,21 @@ test-c-sanitize:
 	cmake -S csrc -B $(BUILD_SAN) -DCMAKE_BUILD_TYPE=Debug -DEHA_SANITIZE=ON > /dev/null
 	cmake --build $(BUILD_SAN) -j 2 > /dev/null
 	ctest --test-dir $(BUILD_SAN) --output-on-failure
+
+LINT_STAMP := $(VENV)/.lint-installed
+C_FILES = $(shell find csrc -name "*.[ch]")
+
+$(LINT_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[lint]'
+	touch $(LINT_STAMP)
+
+# ruff (lint and format) and mypy over the Python, clang-format over the C
+# (whose compiler warnings are errors in every build).
+lint: $(LINT_STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff format --check src tests benchmarks
+	$(VENV)/bin/mypy
+	$(VENV)/bin/clang-format --dry-run --Werror --style=file:csrc/.clang-format $(C_FILES)
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done

@@ -4,6 +4,7 @@ C runner against the same loop built with python-control (``interconnect`` +
 
 Run: ``.venv/bin/python benchmarks/bench_core.py``.  Prints both times and the ratio.
 """
+
 from __future__ import annotations
 
 import time
@@ -11,13 +12,13 @@ import time
 import control
 import numpy as np
 
+from ehatrack.design.api import paper_designs
+from ehatrack.experiment.trajectory import paper_trajectory
+from ehatrack.model.discrete import paper_model
 from ehatrack.runtime import binding
 from ehatrack.runtime.controller import Controller
-from ehatrack.design.api import paper_designs
-from ehatrack.model.discrete import paper_model
 from ehatrack.runtime.linear_plant import LinearPlant
 from ehatrack.study.reproduce import reproduce
-from ehatrack.experiment.trajectory import paper_trajectory
 
 
 def c_loop(spec, model, ref, repeats=20):
@@ -50,7 +51,7 @@ def python_control_loop(spec, model, ref):
     u_lo, u_hi = spec.limits.u_min, spec.limits.u_max
 
     def law(x, inp):
-        xhat_prev, u_prev, xd, xf = x[:n], x[n], x[n + 1:2 * n + 1], x[2 * n + 1:]
+        xhat_prev, u_prev, xd, xf = x[:n], x[n], x[n + 1 : 2 * n + 1], x[2 * n + 1 :]
         y, ra = inp
         xbar = phi @ xhat_prev + gamma * u_prev
         xhat = xbar + m * (y - psi @ xbar)
@@ -67,9 +68,13 @@ def python_control_loop(spec, model, ref):
         return [law(x, inp)[1]]
 
     ctrl = control.nlsys(upd, out, states=2 * n + 1 + nf, inputs=["y", "ra"], outputs=["u"], dt=ts, name="ctrl")
-    loop = control.interconnect([plant, ctrl], inplist=["ctrl.ra"], outlist=["plant.y", "ctrl.u"],
-                                connections=[["ctrl.y", "plant.y"], ["plant.u", "ctrl.u"]])
-    ra = np.concatenate([ref[spec.preview:], np.full(spec.preview, ref[-1])])
+    loop = control.interconnect(
+        [plant, ctrl],
+        inplist=["ctrl.ra"],
+        outlist=["plant.y", "ctrl.u"],
+        connections=[["ctrl.y", "plant.y"], ["plant.u", "ctrl.u"]],
+    )
+    ra = np.concatenate([ref[spec.preview :], np.full(spec.preview, ref[-1])])
     t = np.arange(ref.size) * ts
     t0 = time.perf_counter()
     resp = control.input_output_response(loop, t, ra)
@@ -92,8 +97,10 @@ def main():
     t0 = time.perf_counter()
     rep = reproduce(progress=False)
     t_rep = time.perf_counter() - t0
-    print(f"whole reproduction on the {rep.experiment.plant['kind']} plant (design + {len(rep.specs)} controllers "
-          f"x {ref.size} steps + metrics, no figures): {t_rep * 1e3:.0f} ms")
+    print(
+        f"whole reproduction on the {rep.experiment.plant['kind']} plant (design + {len(rep.specs)} controllers "
+        f"x {ref.size} steps + metrics, no figures): {t_rep * 1e3:.0f} ms"
+    )
 
 
 if __name__ == "__main__":

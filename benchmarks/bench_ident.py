@@ -20,6 +20,7 @@ Targets: accuracy at least SIPPY's; ARX(3,3,1) <= 5 ms; OE(3,3,1) <= 0.5 s and
 Run: ``python benchmarks/bench_ident.py`` (SIPPY: ``pip install sippy_unipi``;
 without it the script says so and exits 0).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,9 +35,9 @@ from ehatrack.ident import arx, from_arrays, oe
 
 N = 40_000
 TS = 0.005
-B = np.array([0.2, 0.1, 0.05])                   # nk = 1
-F = np.array([1.0, -1.6, 0.89, -0.18])           # OE truth denominator
-A = np.array([1.0, -1.5, 0.7, -0.1])             # ARX truth denominator
+B = np.array([0.2, 0.1, 0.05])  # nk = 1
+F = np.array([1.0, -1.6, 0.89, -0.18])  # OE truth denominator
+A = np.array([1.0, -1.5, 0.7, -0.1])  # ARX truth denominator
 SIGMA = 0.1
 
 
@@ -85,8 +86,8 @@ def sippy_coeffs(model):
         raise RuntimeError(f"SIPPY returned a delay of {z['nk']} samples, expected 1")
     b = np.zeros(3)
     a = np.zeros(4)
-    b[:len(z["b"][:3])] = z["b"][:3]
-    a[:len(z["a"][:4])] = z["a"][:4]
+    b[: len(z["b"][:3])] = z["b"][:3]
+    a[: len(z["a"][:4])] = z["a"][:4]
     return b, a
 
 
@@ -97,8 +98,9 @@ def main(argv=None) -> int:
     try:
         from sippy_unipi import system_identification
     except ImportError:
-        print("SIPPY (sippy_unipi) is not installed: `pip install sippy_unipi` to run this "
-              "benchmark. Nothing compared.")
+        print(
+            "SIPPY (sippy_unipi) is not installed: `pip install sippy_unipi` to run this benchmark. Nothing compared."
+        )
         return 0
 
     rows = []
@@ -108,36 +110,54 @@ def main(argv=None) -> int:
         arx(data, 3, 3, 1)  # warm-up (imports, caches)
         for method in ("arx", "oe"):
             est = arx if method == "arx" else oe
-            res, t_ours, t_med = timed(lambda: est(data, 3, 3, 1, evaluate_fit=False),
-                                       25 if method == "arx" else 7)
+            res, t_ours, t_med = timed(lambda: est(data, 3, 3, 1, evaluate_fit=False), 25 if method == "arx" else 7)
             _, t_full, _ = timed(lambda: est(data, 3, 3, 1), 3)
             reps = 5 if method == "arx" else args.sippy_repeat
             if method == "arx":
-                call = lambda: system_identification(y, u, "ARX", ARX_orders=[3, 3, 0], tsample=TS)
+
+                def call():
+                    return system_identification(y, u, "ARX", ARX_orders=[3, 3, 0], tsample=TS)
             else:
-                call = lambda: system_identification(y, u, "OE", OE_orders=[3, 3, 0], tsample=TS)
+
+                def call():
+                    return system_identification(y, u, "OE", OE_orders=[3, 3, 0], tsample=TS)
+
             sm, t_sippy, _ = timed(call, reps)
             sb, sa = sippy_coeffs(sm)
-            rows.append({
-                "truth": kind.upper(), "method": method.upper(),
-                "err_ours": coef_err(res.b, res.a, den), "err_sippy": coef_err(sb, sa, den),
-                "fit_ours": fit_sim(res.b, res.a, u_val, y_val), "fit_sippy": fit_sim(sb, sa, u_val, y_val),
-                "t_ours": t_ours, "t_med": t_med, "t_full": t_full, "t_sippy": t_sippy,
-            })
+            rows.append(
+                {
+                    "truth": kind.upper(),
+                    "method": method.upper(),
+                    "err_ours": coef_err(res.b, res.a, den),
+                    "err_sippy": coef_err(sb, sa, den),
+                    "fit_ours": fit_sim(res.b, res.a, u_val, y_val),
+                    "fit_sippy": fit_sim(sb, sa, u_val, y_val),
+                    "t_ours": t_ours,
+                    "t_med": t_med,
+                    "t_full": t_full,
+                    "t_sippy": t_sippy,
+                }
+            )
 
     print(f"Identification benchmark: N = {N} samples, noise std {SIGMA}, orders (3,3,1)")
-    print("coef err = max |coefficient - truth|; fit % = simulation from rest on a noise-free "
-          "validation record (same code for both)\n")
-    hdr = (f"{'truth':5} {'method':6} | {'coef err ours':>13} {'SIPPY':>9} | {'fit % ours':>10} "
-           f"{'SIPPY':>8} | {'time ours':>10} {'(median)':>9} {'(+quality)':>10} {'SIPPY':>9} "
-           f"{'speed-up':>8}")
+    print(
+        "coef err = max |coefficient - truth|; fit % = simulation from rest on a noise-free "
+        "validation record (same code for both)\n"
+    )
+    hdr = (
+        f"{'truth':5} {'method':6} | {'coef err ours':>13} {'SIPPY':>9} | {'fit % ours':>10} "
+        f"{'SIPPY':>8} | {'time ours':>10} {'(median)':>9} {'(+quality)':>10} {'SIPPY':>9} "
+        f"{'speed-up':>8}"
+    )
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
-        print(f"{r['truth']:5} {r['method']:6} | {r['err_ours']:13.3e} {r['err_sippy']:9.3e} | "
-              f"{r['fit_ours']:10.3f} {r['fit_sippy']:8.3f} | {1e3 * r['t_ours']:8.2f}ms "
-              f"{1e3 * r['t_med']:7.2f}ms "
-              f"{1e3 * r['t_full']:8.1f}ms {1e3 * r['t_sippy']:7.0f}ms {r['t_sippy'] / r['t_ours']:7.0f}x")
+        print(
+            f"{r['truth']:5} {r['method']:6} | {r['err_ours']:13.3e} {r['err_sippy']:9.3e} | "
+            f"{r['fit_ours']:10.3f} {r['fit_sippy']:8.3f} | {1e3 * r['t_ours']:8.2f}ms "
+            f"{1e3 * r['t_med']:7.2f}ms "
+            f"{1e3 * r['t_full']:8.1f}ms {1e3 * r['t_sippy']:7.0f}ms {r['t_sippy'] / r['t_ours']:7.0f}x"
+        )
 
     ok = True
     print("\nTargets:")
@@ -146,19 +166,27 @@ def main(argv=None) -> int:
         # within one noise realisation's spread: 5 % of the coefficient error, 0.05 fit points
         acc = r["err_ours"] <= r["err_sippy"] * 1.05 + 1e-4 and r["fit_ours"] >= r["fit_sippy"] - 0.05
         diff = 100 * (r["err_ours"] / r["err_sippy"] - 1) if r["err_sippy"] > 0 else 0.0
-        verdict = "yes" if strict else (f"equal within noise (coef err {diff:+.1f} %, fit "
-                                        f"{r['fit_ours'] - r['fit_sippy']:+.3f})" if acc else "NO")
+        verdict = (
+            "yes"
+            if strict
+            else (
+                f"equal within noise (coef err {diff:+.1f} %, fit {r['fit_ours'] - r['fit_sippy']:+.3f})"
+                if acc
+                else "NO"
+            )
+        )
         print(f"  {r['truth']} truth, {r['method']}: accuracy at least SIPPY's: {verdict}")
         ok &= acc
     for r in rows:
         if r["method"] == "ARX":
             good = r["t_ours"] <= 5e-3
-            print(f"  ARX(3,3,1) on {r['truth']} data <= 5 ms: {1e3 * r['t_ours']:.2f} ms "
-                  f"{'yes' if good else 'NO'}")
+            print(f"  ARX(3,3,1) on {r['truth']} data <= 5 ms: {1e3 * r['t_ours']:.2f} ms {'yes' if good else 'NO'}")
         else:
             good = r["t_ours"] <= 0.5 and r["t_sippy"] >= 10 * r["t_ours"]
-            print(f"  OE(3,3,1) on {r['truth']} data <= 0.5 s and >= 10x SIPPY: "
-                  f"{1e3 * r['t_ours']:.1f} ms, {r['t_sippy'] / r['t_ours']:.0f}x {'yes' if good else 'NO'}")
+            print(
+                f"  OE(3,3,1) on {r['truth']} data <= 0.5 s and >= 10x SIPPY: "
+                f"{1e3 * r['t_ours']:.1f} ms, {r['t_sippy'] / r['t_ours']:.0f}x {'yes' if good else 'NO'}"
+            )
         ok &= good
     print("\nall targets met" if ok else "\nsome targets NOT met")
     return 0

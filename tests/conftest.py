@@ -1,10 +1,10 @@
 """Shared pytest set-up: the ``slow`` marker runs only with ``--runslow``."""
+
 import pytest
 
 
 def pytest_addoption(parser):
-    parser.addoption("--runslow", action="store_true", default=False,
-                     help="also run checks marked slow")
+    parser.addoption("--runslow", action="store_true", default=False, help="also run checks marked slow")
 
 
 def pytest_collection_modifyitems(config, items):

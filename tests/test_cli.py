@@ -1,4 +1,5 @@
 """The command line end to end, including bad input (exit 2, one line, no traceback)."""
+
 import json
 import subprocess
 import sys
@@ -13,8 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def run_cli(*args, cwd=None):
     """Run ``ehatrack`` in a subprocess, as a user would."""
-    return subprocess.run([sys.executable, "-m", "ehatrack", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "ehatrack", *map(str, args)], capture_output=True, text=True, cwd=cwd)
 
 
 def assert_clean_error(proc, fragment):
@@ -43,8 +43,9 @@ def test_reproduce_json_schema(tmp_path, capsys):
 
 
 def test_reproduce_with_example_config(tmp_path, capsys):
-    code = main(["reproduce", "--config", str(ROOT / "examples" / "experiment.toml"), "--quiet",
-                 "--out", str(tmp_path)])
+    code = main(
+        ["reproduce", "--config", str(ROOT / "examples" / "experiment.toml"), "--quiet", "--out", str(tmp_path)]
+    )
     assert code == 0
     out = capsys.readouterr().out
     assert "Table I" in out and "Table III" in out
@@ -52,13 +53,32 @@ def test_reproduce_with_example_config(tmp_path, capsys):
 
 def test_design_then_run_the_spec(tmp_path, capsys):
     spec = tmp_path / "dsmc.toml"
-    assert main(["design", "dsmc", "--q", "147.0254", "--rho", "200", "--c", "1,-1.0082,0.3284",
-                 "--ts", "0.005", "-o", str(spec)]) == 0
+    assert (
+        main(
+            [
+                "design",
+                "dsmc",
+                "--q",
+                "147.0254",
+                "--rho",
+                "200",
+                "--c",
+                "1,-1.0082,0.3284",
+                "--ts",
+                "0.005",
+                "-o",
+                str(spec),
+            ]
+        )
+        == 0
+    )
     assert main(["design", "lqr", "--r", "27.8", "-o", str(tmp_path / "lqr.json")]) == 0
     assert main(["design", "pid", "--zn", "classic", "-o", str(tmp_path / "pid.toml")]) == 0
     cfg = tmp_path / "exp.toml"
-    cfg.write_text('[plant]\nkind = "linear"\n[trajectory]\npoints = [20, 40]\nduration = 20.0\n'
-                   '[controllers]\nDSMC = "dsmc.toml"\nLQR = "lqr.json"\nPID = "pid.toml"\n')
+    cfg.write_text(
+        '[plant]\nkind = "linear"\n[trajectory]\npoints = [20, 40]\nduration = 20.0\n'
+        '[controllers]\nDSMC = "dsmc.toml"\nLQR = "lqr.json"\nPID = "pid.toml"\n'
+    )
     assert main(["reproduce", "--config", str(cfg), "--json", "--quiet"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc["results"]) == {"DSMC", "LQR", "PID"} and len(doc["results"]["DSMC"]["sse"]) == 2
@@ -67,34 +87,39 @@ def test_design_then_run_the_spec(tmp_path, capsys):
     assert "eha_controller_config_t EHA_CONFIG_DSMC" in header.read_text()
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["design", "dsmc", "--q", "250", "--c", "1,-1,0.3"], "outside (0, 1)"),
-    (["design", "dsmc", "--q", "147", "--c", "1,x"], "comma-separated"),
-    (["design", "dsmc", "--ts", "0.01"], "does not match"),
-    (["design", "lqr", "--r", "-1"], "R must be"),
-    (["reproduce", "--config", "missing.toml"], "no such config file"),
-    (["export", "missing.toml", "-o", "x.h"], "no such spec file"),
-    (["reproduce", "--seed", "-3", "--plant", "linear"], "--seed"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["design", "dsmc", "--q", "250", "--c", "1,-1,0.3"], "outside (0, 1)"),
+        (["design", "dsmc", "--q", "147", "--c", "1,x"], "comma-separated"),
+        (["design", "dsmc", "--ts", "0.01"], "does not match"),
+        (["design", "lqr", "--r", "-1"], "R must be"),
+        (["reproduce", "--config", "missing.toml"], "no such config file"),
+        (["export", "missing.toml", "-o", "x.h"], "no such spec file"),
+        (["reproduce", "--seed", "-3", "--plant", "linear"], "--seed"),
+    ],
+)
 def test_bad_input_exits_2_without_traceback(tmp_path, args, fragment):
     assert_clean_error(run_cli(*args, cwd=tmp_path), fragment)
 
 
-@pytest.mark.parametrize("toml,fragment", [
-    ('[trajectory]\npoints = [40, 320]\n', "outside the stroke"),
-    ('[model]\nnum = [1, 2, 3]\nden = [1, 0.5]\nts = 0.005\n', "not proper"),
-    ('[design]\nobserver = "magic"\n', "observer"),
-    ('[design]\nbogus = 1\n', "unknown key"),
-    ('[design]\npid_alpha = 0.5\n', "pid_alpha needs"),
-    ('[plant\n', "not valid TOML"),
-    ('[controllers]\nDSMC = "nothere.toml"\n', "no such spec file"),
-    ('[model]\nnum = [0, 1, -1]\nden = [1, -1.5, 0.56]\nts = 0.005\n', "zero at z = 1"),
-])
+@pytest.mark.parametrize(
+    "toml,fragment",
+    [
+        ("[trajectory]\npoints = [40, 320]\n", "outside the stroke"),
+        ("[model]\nnum = [1, 2, 3]\nden = [1, 0.5]\nts = 0.005\n", "not proper"),
+        ('[design]\nobserver = "magic"\n', "observer"),
+        ("[design]\nbogus = 1\n", "unknown key"),
+        ("[design]\npid_alpha = 0.5\n", "pid_alpha needs"),
+        ("[plant\n", "not valid TOML"),
+        ('[controllers]\nDSMC = "nothere.toml"\n', "no such spec file"),
+        ("[model]\nnum = [0, 1, -1]\nden = [1, -1.5, 0.56]\nts = 0.005\n", "zero at z = 1"),
+    ],
+)
 def test_bad_config_files(tmp_path, toml, fragment):
     cfg = tmp_path / "c.toml"
     cfg.write_text(toml)
-    assert_clean_error(run_cli("reproduce", "--config", cfg, "--quiet", "--plant", "linear", cwd=tmp_path),
-                       fragment)
+    assert_clean_error(run_cli("reproduce", "--config", cfg, "--quiet", "--plant", "linear", cwd=tmp_path), fragment)
 
 
 def test_malformed_spec_file_on_export(tmp_path):
@@ -107,10 +132,9 @@ def test_identify_from_twin_feeds_reproduce(tmp_path, capsys):
     assert main(["identify", "--from-twin", "--out", str(tmp_path), "--json"]) == 0
     ident = json.loads(capsys.readouterr().out)
     assert ident["model"]["a"][0] == 1.0 and ident["model"]["nk"] >= 1
-    assert main(["reproduce", "--model", str(tmp_path / "model.toml"), "--plant", "linear", "--json",
-                 "--quiet"]) == 0
+    assert main(["reproduce", "--model", str(tmp_path / "model.toml"), "--plant", "linear", "--json", "--quiet"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["model"]["den"] != [1.0, -1.887, 1.056, -0.1695]
     gain = next(i for i in doc["inconsistencies"] if i["what"].startswith("eq. (27)"))
-    assert gain["computed"] == pytest.approx(0.00883, abs=1e-5)   # still about eq. (10)
+    assert gain["computed"] == pytest.approx(0.00883, abs=1e-5)  # still about eq. (10)
     assert any("eq. (10)" in n for n in doc["notes"])

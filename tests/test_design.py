@@ -1,15 +1,16 @@
 """DSMC, LQR, ZPETC, observers and PID against independent facts."""
+
 import control
 import numpy as np
 import pytest
 import scipy.linalg
 
 from ehatrack import EhatrackError, paper_model
-from ehatrack.model import paper as P
+from ehatrack.design.feedforward import design_inverse, design_zpetc
 from ehatrack.design.observer import design_deadbeat, design_kalman
 from ehatrack.design.pid import PAPER_PID, PIDGains, ultimate_gain, ziegler_nichols
 from ehatrack.design.statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
-from ehatrack.design.feedforward import design_inverse, design_zpetc
+from ehatrack.model import paper as P
 
 M = paper_model()
 
@@ -48,7 +49,7 @@ def test_surface_from_lqr_and_from_poles():
 
 @pytest.mark.parametrize("q", [0.0, -5.0, 200.0, 250.0, np.nan])
 def test_reaching_law_condition_is_enforced(q):
-    with pytest.raises(EhatrackError, match="1 - q Ts|finite"):
+    with pytest.raises(EhatrackError, match=r"1 - q Ts|finite"):
         design_dsmc(M, P.DSMC_C, q, 200.0)
 
 
@@ -147,6 +148,7 @@ def test_paper_pid_is_stable_on_eq10():
 
 def test_zmetc_is_all_pass_and_npz_ignore_has_unit_dc_gain():
     from ehatrack.design.feedforward import design_feedforward
+
     loop = _zpetc_loop()
     w = np.linspace(0.01, np.pi / M.ts * 0.999, 300)
     T = loop.tf()(np.exp(1j * w * M.ts))
@@ -156,17 +158,19 @@ def test_zmetc_is_all_pass_and_npz_ignore_has_unit_dc_gain():
     npz = design_feedforward(loop, "npz-ignore")
     assert npz.preview == 2 and np.isclose(npz.dc_gain() * loop.dc_gain(), 1.0)
     zu = 11.641814740415718
-    expect = (np.exp(1j * w * M.ts) - zu) / (1 - zu)   # z^s B-(z^-1) / B-(1)
+    expect = (np.exp(1j * w * M.ts) - zu) / (1 - zu)  # z^s B-(z^-1) / B-(1)
     assert np.allclose(T * npz.frequency_response(w, M.ts), expect, atol=1e-9)
     with pytest.raises(EhatrackError, match="feedforward must be"):
         design_feedforward(loop, "magic")
 
 
 def test_power_rate_reaching_law_holds_after_the_deadbeat_observer_settles():
-    from ehatrack.runtime.controller import Controller
     from ehatrack.design.api import DesignParams, design_all
-    spec = design_all(M, DesignParams(switching="power", exponent=0.5, observer="deadbeat",
-                                      dsmc_surface="table"))["DSMC"]
+    from ehatrack.runtime.controller import Controller
+
+    spec = design_all(M, DesignParams(switching="power", exponent=0.5, observer="deadbeat", dsmc_surface="table"))[
+        "DSMC"
+    ]
     assert spec.switching == "power" and spec.boundary == 0.5
     ctl = Controller(spec)
     phi, gamma, psi = M.canonical()
@@ -178,7 +182,7 @@ def test_power_rate_reaching_law_holds_after_the_deadbeat_observer_settles():
     svals = []
     for k in range(60):
         u = ctl.step(psi @ x, 0.0)
-        if k >= 3:   # estimate exact from here on: s = C (x - x_d), x_d stays 0 with r = 0
+        if k >= 3:  # estimate exact from here on: s = C (x - x_d), x_d stays 0 with r = 0
             svals.append(spec.c @ (x - xd))
         x = phi @ x + gamma * u
     svals = np.array(svals)
@@ -187,3 +191,41 @@ def test_power_rate_reaching_law_holds_after_the_deadbeat_observer_settles():
     assert np.allclose(svals[1:], pred, atol=1e-9)
     with pytest.raises(EhatrackError, match="exponent"):
         design_dsmc(M, P.DSMC_C, P.DSMC_Q, P.DSMC_RHO, "power", exponent=1.5)
+
+
+def test_one_entry_point_serves_the_paper_set_and_the_cli(tmp_path):
+    from ehatrack.cli import main
+    from ehatrack.design.api import DesignParams, design, design_all
+    from ehatrack.spec.files import load_spec
+
+    specs = design_all()
+    for name, spec in specs.items():
+        assert design(None, name.lower(), DesignParams(), name).to_dict() == spec.to_dict()
+    out = tmp_path / "dsmc.toml"
+    assert main(["design", "dsmc", "-o", str(out)]) == 0
+    assert load_spec(out).to_dict() == specs["DSMC"].to_dict()
+
+
+@pytest.mark.parametrize(
+    "params, match",
+    [
+        (dict(zero_radius=20.0), r"feedforward filter would be unstable"),
+        (dict(feedforward="inverse"), r"direct inverse is unstable"),
+        (dict(dsmc_surface="table", dsmc_c=(1.0, -1.0)), r"needs 3 coefficients"),
+        (dict(switching="sign_"), r"switching must be one of"),
+        (dict(lqr_r="big"), r"lqr_r must be a finite number"),
+        (dict(dsmc_c=5), r"dsmc_c must be a list of numbers"),
+    ],
+)
+def test_design_rules_live_behind_the_entry_point(params, match):
+    from ehatrack.design.api import DesignParams, design
+
+    with pytest.raises(EhatrackError, match=match):
+        design(None, "dsmc", DesignParams(**params))
+
+
+def test_cli_design_refuses_what_the_library_refuses(capsys):
+    from ehatrack.cli import main
+
+    assert main(["design", "dsmc", "--zero-radius", "20"]) == 2
+    assert "feedforward filter would be unstable" in capsys.readouterr().err

@@ -1,4 +1,5 @@
 """Every public name of the package is documented (numpydoc sections where there are parameters)."""
+
 import importlib
 import inspect
 import pkgutil
@@ -7,8 +8,11 @@ import pytest
 
 import ehatrack
 
-MODULES = sorted(m.name for m in pkgutil.walk_packages(ehatrack.__path__, "ehatrack.")
-                 if not m.name.split(".")[-1].startswith("_") and ".cli" not in m.name)
+MODULES = sorted(
+    m.name
+    for m in pkgutil.walk_packages(ehatrack.__path__, "ehatrack.")
+    if not m.name.split(".")[-1].startswith("_") and ".cli" not in m.name
+)
 
 
 @pytest.mark.parametrize("modname", MODULES)

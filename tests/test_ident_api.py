@@ -1,4 +1,5 @@
 """The public identification API is documented (numpydoc sections where there are parameters)."""
+
 import inspect
 
 import ehatrack.ident as ident

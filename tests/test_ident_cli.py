@@ -1,4 +1,5 @@
 """``ehatrack identify``: outputs, JSON document, and bad input (exit 2, one line, no traceback)."""
+
 import json
 import subprocess
 import sys
@@ -37,12 +38,30 @@ def test_json_document_has_the_promised_keys(tmp_path, capsys):
 def test_out_dir_holds_model_report_and_figures(tmp_path, capsys):
     p = _write(tmp_path / "d.csv", cols=("time", "cmd", "pos"))
     out = tmp_path / "ident"
-    rc = main(["identify", str(p), "--method", "arx", "--orders", "3,3,1", "--input", "cmd",
-               "--output", "pos", "--time", "time", "--validation", "0.3", "--out", str(out),
-               "--format", "json"])
+    rc = main(
+        [
+            "identify",
+            str(p),
+            "--method",
+            "arx",
+            "--orders",
+            "3,3,1",
+            "--input",
+            "cmd",
+            "--output",
+            "pos",
+            "--time",
+            "time",
+            "--validation",
+            "0.3",
+            "--out",
+            str(out),
+            "--format",
+            "json",
+        ]
+    )
     assert rc == 0
-    for f in ("model.json", "identification.json", "report.md", "residuals.png", "bode.png",
-              "compare.png"):
+    for f in ("model.json", "identification.json", "report.md", "residuals.png", "bode.png", "compare.png"):
         assert (out / f).stat().st_size > 0, f
     text = capsys.readouterr().out
     assert "(simulation" in text and "(one-step prediction)" in text and "validation data" in text
@@ -56,8 +75,7 @@ def test_out_dir_holds_model_report_and_figures(tmp_path, capsys):
 
 def test_order_selection_from_the_cli(tmp_path, capsys):
     p = _write(tmp_path / "d.csv")
-    assert main(["identify", str(p), "--method", "arx", "--select", "aic", "--na", "1:4",
-                 "--nb", "1:4", "--json"]) == 0
+    assert main(["identify", str(p), "--method", "arx", "--select", "aic", "--na", "1:4", "--nb", "1:4", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["order_selection"]["criterion"] == "aic"
     assert len(doc["order_selection"]["candidates"]) == 16
@@ -65,29 +83,34 @@ def test_order_selection_from_the_cli(tmp_path, capsys):
 
 BAD = {
     "nan": "t,u,y\n0,1,2\n0.005,nan,3\n0.01,1,4\n",
-    "nonuniform": "t,u,y\n" + "\n".join(f"{t},{i % 2},{i}" for i, t in
-                                        enumerate([0, 0.005, 0.01, 0.02, 0.025] + [0.03 + 0.005 * k for k in range(40)])),
+    "nonuniform": "t,u,y\n"
+    + "\n".join(
+        f"{t},{i % 2},{i}" for i, t in enumerate([0, 0.005, 0.01, 0.02, 0.025] + [0.03 + 0.005 * k for k in range(40)])
+    ),
     "decreasing": "t,u,y\n0,1,2\n0.005,0,3\n0.004,1,4\n0.01,0,1\n",
     "constant": "t,u,y\n" + "\n".join(f"{0.005 * k},1,{k % 3}" for k in range(200)),
     "few": "t,u,y\n" + "\n".join(f"{0.005 * k},{k % 2},{k % 3}" for k in range(10)),
 }
 
 
-@pytest.mark.parametrize("case, extra, msg", [
-    ("nan", [], "non-finite"),
-    ("nonuniform", [], "not uniform"),
-    ("decreasing", [], "time must increase"),
-    ("constant", [], "constant"),
-    ("few", [], "too few samples"),
-    ("constant", ["--orders", "3,3"], "orders for ARMAX"),
-    ("constant", ["--orders", "3,3,0"], "nk must be at least 1"),
-    ("constant", ["--orders", "a,b,c"], "must be integers"),
-    ("constant", ["--input", "valve"], "no column 'valve'"),
-])
+@pytest.mark.parametrize(
+    "case, extra, msg",
+    [
+        ("nan", [], "non-finite"),
+        ("nonuniform", [], "not uniform"),
+        ("decreasing", [], "time must increase"),
+        ("constant", [], "constant"),
+        ("few", [], "too few samples"),
+        ("constant", ["--orders", "3,3"], "orders for ARMAX"),
+        ("constant", ["--orders", "3,3,0"], "nk must be at least 1"),
+        ("constant", ["--orders", "a,b,c"], "must be integers"),
+        ("constant", ["--input", "valve"], "no column 'valve'"),
+    ],
+)
 def test_bad_input_exit_2_one_line(tmp_path, capsys, case, extra, msg):
     p = tmp_path / "bad.csv"
     p.write_text(BAD[case])
-    assert main(["identify", str(p)] + extra) == 2
+    assert main(["identify", str(p), *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ehatrack: error:") and msg in err
     assert "\n" not in err and "Traceback" not in err
@@ -103,8 +126,7 @@ def test_missing_data_and_both_sources(tmp_path, capsys):
 def test_subprocess_no_traceback(tmp_path):
     p = tmp_path / "bad.csv"
     p.write_text(BAD["nan"])
-    r = subprocess.run([sys.executable, "-m", "ehatrack.cli", "identify", str(p)],
-                       capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "ehatrack.cli", "identify", str(p)], capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
 

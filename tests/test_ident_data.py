@@ -1,4 +1,5 @@
 """Data handling: CSV/.mat with named columns, time checks, detrending, splitting, excitation."""
+
 import numpy as np
 import pytest
 from scipy.io import savemat
@@ -31,7 +32,7 @@ def _rows(n=50, ts=0.005):
 
 def test_csv_named_columns_and_sample_time(tmp_path):
     t, u, y = _rows()
-    lines = ["# a comment", "time,valve,pos,r"] + [f"{a},{b},{c},1" for a, b, c in zip(t, u, y)]
+    lines = ["# a comment", "time,valve,pos,r"] + [f"{a},{b},{c},1" for a, b, c in zip(t, u, y, strict=True)]
     d = load_data(_csv(tmp_path, "\n".join(lines)), input="valve", output="pos", time="time")
     assert d.n == 50 and d.ts == pytest.approx(0.005)
     np.testing.assert_allclose(d.u, u)
@@ -45,19 +46,21 @@ def test_csv_without_time_needs_ts(tmp_path):
     assert load_data(p, ts=0.01).ts == 0.01
 
 
-@pytest.mark.parametrize("t, msg", [
-    ("0,0.005,0.010,0.020,0.025", "not uniform"),
-    ("0,0.005,0.004,0.010,0.015", "time must increase"),
-    ("0,0.005,0.005,0.010,0.015", "time must increase"),
-])
+@pytest.mark.parametrize(
+    "t, msg",
+    [
+        ("0,0.005,0.010,0.020,0.025", "not uniform"),
+        ("0,0.005,0.004,0.010,0.015", "time must increase"),
+        ("0,0.005,0.005,0.010,0.015", "time must increase"),
+    ],
+)
 def test_bad_time_is_rejected(tmp_path, t, msg):
     rows = "\n".join(f"{v},1,{i}" for i, v in enumerate(t.split(",")))
     with pytest.raises(EhatrackError, match=msg):
         load_data(_csv(tmp_path, "t,u,y\n" + rows))
 
 
-@pytest.mark.parametrize("cell, msg", [("nan", "non-finite"), ("inf", "non-finite"),
-                                       ("abc", "not a number")])
+@pytest.mark.parametrize("cell, msg", [("nan", "non-finite"), ("inf", "non-finite"), ("abc", "not a number")])
 def test_bad_values_are_rejected(tmp_path, cell, msg):
     text = f"t,u,y\n0,1,2\n0.1,{cell},3\n0.2,1,4\n"
     with pytest.raises(EhatrackError, match=msg):
@@ -65,7 +68,7 @@ def test_bad_values_are_rejected(tmp_path, cell, msg):
 
 
 def test_missing_column_and_missing_file(tmp_path):
-    with pytest.raises(EhatrackError, match="no column 'y'.*columns: t, u, z"):
+    with pytest.raises(EhatrackError, match=r"no column 'y'.*columns: t, u, z"):
         load_data(_csv(tmp_path, "t,u,z\n0,1,2\n0.1,1,2\n"))
     with pytest.raises(EhatrackError, match="no such file"):
         load_data(tmp_path / "missing.csv")

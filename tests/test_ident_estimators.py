@@ -1,4 +1,5 @@
 """Estimators recover known models (ARX, OE, ARMAX truths), with tolerances that shrink with N."""
+
 import numpy as np
 import pytest
 from scipy.signal import lfilter
@@ -7,8 +8,8 @@ from ehatrack.errors import EhatrackError
 from ehatrack.ident import armax, arx, from_arrays, identify, oe, prbs
 from ehatrack.model.discrete import DiscreteModel
 
-A = np.array([1.0, -1.5, 0.7, -0.1])          # poles 0.73, 0.43, 0.34 (stable)
-B = np.array([1.0, 0.5, 0.2])                 # nk = 1
+A = np.array([1.0, -1.5, 0.7, -0.1])  # poles 0.73, 0.43, 0.34 (stable)
+B = np.array([1.0, 0.5, 0.2])  # nk = 1
 C = np.array([1.0, 0.5, 0.2])
 F = np.array([1.0, -1.6, 0.89, -0.18])
 
@@ -39,11 +40,14 @@ def test_noise_free_data_give_the_true_model(kind, fn, a_true):
     assert res.fit_prediction > 99.999
 
 
-@pytest.mark.parametrize("kind, fn, a_true, const", [
-    ("arx", lambda d: arx(d, 3, 3, 1), A, 4.0),
-    ("oe", lambda d: oe(d, 3, 3, 1), F, 6.0),
-    ("armax", lambda d: armax(d, 3, 3, 2, 1), A, 6.0),
-])
+@pytest.mark.parametrize(
+    "kind, fn, a_true, const",
+    [
+        ("arx", lambda d: arx(d, 3, 3, 1), A, 4.0),
+        ("oe", lambda d: oe(d, 3, 3, 1), F, 6.0),
+        ("armax", lambda d: armax(d, 3, 3, 2, 1), A, 6.0),
+    ],
+)
 def test_recovery_with_noise_tolerance_shrinks_with_n(kind, fn, a_true, const):
     """Stated tolerance: max coefficient error <= const / sqrt(N) (noise std 0.3, unit white input)."""
     errs = []
@@ -54,8 +58,8 @@ def test_recovery_with_noise_tolerance_shrinks_with_n(kind, fn, a_true, const):
         errs.append(err)
         # the reported standard deviations are honest: every error within 4.5 sigma
         true = np.concatenate([a_true[1:], B]) if kind != "oe" else np.concatenate([B, a_true[1:]])
-        est = res.params[:true.size]
-        assert np.all(np.abs(est - true) < 4.5 * res.param_std[:true.size] + 1e-12)
+        est = res.params[: true.size]
+        assert np.all(np.abs(est - true) < 4.5 * res.param_std[: true.size] + 1e-12)
     assert errs[1] < errs[0]
 
 
@@ -120,12 +124,15 @@ def test_oe_warns_on_an_integrating_plant():
     assert any("integrating" in w for w in res.warnings)
 
 
-@pytest.mark.parametrize("orders, msg", [
-    ((3, 0, 1), "nb must be at least 1"),
-    ((3, 3, 0), "nk must be at least 1"),
-    ((-1, 3, 1), "must not be negative"),
-    ((2.5, 3, 1), "must be an integer"),
-])
+@pytest.mark.parametrize(
+    "orders, msg",
+    [
+        ((3, 0, 1), "nb must be at least 1"),
+        ((3, 3, 0), "nk must be at least 1"),
+        ((-1, 3, 1), "must not be negative"),
+        ((2.5, 3, 1), "must be an integer"),
+    ],
+)
 def test_bad_orders_are_rejected(orders, msg):
     d = _data("arx", 200, 0.1)
     with pytest.raises(EhatrackError, match=msg):

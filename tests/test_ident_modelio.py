@@ -1,4 +1,5 @@
 """Model files (TOML/JSON) and order selection."""
+
 import json
 
 import numpy as np
@@ -28,8 +29,7 @@ def test_round_trip_of_a_model_and_a_result(tmp_path, ext):
 
 def test_paper_model_in_zinv_form(tmp_path):
     p = tmp_path / "m.toml"
-    p.write_text('[model]\nb = [-0.03093, 0.3836, -0.2738]\na = [1.0, -1.887, 1.056, -0.1695]\n'
-                 'nk = 1\nts = 0.005\n')
+    p.write_text("[model]\nb = [-0.03093, 0.3836, -0.2738]\na = [1.0, -1.887, 1.056, -0.1695]\nnk = 1\nts = 0.005\n")
     m = load_model(p)
     np.testing.assert_allclose(m.num, paper_model().num)
     np.testing.assert_allclose(m.den, paper_model().den)
@@ -42,15 +42,18 @@ def test_identify_json_output_is_a_model_file(tmp_path):
     assert m.relative_degree == 2
 
 
-@pytest.mark.parametrize("body, msg", [
-    ('[model]\nb=[1]\na=[2, 1]\nnk=1\nts=0.1\n', r"a\[0\] must be 1"),
-    ('[model]\nb=[1]\na=[1, 0.5]\nnk=0\nts=0.1\n', "nk must be an integer >= 1"),
-    ('[model]\nb=[1]\na=[1, 0.5]\nnk=1\nts=-1\n', "ts must be a positive"),
-    ('[model]\nb=[1]\na=[1, 0.5]\nts=0.1\n', "no 'nk'"),
-    ('[model]\nb=["x"]\na=[1, 0.5]\nnk=1\nts=0.1\n', "list of numbers"),
-    ('[model]\nb=[0]\na=[1, 0.5]\nnk=1\nts=0.1\n', "numerator is zero"),
-    ('[model\n', "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "body, msg",
+    [
+        ("[model]\nb=[1]\na=[2, 1]\nnk=1\nts=0.1\n", r"a\[0\] must be 1"),
+        ("[model]\nb=[1]\na=[1, 0.5]\nnk=0\nts=0.1\n", "nk must be an integer >= 1"),
+        ("[model]\nb=[1]\na=[1, 0.5]\nnk=1\nts=-1\n", "ts must be a positive"),
+        ("[model]\nb=[1]\na=[1, 0.5]\nts=0.1\n", "no 'nk'"),
+        ('[model]\nb=["x"]\na=[1, 0.5]\nnk=1\nts=0.1\n', "list of numbers"),
+        ("[model]\nb=[0]\na=[1, 0.5]\nnk=1\nts=0.1\n", "numerator is zero"),
+        ("[model\n", "not valid TOML"),
+    ],
+)
 def test_bad_model_files(tmp_path, body, msg):
     p = tmp_path / "bad.toml"
     p.write_text(body)

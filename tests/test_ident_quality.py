@@ -1,4 +1,5 @@
 """Fit %, loss, FPE, AIC and residual tests against hand-computed values."""
+
 import numpy as np
 import pytest
 from scipy.signal import lfilter
@@ -36,11 +37,11 @@ def test_arx_first_order_on_small_data_matches_hand_computation():
     g = phi.T @ phi
     det = g[0, 0] * g[1, 1] - g[0, 1] ** 2
     rhs = phi.T @ t
-    a1 = (g[1, 1] * rhs[0] - g[0, 1] * rhs[1]) / det      # Cramer's rule
+    a1 = (g[1, 1] * rhs[0] - g[0, 1] * rhs[1]) / det  # Cramer's rule
     b0 = (g[0, 0] * rhs[1] - g[0, 1] * rhs[0]) / det
     e = t - phi @ np.array([a1, b0])
     n, d = e.size, 2
-    v = np.sum(e ** 2) / n
+    v = np.sum(e**2) / n
     res = arx(from_arrays(U, Y, ts=0.1), 1, 1, 1)
     assert res.a[1] == pytest.approx(a1, rel=1e-12)
     assert res.b[0] == pytest.approx(b0, rel=1e-12)
@@ -51,7 +52,7 @@ def test_arx_first_order_on_small_data_matches_hand_computation():
     fit_pred = 100 * (1 - np.linalg.norm(e) / np.linalg.norm(t - t.mean()))
     assert res.fit_prediction == pytest.approx(fit_pred, rel=1e-12)
     # covariance lambda (Phi^T Phi)^-1 with lambda = sum e^2 / (N - d)
-    cov = np.sum(e ** 2) / (n - d) * np.linalg.inv(g)
+    cov = np.sum(e**2) / (n - d) * np.linalg.inv(g)
     np.testing.assert_allclose(res.param_std, np.sqrt(np.diag(cov)), rtol=1e-10)
     # simulation from rest, by a hand loop
     ys = np.zeros_like(Y)
@@ -59,8 +60,7 @@ def test_arx_first_order_on_small_data_matches_hand_computation():
         ys[k] = -a1 * ys[k - 1] + b0 * U[k - 1]
     np.testing.assert_allclose(simulate(res, U, ic="zero"), ys, atol=1e-12)
     # estimated initial state never fits worse than rest
-    assert (fit_percent(Y, simulate(res, U, Y, ic="estimate"))
-            >= fit_percent(Y, ys) - 1e-9)
+    assert fit_percent(Y, simulate(res, U, Y, ic="estimate")) >= fit_percent(Y, ys) - 1e-9
 
 
 def test_fit_labels_in_summary_and_json():
@@ -105,6 +105,7 @@ def test_validation_quality_and_no_mutation():
     d = _third_order(3000, seed=2)
     y0 = d.y.copy()
     from ehatrack.ident import evaluate, split
+
     est, val = split(d, 0.6)
     res = oe(est, 3, 3, 1)
     q = evaluate(res, val, label="validation")

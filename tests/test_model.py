@@ -1,4 +1,5 @@
 """Models of eq. (1)-(10) against python-control and the paper's stated facts."""
+
 import control
 import numpy as np
 import pytest
@@ -47,12 +48,15 @@ def test_equilibrium_is_a_fixed_point_with_unit_output():
     assert np.isclose(u, 1.0 / m.dc_gain())
 
 
-@pytest.mark.parametrize("num,den,msg", [
-    ([1, 2, 3], [1, 0.5], "not proper"),
-    ([1, 0.2], [1, 0.5], "biproper"),
-    ([0, 0], [1, 0.5], "no gain"),
-    ([1, np.nan], [1, 0.5, 0.1], "finite"),
-])
+@pytest.mark.parametrize(
+    "num,den,msg",
+    [
+        ([1, 2, 3], [1, 0.5], "not proper"),
+        ([1, 0.2], [1, 0.5], "biproper"),
+        ([0, 0], [1, 0.5], "no gain"),
+        ([1, np.nan], [1, 0.5, 0.1], "finite"),
+    ],
+)
 def test_bad_models_are_rejected(num, den, msg):
     with pytest.raises(EhatrackError, match=msg):
         DiscreteModel(num, den, 0.005)
@@ -68,8 +72,7 @@ def test_continuous_model_is_rejected_and_caller_arrays_untouched():
 
 
 def test_physical_model_eq5_and_zoh():
-    p = LinearisedEHA(k_v=1e-4, k_q=1.5, k_c=1e-11, c_tp=1e-12, a_p=3.117e-3, beta_e=1e9,
-                      v_t=4e-4, m_t=20.0)
+    p = LinearisedEHA(k_v=1e-4, k_q=1.5, k_c=1e-11, c_tp=1e-12, a_p=3.117e-3, beta_e=1e9, v_t=4e-4, m_t=20.0)
     wn = p.a_p * np.sqrt(4 * 1e9 / (4e-4 * 20.0))
     assert np.isclose(p.natural_frequency, wn)
     g = continuous_tf(p)

@@ -1,4 +1,5 @@
 """Real-time loop and HIL server: same C code, same numbers as the batch runner."""
+
 import json
 import socket
 import subprocess
@@ -10,13 +11,13 @@ import pytest
 from ehatrack.cli import main
 from ehatrack.design.api import design_all
 from ehatrack.errors import EhatrackError
-from ehatrack.realtime.hil import PlantServer
-from ehatrack.runtime.linear_plant import LinearPlant
+from ehatrack.experiment.trajectory import point_to_point
 from ehatrack.model.discrete import paper_model
+from ehatrack.realtime.hil import PlantServer
 from ehatrack.realtime.loop import LocalPlantIO, UdpPlantIO, run_realtime
+from ehatrack.runtime.linear_plant import LinearPlant
 from ehatrack.runtime.simulate import simulate
 from ehatrack.spec.files import save_spec
-from ehatrack.experiment.trajectory import point_to_point
 from ehatrack.twin import TwinPlant
 
 SPECS = design_all()
@@ -56,11 +57,11 @@ def test_missing_plant_server_is_a_clear_error():
 
 def test_realtime_cli_local(tmp_path, capsys):
     spec = save_spec(SPECS["DSMC"], tmp_path / "dsmc.toml")
-    assert main(["realtime", str(spec), "--local", "twin", "--duration", "0.5", "--json",
-                 "--out", str(tmp_path)]) == 0
+    assert main(["realtime", str(spec), "--local", "twin", "--duration", "0.5", "--json", "--out", str(tmp_path)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["samples"] == 100 and doc["timing"]["overruns"] >= 0
     assert (tmp_path / "realtime_log.csv").read_text().startswith("t,r,y,u")
-    bad = subprocess.run([sys.executable, "-m", "ehatrack", "realtime", str(spec), "--hil", "nohost"],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "ehatrack", "realtime", str(spec), "--hil", "nohost"], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "HOST:PORT" in bad.stderr and "Traceback" not in bad.stderr

@@ -1,4 +1,5 @@
 """The experiment on the twin (default plant) and the robustness study."""
+
 import json
 
 import numpy as np
@@ -8,8 +9,8 @@ from ehatrack.cli import main
 from ehatrack.design.api import design_all
 from ehatrack.errors import EhatrackError
 from ehatrack.experiment.plant_config import DEFAULT_PLANT, PlantConfig
-from ehatrack.study.robustness import Variation, robustness_study
 from ehatrack.experiment.trajectory import point_to_point
+from ehatrack.study.robustness import Variation, robustness_study
 
 
 def test_reproduce_defaults_to_the_twin_and_says_so(tmp_path, capsys):
@@ -27,8 +28,10 @@ def test_robustness_study_small():
     specs = design_all()
     specs.pop("PID")
     traj = point_to_point([60.0, 120.0], start=60.0, duration=10.0, transition=1.0, ts=0.005)
-    var = (Variation("supply pressure", "bar", (60.0, 100.0), ("supply_bar",)),
-           Variation("moving mass", "x nominal", (3.0,), ("mass_kg",), True))
+    var = (
+        Variation("supply pressure", "bar", (60.0, 100.0), ("supply_bar",)),
+        Variation("moving mass", "x nominal", (3.0,), ("mass_kg",), True),
+    )
     out = robustness_study(specs, traj, PlantConfig(kind="twin"), var, progress=False)
     assert len(out.rows) == 3 * 2
     assert all(r["ok"] and np.isfinite(r["rmse"]) for r in out.rows)
@@ -40,8 +43,9 @@ def test_robustness_study_small():
     with pytest.raises(EhatrackError, match="twin"):
         robustness_study(specs, traj, PlantConfig(kind="linear"), var, progress=False)
     with pytest.raises(EhatrackError, match="unknown twin parameter"):
-        robustness_study(specs, traj, PlantConfig(kind="twin"), (Variation("x", "-", (1.0,), ("nope",)),),
-                         progress=False)
+        robustness_study(
+            specs, traj, PlantConfig(kind="twin"), (Variation("x", "-", (1.0,), ("nope",)),), progress=False
+        )
 
 
 @pytest.mark.slow
@@ -54,6 +58,7 @@ def test_robustness_cli_full(tmp_path, capsys):
 
 def test_variants_small_grid_and_cli(tmp_path, capsys):
     from ehatrack.study.variants import compare_variants
+
     traj = point_to_point([60.0, 80.0], start=60.0, duration=8.0, transition=1.0, ts=0.005)
     grid = {"feedforward": ("zpetc", "zmetc"), "switching": (("boundary", 2.0),), "disturbance_noise": (0.01,)}
     res = compare_variants(traj, PlantConfig(kind="linear"), grid=grid, progress=False)

@@ -4,20 +4,21 @@ Nothing here re-implements a run-time step: expected values come from
 python-control / scipy simulations of the design's transfer functions or from
 algebraic identities of the 2-DOF structure (DESIGN.md §3).
 """
+
 import control
 import numpy as np
 import pytest
 import scipy.signal
 
 from ehatrack import EhatrackError, paper_model
-from ehatrack.model import paper as P
-from ehatrack.runtime.controller import Controller
 from ehatrack.design.api import DesignParams, design_all, pid_spec
 from ehatrack.design.pid import PIDGains
-from ehatrack.runtime.linear_plant import LinearPlant
-from ehatrack.runtime.simulate import simulate
 from ehatrack.design.statefeedback import design_lqr
 from ehatrack.experiment.trajectory import point_to_point
+from ehatrack.model import paper as P
+from ehatrack.runtime.controller import Controller
+from ehatrack.runtime.linear_plant import LinearPlant
+from ehatrack.runtime.simulate import simulate
 
 M = paper_model()
 TS = M.ts
@@ -115,7 +116,7 @@ def test_observer_converges_from_a_wrong_start_and_deadbeat_in_n_steps():
     plant_x = np.array([1.0, -0.5, 0.25])
     ctl.reset(0.0, 0.0)
     traj = []
-    for k in range(10):
+    for _k in range(10):
         u = ctl.step(psi @ plant_x, 0.0)
         traj.append((plant_x.copy(), u))
         plant_x = phi @ plant_x + gamma * u
@@ -151,6 +152,7 @@ def test_bad_run_inputs():
         simulate(spec, LinearPlant(M), np.array([]))
     with pytest.raises(EhatrackError, match="Ts"):
         from ehatrack.model.discrete import DiscreteModel
+
         simulate(spec, LinearPlant(DiscreteModel(M.num, M.den, 0.01)), np.zeros(5))
     with pytest.raises(EhatrackError, match="seed"):
         LinearPlant(M, seed=-1)
@@ -161,6 +163,7 @@ def test_diverging_loop_is_reported():
     spec = pid_spec(PIDGains(-30.0, 0.0, 0.0), M)
     big = LinearPlant(M, u_limits=(-1e300, 1e300))
     from ehatrack.spec.controller_spec import Limits
+
     spec = spec.with_limits(Limits(-1e300, 1e300))
     with pytest.raises(EhatrackError, match="diverged"):
         simulate(spec, big, np.full(200000, 10.0), y0=0.0)
@@ -175,6 +178,7 @@ def test_disturbance_observer_keeps_the_identity_and_removes_offset():
     # a plant that is a pure integrator where eq. (10) has its pole at 1.0018: plain
     # state feedback leaves an error growing with position, the estimate removes it
     from ehatrack.model.discrete import DiscreteModel
+
     poles = np.roots(M.den)
     den = np.real(np.poly([1.0 if abs(p - 1.0018) < 1e-3 else p for p in poles]))
     integrating = DiscreteModel(M.num, den, TS)

@@ -1,4 +1,5 @@
 """ControllerSpec files and the generated C header."""
+
 import json
 import shutil
 import subprocess
@@ -8,9 +9,9 @@ import numpy as np
 import pytest
 
 from ehatrack import EhatrackError
-from ehatrack.spec.cheader import spec_to_c_header
-from ehatrack.runtime.controller import Controller
 from ehatrack.design.api import design_all
+from ehatrack.runtime.controller import Controller
+from ehatrack.spec.cheader import spec_to_c_header
 from ehatrack.spec.controller_spec import ControllerSpec, Limits
 from ehatrack.spec.files import load_spec, save_spec
 
@@ -42,17 +43,23 @@ def _write(tmp_path, text, ext=".toml"):
     return p
 
 
-@pytest.mark.parametrize("text,msg", [
-    ("[controller\nkind=", "not valid TOML"),
-    ('[controller]\nkind = "state"\nts = 0.005\n', "model"),
-    ('[controller]\nkind = "fuzzy"\nts = 0.005\n', "kind"),
-    ('[controller]\nkind = "pid"\nts = -1.0\n[pid]\nkp = 1.0\n', "ts"),
-    ('[controller]\nkind = "pid"\nts = 0.005\n', "missing key pid.kp"),
-    ('[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = "big"\n', "must be a number"),
-    ('[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = 1.0\n[limits]\nu_min = 5.0\nu_max = 1.0\n', "u_min"),
-    ('[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = 1.0\n[limits]\nvolts = 5\n', "unknown"),
-    ('[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = 1.0\n[feedforward]\nb = [1.0]\na = [1.0, -1.0]\n', "z = 1"),
-])
+@pytest.mark.parametrize(
+    "text,msg",
+    [
+        ("[controller\nkind=", "not valid TOML"),
+        ('[controller]\nkind = "state"\nts = 0.005\n', "model"),
+        ('[controller]\nkind = "fuzzy"\nts = 0.005\n', "kind"),
+        ('[controller]\nkind = "pid"\nts = -1.0\n[pid]\nkp = 1.0\n', "ts"),
+        ('[controller]\nkind = "pid"\nts = 0.005\n', "missing key pid.kp"),
+        ('[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = "big"\n', "must be a number"),
+        ('[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = 1.0\n[limits]\nu_min = 5.0\nu_max = 1.0\n', "u_min"),
+        ('[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = 1.0\n[limits]\nvolts = 5\n', "unknown"),
+        (
+            '[controller]\nkind = "pid"\nts = 0.005\n[pid]\nkp = 1.0\n[feedforward]\nb = [1.0]\na = [1.0, -1.0]\n',
+            "z = 1",
+        ),
+    ],
+)
 def test_malformed_spec_files(tmp_path, text, msg):
     with pytest.raises(EhatrackError, match=msg):
         load_spec(_write(tmp_path, text))
@@ -63,9 +70,9 @@ def test_wrong_gain_length_and_extension(tmp_path):
     d["law"]["k"] = [1.0, 2.0]
     p = tmp_path / "x.json"
     p.write_text(json.dumps(d))
-    with pytest.raises(EhatrackError, match="law.k has 2 entries"):
+    with pytest.raises(EhatrackError, match=r"law.k has 2 entries"):
         load_spec(p)
-    with pytest.raises(EhatrackError, match=".toml or .json"):
+    with pytest.raises(EhatrackError, match=r".toml or .json"):
         save_spec(SPECS["LQR"], tmp_path / "x.yaml")
     with pytest.raises(EhatrackError, match="no such"):
         load_spec(tmp_path / "missing.toml")
@@ -74,8 +81,18 @@ def test_wrong_gain_length_and_extension(tmp_path):
 def test_spec_arrays_are_copies():
     k = np.array([0.6, -0.4, 0.08])
     s = SPECS["LQR"]
-    spec = ControllerSpec(name="x", kind="state", ts=s.ts, model=s.model, observer_gain=s.observer_gain,
-                          k=k, c=np.zeros(3), ff_b=s.ff_b, ff_a=s.ff_a, preview=2)
+    spec = ControllerSpec(
+        name="x",
+        kind="state",
+        ts=s.ts,
+        model=s.model,
+        observer_gain=s.observer_gain,
+        k=k,
+        c=np.zeros(3),
+        ff_b=s.ff_b,
+        ff_a=s.ff_a,
+        preview=2,
+    )
     k[0] = 99.0
     assert spec.k[0] == 0.6
     with pytest.raises(ValueError):
@@ -88,6 +105,7 @@ def test_spec_arrays_are_copies():
 @pytest.mark.parametrize("dob", [False, True])
 def test_c_header_compiles_and_runs_like_the_binding(tmp_path, dob):
     from ehatrack.design.api import DesignParams
+
     spec = design_all(None, DesignParams(disturbance_noise=0.01))["DSMC"] if dob else SPECS["DSMC"]
     assert spec.disturbance == dob
     (tmp_path / "dsmc_config.h").write_text(spec_to_c_header(spec))
@@ -106,8 +124,27 @@ int main(void) {
 """)
     srcs = sorted(str(p) for p in (ROOT / "csrc" / "src").rglob("*.c"))
     exe = tmp_path / "main"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-I", str(ROOT / "csrc" / "include"),
-                    "-I", str(ROOT / "csrc" / "src"), "-I", str(tmp_path), str(main), *srcs, "-lm", "-o", str(exe)], check=True)
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-I",
+            str(ROOT / "csrc" / "include"),
+            "-I",
+            str(ROOT / "csrc" / "src"),
+            "-I",
+            str(tmp_path),
+            str(main),
+            *srcs,
+            "-lm",
+            "-o",
+            str(exe),
+        ],
+        check=True,
+    )
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
     ctl = Controller(spec)
     ctl.reset(0.0, 0.0)

@@ -1,4 +1,5 @@
 """Trajectories and metrics against hand-computed values."""
+
 import numpy as np
 import pytest
 
@@ -21,13 +22,16 @@ def test_paper_trajectory_shape():
     assert np.max(np.abs(np.diff(tr.r))) <= peak * 1.001
 
 
-@pytest.mark.parametrize("kw,msg", [
-    (dict(points=[40, 350]), "outside the stroke"),
-    (dict(points=[-5]), "outside the stroke"),
-    (dict(points=[]), "at least one"),
-    (dict(points=[10, 20], duration=3.0, transition=2.0), "do not fit"),
-    (dict(points=[10], ts=0.0), "ts"),
-])
+@pytest.mark.parametrize(
+    "kw,msg",
+    [
+        (dict(points=[40, 350]), "outside the stroke"),
+        (dict(points=[-5]), "outside the stroke"),
+        (dict(points=[]), "at least one"),
+        (dict(points=[10, 20], duration=3.0, transition=2.0), "do not fit"),
+        (dict(points=[10], ts=0.0), "ts"),
+    ],
+)
 def test_bad_trajectories(kw, msg):
     with pytest.raises(EhatrackError, match=msg):
         point_to_point(**kw)

@@ -10,6 +10,7 @@ piston position error 42 um over 22 mm of travel (0.2 %), pressures within
 on smooth stretches the method is second order (10 sub-steps: 1/4.4 of the
 error).  The sensor's noise is 20 um rms, its quantum 5 um.
 """
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -34,9 +35,15 @@ def _reference(plant, u, y0_mm):
     def seg(y, uc, dt):
         if dt <= 0:
             return y
-        sol = solve_ivp(lambda _t, x: plant.rhs(x, uc), (0.0, dt), y, method="Radau",
-                        jac=lambda _t, x: plant.rhs(x, uc, jacobian=True)[1],
-                        rtol=1e-9, atol=atol)
+        sol = solve_ivp(
+            lambda _t, x: plant.rhs(x, uc),
+            (0.0, dt),
+            y,
+            method="Radau",
+            jac=lambda _t, x: plant.rhs(x, uc, jacobian=True)[1],
+            rtol=1e-9,
+            atol=atol,
+        )
         assert sol.success
         return sol.y[:, -1]
 
@@ -66,14 +73,16 @@ def _twin(plant, u, y0_mm):
 def test_ros2_against_radau_reference_full_model():
     params = default_params().replace(delay_s=0.002)  # exercise the split sub-step
     plant = TwinPlant(params)
-    u = _command(160, params.sample_time_s)           # 0.8 s, zero crossings, steps
+    u = _command(160, params.sample_time_s)  # 0.8 s, zero crossings, steps
     x_ref, p_ref = _reference(plant, u, 150.0)
     x_tw, p_tw = _twin(plant, u, 150.0)
     err_um = np.max(np.abs(x_tw - x_ref)) * 1e6
     err_bar = np.max(np.abs(p_tw - p_ref)) / 1e5
     travel_mm = np.ptp(x_ref) * 1e3
-    print(f"ROS2 5x1 ms vs Radau: max position error {err_um:.3f} um over {travel_mm:.1f} mm travel, "
-          f"max pressure error {err_bar:.3f} bar")
+    print(
+        f"ROS2 5x1 ms vs Radau: max position error {err_um:.3f} um over {travel_mm:.1f} mm travel, "
+        f"max pressure error {err_bar:.3f} bar"
+    )
     assert travel_mm > 5.0
     assert err_um < 80.0
     assert err_bar < 3.0

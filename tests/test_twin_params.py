@@ -1,4 +1,5 @@
 """Twin parameter files: defaults, round trip, and clear errors for bad files."""
+
 import subprocess
 import sys
 
@@ -19,6 +20,7 @@ def _write_with(tmp_path, params, section=None, key=None, value=None, drop=None,
         d[extra[0]] = extra[1]
     path = tmp_path / "p.toml"
     import tomli_w
+
     path.write_text(tomli_w.dumps(d))
     return path
 
@@ -36,18 +38,21 @@ def test_round_trip(tmp_path):
     assert q == p
 
 
-@pytest.mark.parametrize("key,value,words", [
-    ("bulk_modulus_mpa", -5.0, "bulk_modulus_mpa must be positive"),
-    ("coulomb_n", -1.0, "coulomb_n must not be negative"),
-    ("mass_kg", float("nan"), "mass_kg must be finite"),
-    ("supply_bar", float("inf"), "supply_bar must be finite"),
-    ("rod_mm", 63.0, "rod_mm (63.0) must be smaller than bore_mm"),
-    ("tank_bar", 80.0, "supply_bar (80.0) must exceed tank_bar"),
-    ("delay_s", 0.01, "delay_s (0.01) must not exceed sample_time_s"),
-    ("static_n", 10.0, "static_n (10.0) must be at least coulomb_n"),
-    ("substeps", 2.5, "substeps must be an integer"),
-    ("damping", "high", "damping must be a number"),
-])
+@pytest.mark.parametrize(
+    "key,value,words",
+    [
+        ("bulk_modulus_mpa", -5.0, "bulk_modulus_mpa must be positive"),
+        ("coulomb_n", -1.0, "coulomb_n must not be negative"),
+        ("mass_kg", float("nan"), "mass_kg must be finite"),
+        ("supply_bar", float("inf"), "supply_bar must be finite"),
+        ("rod_mm", 63.0, "rod_mm (63.0) must be smaller than bore_mm"),
+        ("tank_bar", 80.0, "supply_bar (80.0) must exceed tank_bar"),
+        ("delay_s", 0.01, "delay_s (0.01) must not exceed sample_time_s"),
+        ("static_n", 10.0, "static_n (10.0) must be at least coulomb_n"),
+        ("substeps", 2.5, "substeps must be an integer"),
+        ("damping", "high", "damping must be a number"),
+    ],
+)
 def test_bad_values_name_the_key(tmp_path, key, value, words):
     path = _write_with(tmp_path, default_params(), SCHEMA[key].section, key, value)
     with pytest.raises(EhatrackError, match=words.replace("(", r"\(").replace(")", r"\)")):
@@ -86,11 +91,24 @@ def test_replace_validates_and_plant_rejects_non_params():
 
 def test_cli_bad_file_exit_2_without_traceback(tmp_path):
     path = _write_with(tmp_path, default_params(), "cylinder", "rod_mm", 70.0)
-    proc = subprocess.run([sys.executable, "-m", "ehatrack", "twin", "check", str(path)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ehatrack", "twin", "check", str(path)], capture_output=True, text=True
+    )
     assert proc.returncode == 2
     assert "rod_mm" in proc.stderr and "Traceback" not in proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "ehatrack", "twin", "calibrate", "--params",
-                           str(tmp_path / "missing.toml"), "--out", str(tmp_path)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ehatrack",
+            "twin",
+            "calibrate",
+            "--params",
+            str(tmp_path / "missing.toml"),
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr

@@ -1,4 +1,5 @@
 """Physics of the C twin checked against independent facts."""
+
 import json
 import math
 import subprocess
@@ -7,16 +8,16 @@ import sys
 import numpy as np
 import pytest
 
+from ehatrack.experiment.trajectory import paper_trajectory
 from ehatrack.twin import TwinPlant, default_params
 from ehatrack.twin.calibrate import compare
-from ehatrack.experiment.trajectory import paper_trajectory
 
 
 def _hydraulic_eigs(params, y_mm):
     plant = TwinPlant(params)
     plant.reset(y_mm)
     _, jac = plant.rhs(plant.state[:6], 0.0, jacobian=True)
-    block = jac[2:, 2:]                       # x, v, p_A, p_B
+    block = jac[2:, 2:]  # x, v, p_A, p_B
     lam = np.linalg.eigvals(block)
     return lam[np.argmax(np.abs(lam.imag))]
 
@@ -25,22 +26,22 @@ def _hydraulic_eigs(params, y_mm):
 def test_hydraulic_natural_frequency(y_mm):
     """|lambda| of the pressure-mass mode = sqrt(beta (A_A^2/V_A + A_B^2/V_B) / m)."""
     p = default_params().replace(coulomb_n=0.0, static_n=0.0)
-    a_a = math.pi / 4 * 0.063 ** 2
-    a_b = a_a - math.pi / 4 * 0.030 ** 2
+    a_a = math.pi / 4 * 0.063**2
+    a_b = a_a - math.pi / 4 * 0.030**2
     x = y_mm / 1000
     v_a = 100e-6 + a_a * x
     v_b = 100e-6 + a_b * (0.3 - x)
-    w_h = math.sqrt(1e9 * (a_a ** 2 / v_a + a_b ** 2 / v_b) / 20.0)
+    w_h = math.sqrt(1e9 * (a_a**2 / v_a + a_b**2 / v_b) / 20.0)
     lam = _hydraulic_eigs(p, y_mm)
     assert abs(lam) == pytest.approx(w_h, rel=0.01)
     assert abs(lam) == pytest.approx(p.hydraulic_frequency(y_mm), rel=0.01)
-    assert -lam.real / abs(lam) < 0.2      # lightly damped
+    assert -lam.real / abs(lam) < 0.2  # lightly damped
 
 
 def test_jacobian_matches_finite_differences():
     plant = TwinPlant()
     y = np.array([0.12, 3.0, 0.14, 0.02, 41e5, 47e5])
-    f0, jac = plant.rhs(y, 1.3, jacobian=True)
+    _f0, jac = plant.rhs(y, 1.3, jacobian=True)
     for j, h in enumerate([1e-7, 1e-5, 1e-8, 1e-8, 1.0, 1.0]):
         dy = np.zeros(6)
         dy[j] = h
@@ -74,7 +75,7 @@ def test_closed_loop_pressures_stay_within_tank_and_supply():
         y_true.append(plant.position())
     assert pmin >= p.tank_bar * 1e5
     assert pmax <= p.supply_bar * 1e5
-    assert np.abs(np.array(y_true[-200:]) - r[-1]).max() < 1.0   # it tracks
+    assert np.abs(np.array(y_true[-200:]) - r[-1]).max() < 1.0  # it tracks
 
 
 def test_end_stops_finite_and_bounded():
@@ -85,7 +86,7 @@ def test_end_stops_finite_and_bounded():
     assert np.all(np.isfinite(out["y_true"])) and np.all(np.isfinite(out["p_a"]))
     assert out["y_true"].max() < 301.0 and out["y_true"].min() > -1.0
     assert out["y_true"][1199] > 299.0 and out["y_true"][2699] < 1.0
-    assert out["y_true"][-1] > 20.0                      # and it leaves the stop again
+    assert out["y_true"][-1] > 20.0  # and it leaves the stop again
     assert max(out["p_a"].max(), out["p_b"].max()) <= 1.01 * p.supply_bar * 1e5
     assert min(out["p_a"].min(), out["p_b"].min()) >= 0.0
 
@@ -97,7 +98,7 @@ def test_identical_seeds_identical_runs():
     c = TwinPlant(seed=6).run_open_loop(u, 100.0)
     np.testing.assert_array_equal(a["y"], b["y"])
     assert np.any(a["y"] != c["y"])
-    np.testing.assert_array_equal(a["y_true"], c["y_true"])   # noise only in the sensor
+    np.testing.assert_array_equal(a["y_true"], c["y_true"])  # noise only in the sensor
     noise = a["y"] - a["y_true"]
     assert np.std(noise) == pytest.approx(default_params().noise_mm, rel=0.15)
 
@@ -121,8 +122,12 @@ def test_default_parameters_are_calibrated_against_eq10():
 
 
 def test_cli_calibrate_json(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "ehatrack", "twin", "calibrate", "--out", str(tmp_path),
-                           "--json"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ehatrack", "twin", "calibrate", "--out", str(tmp_path), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert doc["max_gain_error_db"] <= 1.0 and doc["max_phase_error_deg"] < 6.5

@@ -8,25 +8,24 @@
 static int check_failures = 0;
 static int check_count = 0;
 
-#define CHECK(cond)                                                        \
-    do {                                                                   \
-        ++check_count;                                                     \
-        if (!(cond)) {                                                     \
-            ++check_failures;                                              \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, \
-                    #cond);                                                \
-        }                                                                  \
+#define CHECK(cond)                                                                                \
+    do {                                                                                           \
+        ++check_count;                                                                             \
+        if (!(cond)) {                                                                             \
+            ++check_failures;                                                                      \
+            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond);               \
+        }                                                                                          \
     } while (0)
 
-#define CHECK_NEAR(a, b, tol)                                              \
-    do {                                                                   \
-        ++check_count;                                                     \
-        const double a_ = (a), b_ = (b);                                   \
-        if (!(fabs(a_ - b_) <= (tol))) {                                   \
-            ++check_failures;                                              \
-            fprintf(stderr, "%s:%d: %s = %.17g, expected %.17g (tol %g)\n", \
-                    __FILE__, __LINE__, #a, a_, b_, (double)(tol));        \
-        }                                                                  \
+#define CHECK_NEAR(a, b, tol)                                                                      \
+    do {                                                                                           \
+        ++check_count;                                                                             \
+        const double a_ = (a), b_ = (b);                                                           \
+        if (!(fabs(a_ - b_) <= (tol))) {                                                           \
+            ++check_failures;                                                                      \
+            fprintf(stderr, "%s:%d: %s = %.17g, expected %.17g (tol %g)\n", __FILE__, __LINE__,    \
+                    #a, a_, b_, (double)(tol));                                                    \
+        }                                                                                          \
     } while (0)
 
 static int check_report(const char *name)

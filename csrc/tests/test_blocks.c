@@ -8,16 +8,16 @@ static void test_observer_error_dynamics(void)
 {
     /* Second-order plant; the estimation error must follow
      * e(k) = (I - M Psi) Phi e(k-1) whatever the inputs. */
-    const double phi[4] = {1.2, -0.35, 1.0, 0.0};
-    const double gamma[2] = {1.0, 0.0};
-    const double psi[2] = {0.5, 0.25};
-    const double m[2] = {0.8, 0.3};
+    const double phi[4] = { 1.2, -0.35, 1.0, 0.0 };
+    const double gamma[2] = { 1.0, 0.0 };
+    const double psi[2] = { 0.5, 0.25 };
+    const double m[2] = { 0.8, 0.3 };
     eha_observer_t obs;
     CHECK(eha_observer_init(&obs, 2, phi, gamma, psi, m) == EHA_OK);
-    double x[2] = {1.0, -2.0};
-    double xh0[2] = {0.0, 0.0};
+    double x[2] = { 1.0, -2.0 };
+    double xh0[2] = { 0.0, 0.0 };
     eha_observer_reset(&obs, xh0, 0.0);
-    double e[2] = {xh0[0] - x[0], xh0[1] - x[1]};
+    double e[2] = { xh0[0] - x[0], xh0[1] - x[1] };
     double u = 0.0;
     for (int k = 0; k < 20; ++k) {
         /* advance the true plant by u(k-1) */
@@ -38,13 +38,13 @@ static void test_observer_error_dynamics(void)
         eha_observer_commit(&obs, u);
     }
     CHECK(eha_observer_init(&obs, 0, phi, gamma, psi, m) == EHA_ERR_ARG);
-    const double bad[2] = {NAN, 0.0};
+    const double bad[2] = { NAN, 0.0 };
     CHECK(eha_observer_init(&obs, 2, phi, gamma, psi, bad) == EHA_ERR_VALUE);
 }
 
 static void test_ff_impulse_and_preview(void)
 {
-    const double b[1] = {1.0}, a[2] = {1.0, -0.5};
+    const double b[1] = { 1.0 }, a[2] = { 1.0, -0.5 };
     eha_ff_t ff;
     CHECK(eha_ff_init(&ff, 1, b, 2, a, 0) == EHA_OK);
     eha_ff_reset(&ff, 0.0);
@@ -59,7 +59,7 @@ static void test_ff_impulse_and_preview(void)
     CHECK_NEAR(eha_ff_step(&ff, 3.0, NULL), 6.0, 1e-12);
 
     /* FIR with preview: v(k) = r(k+2) + 2 r(k+1) + 3 r(k), r_now = r(k) */
-    const double bf[3] = {1.0, 2.0, 3.0}, one[1] = {1.0};
+    const double bf[3] = { 1.0, 2.0, 3.0 }, one[1] = { 1.0 };
     CHECK(eha_ff_init(&ff, 3, bf, 1, one, 2) == EHA_OK);
     eha_ff_reset(&ff, 0.0);
     double r[12];
@@ -76,17 +76,17 @@ static void test_ff_impulse_and_preview(void)
         CHECK_NEAR(rn, rk, 0.0);
     }
     CHECK(eha_ff_init(&ff, 3, bf, 1, one, EHA_MAX_PREVIEW + 1) == EHA_ERR_ARG);
-    const double integ[2] = {1.0, -1.0};
+    const double integ[2] = { 1.0, -1.0 };
     CHECK(eha_ff_init(&ff, 1, b, 2, integ, 0) == EHA_ERR_VALUE);
 }
 
 static void test_sfb_switching(void)
 {
-    const double k[2] = {0.5, -0.25}, c[2] = {1.0, 0.5};
-    const double phi_cl[4] = {0.5, 0.1, 1.0, 0.0}, gamma[2] = {1.0, 0.0};
+    const double k[2] = { 0.5, -0.25 }, c[2] = { 1.0, 0.5 };
+    const double phi_cl[4] = { 0.5, 0.1, 1.0, 0.0 }, gamma[2] = { 1.0, 0.0 };
     eha_sfb_t law;
     CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_SIGN, 0.0, phi_cl, gamma) == EHA_OK);
-    const double xd0[2] = {1.0, 2.0};
+    const double xd0[2] = { 1.0, 2.0 };
     eha_sfb_reset(&law, xd0);
     /* xhat on the desired state: s = 0 and sign(0) = 0 */
     double u = eha_sfb_step(&law, xd0, 0.7);
@@ -95,21 +95,22 @@ static void test_sfb_switching(void)
     /* x_d advanced by Phi_cl x_d + Gamma v */
     CHECK_NEAR(law.xd[0], 0.5 * 1.0 + 0.1 * 2.0 + 0.7, 1e-15);
     CHECK_NEAR(law.xd[1], 1.0, 1e-15);
-    const double xh[2] = {law.xd[0] + 0.1, law.xd[1]};
+    const double xh[2] = { law.xd[0] + 0.1, law.xd[1] };
     u = eha_sfb_step(&law, xh, 0.0);
     CHECK_NEAR(law.s, 0.1, 1e-15);
     CHECK_NEAR(u, -(0.5 * xh[0] - 0.25 * xh[1]) - 0.2, 1e-15);
 
     CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_BOUNDARY, 0.4, phi_cl, gamma) == EHA_OK);
     eha_sfb_reset(&law, NULL);
-    const double xb[2] = {0.1, 0.0};
+    const double xb[2] = { 0.1, 0.0 };
     u = eha_sfb_step(&law, xb, 0.0);
     CHECK_NEAR(u, -0.05 - 0.2 * 0.25, 1e-15);
-    CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_BOUNDARY, 0.0, phi_cl, gamma) == EHA_ERR_VALUE);
+    CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_BOUNDARY, 0.0, phi_cl, gamma) ==
+          EHA_ERR_VALUE);
     /* power-rate: sw = |s|^0.5 sign(s); s = 0.04 gives 0.2 * 0.2 */
     CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_POWER, 0.5, phi_cl, gamma) == EHA_OK);
     eha_sfb_reset(&law, NULL);
-    const double xp[2] = {-0.04, 0.0};
+    const double xp[2] = { -0.04, 0.0 };
     u = eha_sfb_step(&law, xp, 0.0);
     CHECK_NEAR(u, 0.02 + 0.2 * 0.2, 1e-15);
     CHECK(eha_sfb_init(&law, 2, k, c, 0.2, EHA_SWITCH_POWER, 1.0, phi_cl, gamma) == EHA_ERR_VALUE);

@@ -11,17 +11,17 @@ static void test_plant_markov(void)
      * the difference equation of the transfer function. */
     const double a1 = -1.887, a2 = 1.056, a3 = -0.1695;
     const double b1 = -0.03093, b2 = 0.3836, b3 = -0.2738;
-    const double phi[9] = {-a1, -a2, -a3, 1, 0, 0, 0, 1, 0};
-    const double gamma[3] = {1, 0, 0}, psi[3] = {b1, b2, b3};
+    const double phi[9] = { -a1, -a2, -a3, 1, 0, 0, 0, 1, 0 };
+    const double gamma[3] = { 1, 0, 0 }, psi[3] = { b1, b2, b3 };
     eha_plant_linear_t p;
     CHECK(eha_plant_linear_init(&p, 3, phi, gamma, psi, -10, 10, 0, 0, 0, 1) == EHA_OK);
     eha_plant_linear_reset(&p, NULL);
-    double h[12] = {0};
+    double h[12] = { 0 };
     for (int k = 0; k < 12; ++k) {
         h[k] = eha_plant_linear_measure(&p);
         eha_plant_linear_step(&p, k == 0 ? 1.0 : 0.0);
     }
-    const double b[4] = {0, b1, b2, b3}, a[4] = {1, a1, a2, a3};
+    const double b[4] = { 0, b1, b2, b3 }, a[4] = { 1, a1, a2, a3 };
     for (int k = 0; k < 12; ++k) {
         double expect = k < 4 ? b[k] : 0.0;
         for (int j = 1; j <= 3 && j <= k; ++j) {
@@ -38,7 +38,7 @@ static void test_plant_markov(void)
 
 static void test_noise(void)
 {
-    const double phi[1] = {1}, gamma[1] = {0}, psi[1] = {1};
+    const double phi[1] = { 1 }, gamma[1] = { 0 }, psi[1] = { 1 };
     eha_plant_linear_t p, q;
     CHECK(eha_plant_linear_init(&p, 1, phi, gamma, psi, -1, 1, 0, 0.05, 0, 42) == EHA_OK);
     CHECK(eha_plant_linear_init(&q, 1, phi, gamma, psi, -1, 1, 0, 0.05, 0, 42) == EHA_OK);
@@ -59,7 +59,7 @@ static void test_noise(void)
     CHECK_NEAR(sd, 0.05, 0.05 * 0.01);
     /* quantisation to 0.1 mm */
     CHECK(eha_plant_linear_init(&p, 1, phi, gamma, psi, -1, 1, 0, 0, 0.1, 1) == EHA_OK);
-    const double x0[1] = {0.234};
+    const double x0[1] = { 0.234 };
     eha_plant_linear_reset(&p, x0);
     CHECK_NEAR(eha_plant_linear_measure(&p), 0.2, 1e-15);
 }
@@ -82,7 +82,7 @@ static eha_controller_config_t pid_config(double kp)
 static void test_runner_p_loop(void)
 {
     /* y(k+1) = y(k) + 0.1 u(k), u = r - y: the error decays as 0.9^k. */
-    const double phi[1] = {1}, gamma[1] = {0.1}, psi[1] = {1};
+    const double phi[1] = { 1 }, gamma[1] = { 0.1 }, psi[1] = { 1 };
     eha_plant_linear_t p;
     CHECK(eha_plant_linear_init(&p, 1, phi, gamma, psi, -10, 10, 0, 0, 0, 1) == EHA_OK);
     eha_plant_linear_reset(&p, NULL);
@@ -114,7 +114,7 @@ static void test_runner_p_loop(void)
     cfg.y_max = INFINITY;
     CHECK(eha_controller_init(&ctl, &cfg) == EHA_OK);
     eha_controller_reset(&ctl, 0.0, 0.0);
-    const double big_gamma[1] = {1e150};
+    const double big_gamma[1] = { 1e150 };
     CHECK(eha_plant_linear_init(&p, 1, phi, big_gamma, psi, -1e300, 1e300, 0, 0, 0, 1) == EHA_OK);
     eha_plant_linear_reset(&p, NULL);
     ctl.safety.u_min = -1e300;

@@ -49,19 +49,26 @@ static void test_init_rejects(void)
     eha_twin_params_t p = bench();
     CHECK(eha_twin_init(&t, &p) == EHA_OK);
     CHECK(eha_twin_init(NULL, &p) == EHA_ERR_ARG);
-    p = bench(); p.a_b = p.a_a;          /* rod >= bore */
+    p = bench();
+    p.a_b = p.a_a; /* rod >= bore */
     CHECK(eha_twin_init(&t, &p) == EHA_ERR_VALUE);
-    p = bench(); p.p_s = p.p_t;          /* supply <= tank */
+    p = bench();
+    p.p_s = p.p_t; /* supply <= tank */
     CHECK(eha_twin_init(&t, &p) == EHA_ERR_VALUE);
-    p = bench(); p.beta = -1.0;
+    p = bench();
+    p.beta = -1.0;
     CHECK(eha_twin_init(&t, &p) == EHA_ERR_VALUE);
-    p = bench(); p.mass = NAN;
+    p = bench();
+    p.mass = NAN;
     CHECK(eha_twin_init(&t, &p) == EHA_ERR_VALUE);
-    p = bench(); p.tau_d = 2.0 * p.ts;
+    p = bench();
+    p.tau_d = 2.0 * p.ts;
     CHECK(eha_twin_init(&t, &p) == EHA_ERR_VALUE);
-    p = bench(); p.f_s = 0.5 * p.f_c;    /* static below Coulomb */
+    p = bench();
+    p.f_s = 0.5 * p.f_c; /* static below Coulomb */
     CHECK(eha_twin_init(&t, &p) == EHA_ERR_VALUE);
-    p = bench(); p.n_sub = 0;
+    p = bench();
+    p.n_sub = 0;
     CHECK(eha_twin_init(&t, &p) == EHA_ERR_ARG);
 }
 
@@ -93,8 +100,8 @@ static double steady_speed(const eha_twin_params_t *p, double o, int extend)
 {
     const double kv = p->q_n / sqrt(p->dp_n);
     const double a = (p->a_a * p->a_a * p->a_a + p->a_b * p->a_b * p->a_b) / (kv * o * kv * o);
-    const double drive = extend ? p->a_a * p->p_s - p->a_b * p->p_t
-                                : p->a_b * p->p_s - p->a_a * p->p_t;
+    const double drive =
+        extend ? p->a_a * p->p_s - p->a_b * p->p_t : p->a_b * p->p_s - p->a_a * p->p_t;
     const double c = p->f_c - drive;
     return (-p->b_v + sqrt(p->b_v * p->b_v - 4.0 * a * c)) / (2.0 * a);
 }
@@ -102,20 +109,20 @@ static double steady_speed(const eha_twin_params_t *p, double o, int extend)
 static void test_steady_velocity(void)
 {
     eha_twin_params_t p = bench();
-    p.dp_tr = 1e3;      /* turbulent orifices: phi = sqrt to 1e-6 here */
+    p.dp_tr = 1e3; /* turbulent orifices: phi = sqrt to 1e-6 here */
     p.c_in = 0.0;
     p.g_v = 0.0;
     p.tau_d = 0.0;
-    const double u[2] = {1.0, -1.0};
+    const double u[2] = { 1.0, -1.0 };
     for (int d = 0; d < 2; ++d) {
         eha_twin_t t;
         CHECK(eha_twin_init(&t, &p) == EHA_OK);
         eha_twin_reset(&t, 150.0);
-        for (int k = 0; k < 60; ++k) {    /* 0.3 s to settle */
+        for (int k = 0; k < 60; ++k) { /* 0.3 s to settle */
             eha_twin_step(&t, u[d]);
         }
         const double y0 = eha_twin_position(&t);
-        for (int k = 0; k < 100; ++k) {   /* 0.5 s measured */
+        for (int k = 0; k < 100; ++k) { /* 0.5 s measured */
             eha_twin_step(&t, u[d]);
         }
         const double v = (eha_twin_position(&t) - y0) / 1000.0 / 0.5;
@@ -148,7 +155,7 @@ static void test_pressure_bounds(void)
     }
     CHECK(pmin >= p.p_t);
     CHECK(pmax <= p.p_s);
-    CHECK(ymax - ymin > 5.0);   /* it did move */
+    CHECK(ymax - ymin > 5.0); /* it did move */
     CHECK(ymin > 0.0 && ymax < 300.0);
 }
 
@@ -175,10 +182,10 @@ static void test_end_stops(void)
         pmin = fmin(pmin, fmin(x[4], x[5]));
         pmax = fmax(pmax, fmax(x[4], x[5]));
         if (k == 1999) {
-            CHECK(1000.0 * x[2] > 299.0);   /* sits on the rod-out stop */
+            CHECK(1000.0 * x[2] > 299.0); /* sits on the rod-out stop */
         }
         if (k == 5999) {
-            CHECK(1000.0 * x[2] < 1.0);     /* and on the rod-in stop */
+            CHECK(1000.0 * x[2] < 1.0); /* and on the rod-in stop */
         }
     }
     CHECK(finite);

@@ -7,18 +7,23 @@ ARCHITECTURE.md)::
 
 Importing ``ehatrack`` is cheap: the names below load their module on first use.
 """
+
 from ehatrack.errors import EhatrackError
 
 __version__ = "0.1.0"
 
 __all__ = ["EhatrackError", "DiscreteModel", "as_model", "paper_model", "__version__"]
 
-_LAZY = {"DiscreteModel": "ehatrack.model.discrete", "as_model": "ehatrack.model.discrete",
-         "paper_model": "ehatrack.model.discrete"}
+_LAZY = {
+    "DiscreteModel": "ehatrack.model.discrete",
+    "as_model": "ehatrack.model.discrete",
+    "paper_model": "ehatrack.model.discrete",
+}
 
 
 def __getattr__(name):
     if name in _LAZY:
         import importlib
+
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'ehatrack' has no attribute {name!r}")

@@ -1,4 +1,5 @@
 """``python -m ehatrack``: the command line."""
+
 import sys
 
 from ehatrack.cli import main

@@ -1,4 +1,5 @@
 """Plain-Python views of results for JSON/TOML: one converter for the whole package."""
+
 from __future__ import annotations
 
 import json
@@ -27,7 +28,8 @@ def to_plain(obj, nonfinite: str = "null"):
     if isinstance(obj, (list, tuple)):
         return [to_plain(v, nonfinite) for v in obj]
     if isinstance(obj, (complex, np.complexfloating)):
-        return [to_plain(float(np.real(obj)), nonfinite), to_plain(float(np.imag(obj)), nonfinite)]
+        z = complex(obj)
+        return [to_plain(z.real, nonfinite), to_plain(z.imag, nonfinite)]
     if isinstance(obj, (bool, np.bool_)):
         return bool(obj)
     if isinstance(obj, (np.integer,)):

@@ -25,9 +25,9 @@ extern "C" {
 /** Status codes returned by every init function. */
 typedef enum {
     EHA_OK = 0,
-    EHA_ERR_ARG = -1,      /**< a NULL pointer or an out-of-range size */
-    EHA_ERR_VALUE = -2,    /**< a non-finite or inconsistent parameter */
-    EHA_ERR_UNSTABLE = -3  /**< numerical instability detected */
+    EHA_ERR_ARG = -1,     /**< a NULL pointer or an out-of-range size */
+    EHA_ERR_VALUE = -2,   /**< a non-finite or inconsistent parameter */
+    EHA_ERR_UNSTABLE = -3 /**< numerical instability detected */
 } eha_status_t;
 
 /** Dead zone of half-width db: 0 inside, u - sign(u) db outside. */

@@ -15,7 +15,7 @@ extern "C" {
 
 typedef struct {
     uint64_t s[4];
-    double spare;      /**< second normal deviate of the polar method */
+    double spare; /**< second normal deviate of the polar method */
     int has_spare;
 } eha_rng_t;
 

@@ -1,6 +1,9 @@
 #include "eha/common.h"
 
-const char *eha_version(void) { return "0.1.0"; }
+const char *eha_version(void)
+{
+    return "0.1.0";
+}
 
 /* Both written as selects so that gcc/clang emit min/max instructions: a
  * command chattering around zero must not cost branch mispredictions. */
@@ -18,6 +21,15 @@ double eha_deadzone(double u, double db)
     return a + b; /* at most one is non-zero for db >= 0 */
 }
 
-int eha_max_order(void) { return EHA_MAX_ORDER; }
-int eha_max_ff_coefs(void) { return EHA_MAX_FF_COEFS; }
-int eha_max_preview(void) { return EHA_MAX_PREVIEW; }
+int eha_max_order(void)
+{
+    return EHA_MAX_ORDER;
+}
+int eha_max_ff_coefs(void)
+{
+    return EHA_MAX_FF_COEFS;
+}
+int eha_max_preview(void)
+{
+    return EHA_MAX_PREVIEW;
+}

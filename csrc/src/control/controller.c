@@ -4,29 +4,26 @@
 
 #include "common/internal.h"
 
-eha_status_t eha_controller_init(eha_controller_t *ctl,
-                                 const eha_controller_config_t *cfg)
+eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg)
 {
     if (!ctl || !cfg) {
         return EHA_ERR_ARG;
     }
     memset(ctl, 0, sizeof(*ctl));
     ctl->kind = cfg->kind;
-    eha_status_t st = eha_safety_init(&ctl->safety, cfg->u_min, cfg->u_max,
-                                      cfg->du_max, cfg->y_min, cfg->y_max,
-                                      cfg->u_fault);
+    eha_status_t st = eha_safety_init(&ctl->safety, cfg->u_min, cfg->u_max, cfg->du_max, cfg->y_min,
+                                      cfg->y_max, cfg->u_fault);
     if (st != EHA_OK) {
         return st;
     }
-    st = eha_ff_init(&ctl->ff, cfg->ff_nb, cfg->ff_b, cfg->ff_na, cfg->ff_a,
-                     cfg->ff_preview);
+    st = eha_ff_init(&ctl->ff, cfg->ff_nb, cfg->ff_b, cfg->ff_na, cfg->ff_a, cfg->ff_preview);
     if (st != EHA_OK) {
         return st;
     }
     if (cfg->kind == EHA_CTRL_PID) {
         ctl->u_eq = isfinite(cfg->u_eq) ? cfg->u_eq : 0.0;
-        return eha_pid_init(&ctl->pid, cfg->kp, cfg->ki, cfg->kd, cfg->alpha,
-                            cfg->u_min, cfg->u_max);
+        return eha_pid_init(&ctl->pid, cfg->kp, cfg->ki, cfg->kd, cfg->alpha, cfg->u_min,
+                            cfg->u_max);
     }
     if (cfg->kind != EHA_CTRL_STATE) {
         return EHA_ERR_ARG;
@@ -40,14 +37,12 @@ eha_status_t eha_controller_init(eha_controller_t *ctl,
     }
     memcpy(ctl->x_eq, cfg->x_eq, sizeof(double) * (size_t)n);
     ctl->u_eq = cfg->u_eq;
-    st = eha_observer_init(&ctl->obs, n, cfg->phi, cfg->gamma, cfg->psi,
-                           cfg->obs_gain);
+    st = eha_observer_init(&ctl->obs, n, cfg->phi, cfg->gamma, cfg->psi, cfg->obs_gain);
     if (st != EHA_OK) {
         return st;
     }
-    return eha_sfb_init(&ctl->sfb, n, cfg->k, cfg->c, cfg->k_sw,
-                        (eha_switch_t)cfg->switch_mode, cfg->phi_bl,
-                        cfg->phi_cl, cfg->gamma);
+    return eha_sfb_init(&ctl->sfb, n, cfg->k, cfg->c, cfg->k_sw, (eha_switch_t)cfg->switch_mode,
+                        cfg->phi_bl, cfg->phi_cl, cfg->gamma);
 }
 
 void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
@@ -94,5 +89,11 @@ double eha_controller_step(eha_controller_t *ctl, double y, double r_preview)
     return ctl->u;
 }
 
-size_t eha_sizeof_controller_config(void) { return sizeof(eha_controller_config_t); }
-size_t eha_sizeof_controller(void) { return sizeof(eha_controller_t); }
+size_t eha_sizeof_controller_config(void)
+{
+    return sizeof(eha_controller_config_t);
+}
+size_t eha_sizeof_controller(void)
+{
+    return sizeof(eha_controller_t);
+}

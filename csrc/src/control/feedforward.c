@@ -5,11 +5,11 @@
 
 #include "common/internal.h"
 
-eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na,
-                         const double *a, int preview)
+eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na, const double *a,
+                         int preview)
 {
-    if (!ff || !b || !a || nb < 1 || na < 1 || nb > EHA_MAX_FF_COEFS ||
-        na > EHA_MAX_FF_COEFS || preview < 0 || preview > EHA_MAX_PREVIEW) {
+    if (!ff || !b || !a || nb < 1 || na < 1 || nb > EHA_MAX_FF_COEFS || na > EHA_MAX_FF_COEFS ||
+        preview < 0 || preview > EHA_MAX_PREVIEW) {
         return EHA_ERR_ARG;
     }
     if (!eha_all_finite(b, nb) || !eha_all_finite(a, na) || a[0] == 0.0) {

@@ -4,15 +4,14 @@
 
 #include "common/internal.h"
 
-eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi,
-                               const double *gamma, const double *psi,
-                               const double *m)
+eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi, const double *gamma,
+                               const double *psi, const double *m)
 {
     if (!obs || !phi || !gamma || !psi || !m || n < 1 || n > EHA_MAX_ORDER) {
         return EHA_ERR_ARG;
     }
-    if (!eha_all_finite(phi, n * n) || !eha_all_finite(gamma, n) ||
-        !eha_all_finite(psi, n) || !eha_all_finite(m, n)) {
+    if (!eha_all_finite(phi, n * n) || !eha_all_finite(gamma, n) || !eha_all_finite(psi, n) ||
+        !eha_all_finite(m, n)) {
         return EHA_ERR_VALUE;
     }
     memset(obs, 0, sizeof(*obs));

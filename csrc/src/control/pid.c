@@ -5,8 +5,8 @@
 
 #include "common/internal.h"
 
-eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd,
-                          double alpha, double u_min, double u_max)
+eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd, double alpha,
+                          double u_min, double u_max)
 {
     if (!pid) {
         return EHA_ERR_ARG;
@@ -40,8 +40,8 @@ double eha_pid_step(eha_pid_t *pid, double e)
     const double integ_new = pid->integ + e;
     const double u_try = u_pd + pid->ki * integ_new;
     /* Clamping anti-windup: do not integrate further into a saturated side. */
-    const int windup = (u_try > pid->u_max && pid->ki * e > 0.0) ||
-                       (u_try < pid->u_min && pid->ki * e < 0.0);
+    const int windup =
+        (u_try > pid->u_max && pid->ki * e > 0.0) || (u_try < pid->u_min && pid->ki * e < 0.0);
     if (!windup) {
         pid->integ = integ_new;
     }

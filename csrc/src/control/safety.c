@@ -3,15 +3,14 @@
 #include <math.h>
 #include <string.h>
 
-eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max,
-                             double du_max, double y_min, double y_max,
-                             double u_fault)
+eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max, double du_max,
+                             double y_min, double y_max, double u_fault)
 {
     if (!sf) {
         return EHA_ERR_ARG;
     }
-    if (!isfinite(u_min) || !isfinite(u_max) || !(u_min < u_max) ||
-        !(du_max >= 0.0) || isnan(y_min) || isnan(y_max) || !(y_min < y_max) ||
+    if (!isfinite(u_min) || !isfinite(u_max) || !(u_min < u_max) || !(du_max >= 0.0) ||
+        isnan(y_min) || isnan(y_max) || !(y_min < y_max) ||
         !(u_fault >= u_min && u_fault <= u_max)) {
         return EHA_ERR_VALUE;
     }

@@ -5,21 +5,19 @@
 
 #include "common/internal.h"
 
-eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k,
-                          const double *c, double k_sw, eha_switch_t mode,
-                          double phi_bl, const double *phi_cl,
+eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k, const double *c, double k_sw,
+                          eha_switch_t mode, double phi_bl, const double *phi_cl,
                           const double *gamma)
 {
     if (!law || !k || !c || !phi_cl || !gamma || n < 1 || n > EHA_MAX_ORDER) {
         return EHA_ERR_ARG;
     }
-    if (mode != EHA_SWITCH_NONE && mode != EHA_SWITCH_SIGN &&
-        mode != EHA_SWITCH_BOUNDARY && mode != EHA_SWITCH_POWER) {
+    if (mode != EHA_SWITCH_NONE && mode != EHA_SWITCH_SIGN && mode != EHA_SWITCH_BOUNDARY &&
+        mode != EHA_SWITCH_POWER) {
         return EHA_ERR_ARG;
     }
-    if (!eha_all_finite(k, n) || !eha_all_finite(c, n) ||
-        !eha_all_finite(phi_cl, n * n) || !eha_all_finite(gamma, n) ||
-        !isfinite(k_sw) || k_sw < 0.0) {
+    if (!eha_all_finite(k, n) || !eha_all_finite(c, n) || !eha_all_finite(phi_cl, n * n) ||
+        !eha_all_finite(gamma, n) || !isfinite(k_sw) || k_sw < 0.0) {
         return EHA_ERR_VALUE;
     }
     if (mode == EHA_SWITCH_BOUNDARY && !(phi_bl > 0.0 && isfinite(phi_bl))) {

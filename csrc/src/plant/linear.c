@@ -4,20 +4,17 @@
 #include "eha/plant/linear.h"
 #include "common/internal.h"
 
-eha_status_t eha_plant_linear_init(eha_plant_linear_t *p, int n,
-                                   const double *phi, const double *gamma,
-                                   const double *psi, double u_min,
-                                   double u_max, double deadband,
-                                   double noise_std, double quant,
+eha_status_t eha_plant_linear_init(eha_plant_linear_t *p, int n, const double *phi,
+                                   const double *gamma, const double *psi, double u_min,
+                                   double u_max, double deadband, double noise_std, double quant,
                                    uint64_t seed)
 {
     if (!p || !phi || !gamma || !psi || n < 1 || n > EHA_MAX_ORDER) {
         return EHA_ERR_ARG;
     }
-    if (!eha_all_finite(phi, n * n) || !eha_all_finite(gamma, n) ||
-        !eha_all_finite(psi, n) || !(u_min < u_max) || !isfinite(u_min) ||
-        !isfinite(u_max) || !(deadband >= 0.0) || !(noise_std >= 0.0) ||
-        !(quant >= 0.0) || !isfinite(deadband) || !isfinite(noise_std) ||
+    if (!eha_all_finite(phi, n * n) || !eha_all_finite(gamma, n) || !eha_all_finite(psi, n) ||
+        !(u_min < u_max) || !isfinite(u_min) || !isfinite(u_max) || !(deadband >= 0.0) ||
+        !(noise_std >= 0.0) || !(quant >= 0.0) || !isfinite(deadband) || !isfinite(noise_std) ||
         !isfinite(quant)) {
         return EHA_ERR_VALUE;
     }
@@ -73,14 +70,26 @@ void eha_plant_linear_step(eha_plant_linear_t *p, double u)
     p->y = eha_dot(p->n, p->psi, p->x);
 }
 
-static double measure_cb(void *self) { return eha_plant_linear_measure(self); }
-static double position_cb(void *self) { return eha_plant_linear_position(self); }
-static void step_cb(void *self, double u) { eha_plant_linear_step(self, u); }
+static double measure_cb(void *self)
+{
+    return eha_plant_linear_measure(self);
+}
+static double position_cb(void *self)
+{
+    return eha_plant_linear_position(self);
+}
+static void step_cb(void *self, double u)
+{
+    eha_plant_linear_step(self, u);
+}
 
 eha_plant_t eha_plant_linear_interface(eha_plant_linear_t *p)
 {
-    eha_plant_t plant = {p, measure_cb, position_cb, step_cb};
+    eha_plant_t plant = { p, measure_cb, position_cb, step_cb };
     return plant;
 }
 
-size_t eha_sizeof_plant_linear(void) { return sizeof(eha_plant_linear_t); }
+size_t eha_sizeof_plant_linear(void)
+{
+    return sizeof(eha_plant_linear_t);
+}

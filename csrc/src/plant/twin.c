@@ -19,13 +19,19 @@ static const double ROS2_GAMMA = 1.7071067811865475;
 static double flow_root(double dp, double dp_tr2, double *dphi)
 {
     const double r2 = dp * dp + dp_tr2;
-    const double q = sqrt(sqrt(r2));           /* (dp^2 + dp_tr^2)^(1/4) */
+    const double q = sqrt(sqrt(r2)); /* (dp^2 + dp_tr^2)^(1/4) */
     *dphi = (0.5 * dp * dp + dp_tr2) / (r2 * q);
     return dp / q;
 }
 
-static int positive_finite(double v) { return isfinite(v) && v > 0.0; }
-static int nonneg_finite(double v) { return isfinite(v) && v >= 0.0; }
+static int positive_finite(double v)
+{
+    return isfinite(v) && v > 0.0;
+}
+static int nonneg_finite(double v)
+{
+    return isfinite(v) && v >= 0.0;
+}
 
 eha_status_t eha_twin_init(eha_twin_t *t, const eha_twin_params_t *p)
 {
@@ -35,23 +41,19 @@ eha_status_t eha_twin_init(eha_twin_t *t, const eha_twin_params_t *p)
     if (p->n_sub < 1 || p->n_sub > EHA_TWIN_MAX_SUB) {
         return EHA_ERR_ARG;
     }
-    const int ok =
-        positive_finite(p->ts) && nonneg_finite(p->tau_d) && p->tau_d <= p->ts &&
-        positive_finite(p->w_v) && positive_finite(p->zeta_v) &&
-        nonneg_finite(p->overlap) && p->overlap < 1.0 &&
-        positive_finite(p->q_n) && positive_finite(p->dp_n) &&
-        positive_finite(p->dp_tr) && nonneg_finite(p->g_v) &&
-        nonneg_finite(p->p_t) && positive_finite(p->p_s) && p->p_s > p->p_t &&
-        positive_finite(p->a_a) && positive_finite(p->a_b) && p->a_b < p->a_a &&
-        positive_finite(p->stroke) && positive_finite(p->v0_a) &&
-        positive_finite(p->v0_b) && positive_finite(p->beta) &&
-        nonneg_finite(p->c_in) && nonneg_finite(p->c_ex) &&
-        positive_finite(p->mass) && nonneg_finite(p->f_c) &&
-        nonneg_finite(p->f_s) && p->f_s >= p->f_c && positive_finite(p->v_s) &&
-        positive_finite(p->v_eps) && nonneg_finite(p->b_v) &&
-        isfinite(p->f_load) && positive_finite(p->k_es) &&
-        nonneg_finite(p->c_es) && nonneg_finite(p->noise_std) &&
-        nonneg_finite(p->quant);
+    const int ok = positive_finite(p->ts) && nonneg_finite(p->tau_d) && p->tau_d <= p->ts &&
+                   positive_finite(p->w_v) && positive_finite(p->zeta_v) &&
+                   nonneg_finite(p->overlap) && p->overlap < 1.0 && positive_finite(p->q_n) &&
+                   positive_finite(p->dp_n) && positive_finite(p->dp_tr) && nonneg_finite(p->g_v) &&
+                   nonneg_finite(p->p_t) && positive_finite(p->p_s) && p->p_s > p->p_t &&
+                   positive_finite(p->a_a) && positive_finite(p->a_b) && p->a_b < p->a_a &&
+                   positive_finite(p->stroke) && positive_finite(p->v0_a) &&
+                   positive_finite(p->v0_b) && positive_finite(p->beta) && nonneg_finite(p->c_in) &&
+                   nonneg_finite(p->c_ex) && positive_finite(p->mass) && nonneg_finite(p->f_c) &&
+                   nonneg_finite(p->f_s) && p->f_s >= p->f_c && positive_finite(p->v_s) &&
+                   positive_finite(p->v_eps) && nonneg_finite(p->b_v) && isfinite(p->f_load) &&
+                   positive_finite(p->k_es) && nonneg_finite(p->c_es) &&
+                   nonneg_finite(p->noise_std) && nonneg_finite(p->quant);
     if (!ok) {
         return EHA_ERR_VALUE;
     }
@@ -79,8 +81,7 @@ void eha_twin_reset(eha_twin_t *t, double y0_mm)
     eha_rng_seed(&t->rng, p->seed);
 }
 
-void eha_twin_rhs(const eha_twin_t *t, const double *y, double u_c,
-                  double *dy, double *jac)
+void eha_twin_rhs(const eha_twin_t *t, const double *y, double u_c, double *dy, double *jac)
 {
     const eha_twin_params_t *p = &t->p;
     const double xs = y[XS], vs = y[VS], x = y[XP], v = y[VP];
@@ -260,7 +261,7 @@ static void ros2_step(const eha_twin_t *t, double *y, double u_c, double h)
     eha_twin_rhs(t, y, u_c, k1, jac);
     const double gh = ROS2_GAMMA * h;
     for (int i = 0; i < N * N; ++i) {
-        jac[i] = -gh * jac[i];       /* W = I - gamma h J */
+        jac[i] = -gh * jac[i]; /* W = I - gamma h J */
     }
     for (int i = 0; i < N; ++i) {
         jac[i * N + i] += 1.0;
@@ -302,7 +303,10 @@ void eha_twin_step(eha_twin_t *t, double u)
     t->u_prev = uc;
 }
 
-double eha_twin_position(const eha_twin_t *t) { return 1000.0 * t->y[XP]; }
+double eha_twin_position(const eha_twin_t *t)
+{
+    return 1000.0 * t->y[XP];
+}
 
 double eha_twin_measure(eha_twin_t *t)
 {
@@ -335,15 +339,30 @@ eha_status_t eha_twin_set_state(eha_twin_t *t, const double *x)
     return EHA_OK;
 }
 
-static double measure_cb(void *self) { return eha_twin_measure(self); }
-static double position_cb(void *self) { return eha_twin_position(self); }
-static void step_cb(void *self, double u) { eha_twin_step(self, u); }
+static double measure_cb(void *self)
+{
+    return eha_twin_measure(self);
+}
+static double position_cb(void *self)
+{
+    return eha_twin_position(self);
+}
+static void step_cb(void *self, double u)
+{
+    eha_twin_step(self, u);
+}
 
 eha_plant_t eha_twin_interface(eha_twin_t *t)
 {
-    eha_plant_t plant = {t, measure_cb, position_cb, step_cb};
+    eha_plant_t plant = { t, measure_cb, position_cb, step_cb };
     return plant;
 }
 
-size_t eha_sizeof_twin(void) { return sizeof(eha_twin_t); }
-size_t eha_sizeof_twin_params(void) { return sizeof(eha_twin_params_t); }
+size_t eha_sizeof_twin(void)
+{
+    return sizeof(eha_twin_t);
+}
+size_t eha_sizeof_twin_params(void)
+{
+    return sizeof(eha_twin_params_t);
+}

@@ -5,6 +5,7 @@ Each sub-command is a module of this package with ``register(subparsers)``
 user's input (:class:`~ehatrack.errors.EhatrackError`, unreadable files) are
 printed as one line and give exit code 2, never a traceback.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,9 +21,10 @@ _COMMANDS = ("reproduce", "design", "export", "robustness", "variants", "realtim
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command registered."""
     parser = argparse.ArgumentParser(
-        prog="ehatrack",
-        description="Two-degree-of-freedom robust position control of electro-hydraulic actuators.")
+        prog="ehatrack", description="Two-degree-of-freedom robust position control of electro-hydraulic actuators."
+    )
     from ehatrack import __version__
+
     parser.add_argument("--version", action="version", version=f"ehatrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:

@@ -1,4 +1,5 @@
 """``python -m ehatrack.cli``."""
+
 import sys
 
 from ehatrack.cli import main

@@ -1,10 +1,11 @@
 """Helpers shared by sub-commands."""
+
 from __future__ import annotations
 
 import math
 
 from ehatrack.errors import EhatrackError
-from ehatrack.jsonutil import dumps  # noqa: F401  (sub-commands print JSON through it)
+from ehatrack.jsonutil import dumps
 
 __all__ = ["parse_floats", "dumps"]
 
@@ -18,4 +19,3 @@ def parse_floats(text: str, what: str) -> list[float]:
     if not vals or not all(math.isfinite(v) for v in vals):
         raise EhatrackError(f"{what} must be comma-separated finite numbers, got {text!r}")
     return vals
-

@@ -1,16 +1,21 @@
 """``ehatrack design dsmc|lqr|pid``: one controller from options, saved as a spec."""
+
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import parse_floats
+from ehatrack.cli.common import dumps, parse_floats
 
 
 def register(sub) -> None:
-    p = sub.add_parser("design", help="design one controller and write its ControllerSpec",
-                       description="Design a DSMC-2DOF, LQR-2DOF or PID controller on a model "
-                                   "(eq. 10 unless --model) and write the spec (TOML/JSON).")
+    p = sub.add_parser(
+        "design",
+        help="design one controller and write its ControllerSpec",
+        description="Design a DSMC-2DOF, LQR-2DOF or PID controller on a model "
+        "(eq. 10 unless --model) and write the spec (TOML/JSON).",
+    )
     kinds = p.add_subparsers(dest="kind", metavar="KIND", required=True)
 
     def common(q):
@@ -24,10 +29,15 @@ def register(sub) -> None:
         q.add_argument("--observer", choices=("kalman", "deadbeat"), default="kalman")
         q.add_argument("--input-noise", type=float, default=0.05, help="Kalman input noise, V")
         q.add_argument("--sensor-noise", type=float, default=0.05, help="Kalman sensor noise, mm")
-        q.add_argument("--zero-radius", type=float, default=1.0,
-                       help="ZPETC: zeros with |z| >= this are not inverted (default 1)")
-        q.add_argument("--feedforward", choices=("zpetc", "zmetc", "npz-ignore", "inverse"), default="zpetc",
-                       help="feedforward design (default zpetc, the paper's)")
+        q.add_argument(
+            "--zero-radius", type=float, default=1.0, help="ZPETC: zeros with |z| >= this are not inverted (default 1)"
+        )
+        q.add_argument(
+            "--feedforward",
+            choices=("zpetc", "zmetc", "npz-ignore", "inverse"),
+            default="zpetc",
+            help="feedforward design (default zpetc, the paper's)",
+        )
 
     d = kinds.add_parser("dsmc", help="discrete sliding mode control + ZPETC")
     common(d)
@@ -37,8 +47,12 @@ def register(sub) -> None:
     d.add_argument("--rho", type=float, default=200.0, help="switching amplitude rho_sw (default 200)")
     d.add_argument("--sliding-poles", help="choose C from these n-1 sliding poles (with --q)")
     d.add_argument("--r", type=float, default=27.8, help="LQR R used when C comes from the LQR")
-    d.add_argument("--switching", choices=("sign", "boundary", "power"), default="sign",
-                   help="sign (the paper), boundary layer, or power-rate reaching law")
+    d.add_argument(
+        "--switching",
+        choices=("sign", "boundary", "power"),
+        default="sign",
+        help="sign (the paper), boundary layer, or power-rate reaching law",
+    )
     d.add_argument("--boundary", type=float, default=0.0, help="boundary-layer width (units of s)")
     d.add_argument("--exponent", type=float, default=0.5, help="power-rate exponent in (0, 1)")
 
@@ -54,85 +68,98 @@ def register(sub) -> None:
     pi.add_argument("--ki", type=float, default=0.0, help="per-sample integral gain")
     pi.add_argument("--kd", type=float, default=0.0, help="per-sample derivative gain")
     pi.add_argument("--alpha", type=float, default=0.0, help="derivative filter pole [0, 1)")
-    pi.add_argument("--zn", choices=("classic", "pessen", "some-overshoot", "no-overshoot"),
-                    help="Ziegler-Nichols rule from the model's ultimate gain")
+    pi.add_argument(
+        "--zn",
+        choices=("classic", "pessen", "some-overshoot", "no-overshoot"),
+        help="Ziegler-Nichols rule from the model's ultimate gain",
+    )
     p.set_defaults(func=run)
 
 
-def _model(args):
-    from ehatrack.experiment.config import load_model_file
+def _params(args):
+    """The API's DesignParams from the options (parsing only; the rules live in ehatrack.design)."""
+    from ehatrack.design.api import DesignParams
+    from ehatrack.design.pid import PIDGains
     from ehatrack.errors import EhatrackError
-    from ehatrack.model.discrete import paper_model
-
-    model = load_model_file(args.model) if args.model else paper_model()
-    if args.ts is not None and abs(args.ts - model.ts) > 1e-12:
-        raise EhatrackError(f"--ts {args.ts} s does not match the model's sample time {model.ts} s "
-                            "(identify or discretise the model at the sample time you want)")
-    return model
-
-
-def run(args) -> int:
-    import numpy as np
-
-    from ehatrack.design.api import DesignParams, design_observer, pid_spec, state_feedback_spec
-    from ehatrack.errors import EhatrackError
-    from ehatrack.design.pid import PAPER_PID, PIDGains, ziegler_nichols
     from ehatrack.spec.controller_spec import Limits
-    from ehatrack.spec.files import save_spec
-    from ehatrack.design.statefeedback import design_dsmc, design_lqr, surface_from_gain, surface_from_poles
-    from ehatrack.design.feedforward import design_feedforward
 
-    model = _model(args)
-    if not (args.u_limit > 0 and np.isfinite(args.u_limit)):
+    if not (args.u_limit > 0 and math.isfinite(args.u_limit)):
         raise EhatrackError("--u-limit must be a positive number of volts")
-    limits = Limits(-args.u_limit, args.u_limit)
+    kw: dict = {"limits": Limits(-args.u_limit, args.u_limit)}
     if args.kind in ("dsmc", "lqr"):
-        params = DesignParams(observer=args.observer, input_noise=args.input_noise,
-                              sensor_noise=args.sensor_noise)
-        obs = design_observer(model, params)
-        if args.kind == "lqr":
-            q = np.diag(parse_floats(args.q_diag, "--q-diag")) if args.q_diag else None
-            fb = design_lqr(model, q, args.r)
-        else:
-            if args.c and args.sliding_poles:
-                raise EhatrackError("give either --c or --sliding-poles, not both")
-            if args.c or args.sliding_poles:
-                if args.q is None:
-                    raise EhatrackError("--c and --sliding-poles need --q")
-                if args.c:
-                    c = parse_floats(args.c, "--c")
-                else:
-                    c = surface_from_poles(model, parse_floats(args.sliding_poles, "--sliding-poles"), args.q)
-                q = args.q
-            else:
-                if args.q is not None:
-                    raise EhatrackError("--q goes with --c or --sliding-poles (otherwise q comes from the LQR)")
-                c, q = surface_from_gain(model, design_lqr(model, None, args.r).k)
-            fb = design_dsmc(model, c, q, args.rho, args.switching, args.boundary, args.exponent)
-        if not np.all(np.abs(fb.closed_loop_poles()) < 1):
-            raise EhatrackError("the designed loop is unstable on the model: poles "
-                                + np.array2string(fb.closed_loop_poles(), precision=4))
-        ff = design_feedforward(fb.closed_loop(), args.feedforward, args.zero_radius)
-        spec = state_feedback_spec(fb, ff, obs, args.name or args.kind.upper(), limits)
-        print(f"{spec.name}: K = {np.array2string(fb.k, precision=5)}, K_sw = {fb.k_sw:.5g} V, "
-              f"closed-loop poles {np.array2string(fb.closed_loop_poles(), precision=4)}, "
-              f"ZPETC preview {ff.preview}, gain compensation {ff.gain_compensation:.6g}", file=sys.stderr)
-    else:
+        kw.update(
+            observer=args.observer,
+            input_noise=args.input_noise,
+            sensor_noise=args.sensor_noise,
+            feedforward=args.feedforward,
+            zero_radius=args.zero_radius,
+            lqr_r=args.r,
+        )
+    if args.kind == "lqr" and args.q_diag:
+        kw["lqr_q"] = parse_floats(args.q_diag, "--q-diag")
+    if args.kind == "dsmc":
+        if args.c and args.sliding_poles:
+            raise EhatrackError("give either --c or --sliding-poles, not both")
+        if (args.c or args.sliding_poles) and args.q is None:
+            raise EhatrackError("--c and --sliding-poles need --q")
+        if args.q is not None and not (args.c or args.sliding_poles):
+            raise EhatrackError("--q goes with --c or --sliding-poles (otherwise q comes from the LQR)")
+        if args.c:
+            kw.update(dsmc_surface="table", dsmc_c=tuple(parse_floats(args.c, "--c")), dsmc_q=args.q)
+        elif args.sliding_poles:
+            kw.update(
+                dsmc_surface="poles",
+                dsmc_sliding_poles=tuple(parse_floats(args.sliding_poles, "--sliding-poles")),
+                dsmc_q=args.q,
+            )
+        kw.update(dsmc_rho=args.rho, switching=args.switching, boundary=args.boundary, exponent=args.exponent)
+    if args.kind == "pid":
         if args.zn and args.kp is not None:
             raise EhatrackError("give either --zn or --kp/--ki/--kd, not both")
         if args.zn:
-            gains, tuning = ziegler_nichols(model, args.zn), f"Ziegler-Nichols ({args.zn})"
+            kw["pid"] = args.zn
         elif args.kp is not None:
-            gains, tuning = PIDGains(args.kp, args.ki, args.kd, args.alpha), "given"
-        else:
-            gains, tuning = PAPER_PID, "Table I"
-        spec = pid_spec(gains, model, args.name or "PID", limits, tuning)
-        print(f"{spec.name}: Kp {gains.kp:.5g}, Ki {gains.ki:.5g}, Kd {gains.kd:.5g}, alpha {gains.alpha:.3g} "
-              f"({tuning})", file=sys.stderr)
+            kw.update(pid="given", pid_gains=PIDGains(args.kp, args.ki, args.kd, args.alpha))
+    return DesignParams(**kw)
+
+
+def _summary(spec) -> str:
+    """One line that says what was designed."""
+    import numpy as np
+
+    if spec.kind == "pid":
+        return (
+            f"{spec.name}: Kp {spec.kp:.5g}, Ki {spec.ki:.5g}, Kd {spec.kd:.5g}, alpha {spec.alpha:.3g} "
+            f"({spec.info.get('tuning', 'given')})"
+        )
+    poles = np.array([complex(*p) if isinstance(p, (list, tuple)) else p for p in spec.info["closed_loop_poles"]])
+    ff = {"zpetc": "ZPETC", "zmetc": "ZMETC", "npz-ignore": "NPZ-ignore", "inverse": "direct inverse"}
+    return (
+        f"{spec.name}: K = {np.array2string(spec.k, precision=5)}, K_sw = {spec.k_sw:.5g} V, "
+        f"closed-loop poles {np.array2string(poles, precision=4)}, {ff.get(spec.ff_method, spec.ff_method)} "
+        f"preview {spec.preview}, gain compensation {spec.info['zpetc']['gain_compensation']:.6g}"
+    )
+
+
+def run(args) -> int:
+    from ehatrack.design.api import design
+    from ehatrack.experiment.config import load_model_file
+    from ehatrack.model.discrete import paper_model
+    from ehatrack.spec.files import save_spec
+
+    model = load_model_file(args.model) if args.model else paper_model()
+    if args.ts is not None and abs(args.ts - model.ts) > 1e-12:
+        from ehatrack.errors import EhatrackError
+
+        raise EhatrackError(
+            f"--ts {args.ts} s does not match the model's sample time {model.ts} s "
+            "(identify or discretise the model at the sample time you want)"
+        )
+    spec = design(model, args.kind, _params(args), args.name)
+    print(_summary(spec), file=sys.stderr)
     if args.output:
         save_spec(spec, args.output)
         print(f"wrote {args.output}", file=sys.stderr)
     else:
-        from ehatrack.cli.common import dumps
         print(dumps(spec.to_dict()))
     return 0

@@ -1,4 +1,5 @@
 """``ehatrack export``: a spec file as a C header (or re-saved TOML/JSON)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,9 +8,12 @@ from ehatrack.errors import EhatrackError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("export", help="write a controller spec as a C header for a target",
-                       description="Convert a ControllerSpec (TOML/JSON) into a C99 header defining an "
-                                   "eha_controller_config_t, or into the other spec format.")
+    p = sub.add_parser(
+        "export",
+        help="write a controller spec as a C header for a target",
+        description="Convert a ControllerSpec (TOML/JSON) into a C99 header defining an "
+        "eha_controller_config_t, or into the other spec format.",
+    )
     p.add_argument("spec", type=Path, help="spec file (.toml or .json)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file: .h, .toml or .json")
     p.add_argument("--symbol", help="C name of the constant (default EHA_CONFIG_<NAME>)")

@@ -1,4 +1,5 @@
 """``ehatrack hil`` (a plant server on UDP) and ``ehatrack realtime`` (the C controller in real time)."""
+
 from __future__ import annotations
 
 import sys
@@ -8,9 +9,12 @@ from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
-    h = sub.add_parser("hil", help="serve the twin (or eq. 10) as a hardware-in-the-loop plant on UDP",
-                       description="Serve a plant on UDP for `ehatrack realtime --hil`: each request "
-                                   "(k, u) holds u over one sample and answers (k, y).  Ctrl-C stops.")
+    h = sub.add_parser(
+        "hil",
+        help="serve the twin (or eq. 10) as a hardware-in-the-loop plant on UDP",
+        description="Serve a plant on UDP for `ehatrack realtime --hil`: each request "
+        "(k, u) holds u over one sample and answers (k, y).  Ctrl-C stops.",
+    )
     h.add_argument("--plant", choices=("twin", "linear"), default="twin")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback)")
     h.add_argument("--port", type=int, default=5555)
@@ -18,10 +22,13 @@ def register(sub) -> None:
     h.add_argument("--twin-params", type=Path, help="twin parameter file")
     h.set_defaults(func=run_hil)
 
-    r = sub.add_parser("realtime", help="run a controller spec in real time against a HIL plant or in-process",
-                       description="Step a ControllerSpec once per sample on the wall clock against a "
-                                   "plant server (--hil HOST:PORT) or an in-process plant (--local), over "
-                                   "the paper's trajectory or a config's; report timing and tracking.")
+    r = sub.add_parser(
+        "realtime",
+        help="run a controller spec in real time against a HIL plant or in-process",
+        description="Step a ControllerSpec once per sample on the wall clock against a "
+        "plant server (--hil HOST:PORT) or an in-process plant (--local), over "
+        "the paper's trajectory or a config's; report timing and tracking.",
+    )
     r.add_argument("spec", type=Path, help="controller spec (.toml/.json) from `ehatrack design`")
     where = r.add_mutually_exclusive_group(required=True)
     where.add_argument("--hil", metavar="HOST:PORT", help="plant server address")
@@ -37,18 +44,20 @@ def register(sub) -> None:
 
 def run_hil(args) -> int:
     from ehatrack.errors import EhatrackError
-    from ehatrack.realtime.hil import PlantServer
     from ehatrack.experiment.plant_config import PlantConfig, build_plant
+    from ehatrack.realtime.hil import PlantServer
 
     if args.seed < 0:
         raise EhatrackError("--seed must be a non-negative integer")
-    cfg = PlantConfig(kind=args.plant, seed=args.seed,
-                      twin_params=str(args.twin_params) if args.twin_params else None)
+    cfg = PlantConfig(kind=args.plant, seed=args.seed, twin_params=str(args.twin_params) if args.twin_params else None)
     import signal
 
     server = PlantServer(build_plant(cfg), args.host, args.port)
-    print(f"serving the {args.plant} plant on udp://{server.host}:{server.port} (Ctrl-C stops)", file=sys.stderr,
-          flush=True)
+    print(
+        f"serving the {args.plant} plant on udp://{server.host}:{server.port} (Ctrl-C stops)",
+        file=sys.stderr,
+        flush=True,
+    )
     # SIGTERM (and SIGINT where a background shell ignores it) end the server cleanly
     signal.signal(signal.SIGTERM, lambda *_: server.request_stop())
     try:
@@ -64,14 +73,14 @@ def run_hil(args) -> int:
 def run_realtime_cmd(args) -> int:
     import numpy as np
 
-    from ehatrack.experiment.config import load_config
     from ehatrack.errors import EhatrackError
+    from ehatrack.experiment.config import load_config
     from ehatrack.experiment.metrics import tracking_metrics
     from ehatrack.experiment.plant_config import PlantConfig, build_plant
-    from ehatrack.realtime.loop import LocalPlantIO, UdpPlantIO, run_realtime
+    from ehatrack.experiment.trajectory import paper_trajectory
+    from ehatrack.realtime.loop import LocalPlantIO, PlantIO, UdpPlantIO, run_realtime
     from ehatrack.runtime.simulate import SimulationResult
     from ehatrack.spec.files import load_spec
-    from ehatrack.experiment.trajectory import paper_trajectory
 
     spec = load_spec(args.spec)
     traj = load_config(args.config).trajectory if args.config else paper_trajectory(spec.ts)
@@ -81,12 +90,12 @@ def run_realtime_cmd(args) -> int:
     if args.duration is not None:
         if not (args.duration > 0 and np.isfinite(args.duration)):
             raise EhatrackError("--duration must be a positive number of seconds")
-        n = min(n, int(round(args.duration / spec.ts)))
+        n = min(n, round(args.duration / spec.ts))
     if args.hil:
         host, _, port = args.hil.rpartition(":")
         if not host or not port.isdigit():
             raise EhatrackError(f"--hil takes HOST:PORT, got {args.hil!r}")
-        io = UdpPlantIO(host, int(port))
+        io: PlantIO = UdpPlantIO(host, int(port))
     else:
         if args.seed < 0:
             raise EhatrackError("--seed must be a non-negative integer")
@@ -99,29 +108,43 @@ def run_realtime_cmd(args) -> int:
     res = run_realtime(spec, io, traj.r[:n], pace=not args.no_pace, progress=progress)
     sim = SimulationResult(res.time, res.r, res.y, res.y, res.u, res.u, np.zeros(n), np.zeros(n), spec.name)
     from dataclasses import replace as dc_replace
+
     windows = tuple(w for w in traj.hold_windows if w[1] <= n * spec.ts + 1e-9)
     m = tracking_metrics(sim, dc_replace(traj, hold_windows=windows))
-    doc = {"controller": spec.name, "samples": n, "ts": spec.ts, "timing": res.timing(),
-           "results": {k: m[k] for k in ("rmse", "sse", "max_error", "control_tv")}}
+    doc: dict = {
+        "controller": spec.name,
+        "samples": n,
+        "ts": spec.ts,
+        "timing": res.timing(),
+        "results": {k: m[k] for k in ("rmse", "sse", "max_error", "control_tv")},
+    }
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
-        np.savetxt(args.out / "realtime_log.csv", np.column_stack([res.time, res.r, res.y, res.u, res.compute_us,
-                                                                   res.lateness_us]),
-                   delimiter=",", header="t,r,y,u,compute_us,lateness_us", comments="", fmt="%.9g")
+        np.savetxt(
+            args.out / "realtime_log.csv",
+            np.column_stack([res.time, res.r, res.y, res.u, res.compute_us, res.lateness_us]),
+            delimiter=",",
+            header="t,r,y,u,compute_us,lateness_us",
+            comments="",
+            fmt="%.9g",
+        )
         _figure(res, args.out / "realtime.png", spec.name)
     if args.json:
         print(dumps(doc))
     else:
         t = doc["timing"]
-        print(f"{spec.name}: {n} samples at {spec.ts * 1e3:g} ms; compute mean {t['compute_mean_us']:.0f} us, "
-              f"max {t['compute_max_us']:.0f} us; start lateness p99 {t['lateness_p99_us']:.0f} us, "
-              f"max {t['lateness_max_us']:.0f} us; overruns {t['overruns']}")
+        print(
+            f"{spec.name}: {n} samples at {spec.ts * 1e3:g} ms; compute mean {t['compute_mean_us']:.0f} us, "
+            f"max {t['compute_max_us']:.0f} us; start lateness p99 {t['lateness_p99_us']:.0f} us, "
+            f"max {t['lateness_max_us']:.0f} us; overruns {t['overruns']}"
+        )
         print(f"RMSE {m['rmse']:.4f} mm, max |e| {m['max_error']:.4f} mm")
     return 0
 
 
 def _figure(res, path, name):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

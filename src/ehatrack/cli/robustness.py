@@ -1,4 +1,5 @@
 """``ehatrack robustness``: supply pressure, mass, friction and bulk modulus varied on the twin."""
+
 from __future__ import annotations
 
 import sys
@@ -8,11 +9,14 @@ from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
-    p = sub.add_parser("robustness", help="vary supply pressure, mass, friction, bulk modulus on the twin",
-                       description="Run DSMC-2DOF, LQR-2DOF and PID (designed on eq. (10) or --model) on "
-                                   "twins with supply pressure 50-100 bar, moving mass x0.5-x3, friction "
-                                   "x0.5-x3 and bulk modulus x0.5-x1.5; tabulate RMSE and worst steady-state "
-                                   "error and plot them.")
+    p = sub.add_parser(
+        "robustness",
+        help="vary supply pressure, mass, friction, bulk modulus on the twin",
+        description="Run DSMC-2DOF, LQR-2DOF and PID (designed on eq. (10) or --model) on "
+        "twins with supply pressure 50-100 bar, moving mass x0.5-x3, friction "
+        "x0.5-x3 and bulk modulus x0.5-x1.5; tabulate RMSE and worst steady-state "
+        "error and plot them.",
+    )
     p.add_argument("--out", type=Path, default=None, help="folder for robustness.png/.md/.json (default out)")
     p.add_argument("--json", action="store_true", help="print the rows as one JSON document")
     p.add_argument("--config", type=Path, help="experiment TOML file (design, trajectory, twin_params)")
@@ -24,10 +28,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
-    from ehatrack.experiment.config import config_from_dict, load_config, load_model_file
     from ehatrack.design.api import design_all
-    from ehatrack.study.robustness import robustness_study, write_robustness
+    from ehatrack.experiment.config import config_from_dict, load_config, load_model_file
     from ehatrack.experiment.trajectory import paper_trajectory
+    from ehatrack.study.robustness import robustness_study, write_robustness
 
     cfg = load_config(args.config, "twin") if args.config else config_from_dict({}, plant_kind="twin")
     if args.model:
@@ -36,6 +40,7 @@ def run(args) -> int:
     specs = cfg.specs
     if not specs:
         from ehatrack.study.reproduce import extension_designs
+
         specs = {**design_all(cfg.model, cfg.params), **extension_designs(cfg.model, cfg.params)}
     result = robustness_study(specs, cfg.trajectory, cfg.plant, progress=not args.quiet)
     out = args.out if args.out is not None else (None if args.json else Path("out"))

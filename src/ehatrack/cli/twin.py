@@ -1,4 +1,5 @@
 """``ehatrack twin calibrate|check``: the nonlinear bench twin."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,18 +8,27 @@ from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
-    p = sub.add_parser("twin", help="nonlinear digital twin: calibrate against eq. (10), check a parameter file",
-                       description="The nonlinear digital twin of the bench (valve, cylinder, friction, "
-                                   "sensor, DAQ timing) run in C.")
+    p = sub.add_parser(
+        "twin",
+        help="nonlinear digital twin: calibrate against eq. (10), check a parameter file",
+        description="The nonlinear digital twin of the bench (valve, cylinder, friction, sensor, DAQ timing) run in C.",
+    )
     cmds = p.add_subparsers(dest="twin_command", metavar="ACTION", required=True)
 
-    c = cmds.add_parser("calibrate", help="fit valve dynamics, delay and flow gain to eq. (10)",
-                        description="Fit the spool natural frequency and damping, the DAQ delay and the "
-                                    "rated flow so that the twin's small-signal response at mid-stroke, "
-                                    "sampled at 5 ms, matches eq. (10) over 0.5-20 Hz (target 1 dB, 5 deg).")
+    c = cmds.add_parser(
+        "calibrate",
+        help="fit valve dynamics, delay and flow gain to eq. (10)",
+        description="Fit the spool natural frequency and damping, the DAQ delay and the "
+        "rated flow so that the twin's small-signal response at mid-stroke, "
+        "sampled at 5 ms, matches eq. (10) over 0.5-20 Hz (target 1 dB, 5 deg).",
+    )
     c.add_argument("--params", type=Path, help="starting parameter file (default: the shipped bench)")
-    c.add_argument("--out", type=Path, default=Path("out"), help="directory for the figure and "
-                   "the calibrated parameter file (default: out)")
+    c.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out"),
+        help="directory for the figure and the calibrated parameter file (default: out)",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     c.add_argument("--no-fit", action="store_true", help="only compare the given parameters")
     c.set_defaults(func=run)
@@ -31,6 +41,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ehatrack.twin import default_params, load_params
+
     params = load_params(args.params) if args.params else default_params()
     if args.twin_command == "check":
         return _check(params, args)
@@ -65,8 +76,11 @@ def _calibrate(params, args) -> int:
     doc = result.to_dict()
     doc["figure"] = str(fig_path)
     if not args.no_fit:
-        toml_path = save_params(result.params, out / "twin_calibrated.toml",
-                                comment="calibrated by `ehatrack twin calibrate` against eq. (10)")
+        toml_path = save_params(
+            result.params,
+            out / "twin_calibrated.toml",
+            comment="calibrated by `ehatrack twin calibrate` against eq. (10)",
+        )
         doc["params_file"] = str(toml_path)
     if args.json:
         print(dumps(doc))
@@ -81,8 +95,10 @@ def _calibrate(params, args) -> int:
     print(f"max phase error {doc['max_phase_error_deg']:.3f} deg  at {doc['worst_phase_at_hz']:.2f} Hz  (target 5 deg)")
     print("within 1 dB and 5 deg over the band: " + ("yes" if doc["within_1db_5deg"] else "no"))
     if not doc["within_1db_5deg"] and doc["within_from_hz"] is not None:
-        print(f"  within from {doc['within_from_hz']:.2f} Hz up; below, eq. (10)'s unstable pole "
-              "(z = 1.0018, a lag no physical cylinder has) dominates the phase error")
+        print(
+            f"  within from {doc['within_from_hz']:.2f} Hz up; below, eq. (10)'s unstable pole "
+            "(z = 1.0018, a lag no physical cylinder has) dominates the phase error"
+        )
     print(f"figure: {fig_path}")
     if "params_file" in doc:
         print(f"parameters: {doc['params_file']}")

@@ -1,4 +1,5 @@
 """``ehatrack variants``: DSMC feedforward / reaching-law / observer variants compared."""
+
 from __future__ import annotations
 
 import sys
@@ -8,10 +9,13 @@ from ehatrack.cli.common import dumps
 
 
 def register(sub) -> None:
-    p = sub.add_parser("variants", help="compare DSMC feedforwards, reaching laws and observers",
-                       description="Run DSMC with ZPETC / ZMETC / NPZ-ignore feedforward, sign / boundary-"
-                                   "layer / power-rate switching, with and without the disturbance "
-                                   "estimate, on one plant and trajectory; table and figure sorted by RMSE.")
+    p = sub.add_parser(
+        "variants",
+        help="compare DSMC feedforwards, reaching laws and observers",
+        description="Run DSMC with ZPETC / ZMETC / NPZ-ignore feedforward, sign / boundary-"
+        "layer / power-rate switching, with and without the disturbance "
+        "estimate, on one plant and trajectory; table and figure sorted by RMSE.",
+    )
     p.add_argument("--plant", choices=("twin", "linear"), default="twin")
     p.add_argument("--config", type=Path, help="experiment TOML (model, design, trajectory, plant)")
     p.add_argument("--transition", type=float, help="quintic transition time of the paper's trajectory, s")
@@ -24,8 +28,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
-    from ehatrack.experiment.config import config_from_dict, load_config
     from ehatrack.errors import EhatrackError
+    from ehatrack.experiment.config import config_from_dict, load_config
     from ehatrack.experiment.trajectory import paper_trajectory
     from ehatrack.study.variants import compare_variants, write_variants
 

@@ -11,6 +11,7 @@ parameters; outputs: :class:`~ehatrack.spec.ControllerSpec`.
 
 May import: :mod:`ehatrack.model`, :mod:`ehatrack.spec`, :mod:`ehatrack.errors`.
 """
+
 from ehatrack.design.api import DesignParams, design_all, design_observer, paper_designs, pid_spec, state_feedback_spec
 
 __all__ = ["DesignParams", "design_all", "paper_designs", "design_observer", "state_feedback_spec", "pid_spec"]

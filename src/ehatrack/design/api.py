@@ -1,65 +1,97 @@
-"""The paper's controller set, designed from a model, as ControllerSpecs.
+"""The one design entry point: a model and design parameters in, a ControllerSpec out.
+
+:func:`design` designs one controller; :func:`design_all` the paper's set.
+Every path that produces a spec — the CLI, experiment files, ``reproduce``,
+the variants and campaign studies, tuning — calls :func:`design`, so every
+design rule and check lives here or in the functions it calls:
 
 * LQR-2DOF: discrete LQR (``Q = I``, ``R = 27.8`` reproduces Table I's K) and
-  the ZPETC of its loop.
-* DSMC-2DOF: the paper's way by default — the sliding surface C and rate q
-  that give the LQR's closed-loop poles, ``rho_sw = 200``; or Table I's
-  printed C, q as given; plus the ZPETC of its loop.
-* PID: Table I gains as printed, or Ziegler-Nichols from the model.
+  the feedforward of its loop.
+* DSMC-2DOF: the sliding surface C and rate q from the LQR's closed-loop
+  poles (the paper's way, default), as given (Table I's printed C, q), or
+  from chosen sliding poles; ``rho_sw = 200``; plus the feedforward of its loop.
+* PID: Table I gains as printed, given gains, or Ziegler-Nichols from the model.
 
 Every state-feedback controller gets an observer (Kalman current estimator
 by default) since the canonical state is not measured.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ehatrack.model import paper
-from ehatrack.errors import EhatrackError
-from ehatrack.model.discrete import as_model, paper_model
+from ehatrack.design.feedforward import FEEDFORWARD_METHODS, Feedforward, design_feedforward
 from ehatrack.design.observer import Observer, design_deadbeat, design_kalman
-from ehatrack.design.pid import PAPER_PID, PIDGains, ziegler_nichols
+from ehatrack.design.pid import PAPER_PID, ZN_RULES, PIDGains, ziegler_nichols
+from ehatrack.design.statefeedback import (
+    StateFeedback,
+    design_dsmc,
+    design_lqr,
+    surface_from_gain,
+    surface_from_poles,
+)
+from ehatrack.errors import EhatrackError
+from ehatrack.model import paper
+from ehatrack.model.discrete import as_model, paper_model
 from ehatrack.spec.controller_spec import ControllerSpec, Limits
-from ehatrack.design.statefeedback import StateFeedback, design_dsmc, design_lqr, surface_from_gain
-from ehatrack.design.feedforward import Feedforward, design_feedforward
+from ehatrack.spec.vocabulary import MAX_ORDER
 
-__all__ = ["DesignParams", "state_feedback_spec", "pid_spec", "design_all", "paper_designs",
-           "design_observer"]
+__all__ = [
+    "DesignParams",
+    "CONTROLLERS",
+    "design",
+    "design_all",
+    "paper_designs",
+    "design_observer",
+    "state_feedback_spec",
+    "pid_spec",
+]
+
+#: Controllers :func:`design` knows, by the name the CLI uses.
+CONTROLLERS = ("dsmc", "lqr", "pid")
+_SURFACES = ("lqr", "table", "poles")
+_SWITCHING = ("sign", "boundary", "power", "none")
+_OBSERVERS = ("kalman", "deadbeat")
 
 
 @dataclass(frozen=True)
 class DesignParams:
-    """Design choices for the three controllers (defaults: the paper's).
+    """Design choices (defaults: the paper's).
 
     Attributes
     ----------
     lqr_q : list or None
-        LQR state weight (identity if None).
+        LQR state weight: an n x n matrix, or its diagonal (identity if None).
     lqr_r : float
-        LQR input weight.
-    dsmc_surface : str
-        ``"lqr"`` (C and q from the LQR's poles, the paper's method) or
-        ``"table"`` (``dsmc_c`` and ``dsmc_q`` as given).
+        LQR input weight, > 0.
+    dsmc_surface : {"lqr", "table", "poles"}
+        ``"lqr"``: C and q from the LQR's poles (the paper's method);
+        ``"table"``: ``dsmc_c`` and ``dsmc_q`` as given; ``"poles"``: C from
+        ``dsmc_sliding_poles`` with rate ``dsmc_q``.
     dsmc_c : tuple
         Sliding surface for ``"table"``.
     dsmc_q : float
-        Reaching-law rate for ``"table"``, 1/s.
+        Reaching-law rate for ``"table"`` and ``"poles"``, 1/s.
+    dsmc_sliding_poles : tuple
+        The n-1 sliding poles for ``"poles"`` (complex ones in conjugate pairs).
     dsmc_rho : float
         Switching amplitude rho_sw.
-    switching : str
-        ``"sign"`` (the paper), ``"boundary"`` or ``"power"`` (power-rate reaching law).
+    switching : {"sign", "boundary", "power", "none"}
+        ``"sign"`` (the paper), boundary layer, power-rate reaching law, or none.
     boundary : float
         Boundary-layer width for ``"boundary"``.
     exponent : float
         Power-rate exponent in (0, 1) for ``"power"``.
-    feedforward : str
-        ``"zpetc"`` (the paper), ``"zmetc"`` or ``"npz-ignore"`` (see :mod:`ehatrack.design.feedforward`).
+    feedforward : {"zpetc", "zmetc", "npz-ignore", "inverse"}
+        Feedforward of the closed loop (see :mod:`ehatrack.design.feedforward`).
     zero_radius : float
-        ZPETC: zeros with ``|z| >= zero_radius`` are not inverted.
-    observer : str
-        ``"kalman"`` or ``"deadbeat"``.
+        Zeros with ``|z| >= zero_radius`` are not inverted; at most 1 (a
+        larger radius would put an unstable zero into the filter).
+    observer : {"kalman", "deadbeat"}
+        Estimator of the canonical state.
     input_noise, sensor_noise : float
         Kalman design noise levels, V and mm.
     disturbance_noise : float
@@ -67,9 +99,10 @@ class DesignParams:
         disturbance (random walk, V per sample) that the law cancels:
         offset-free tracking despite model error (not in the paper).
     pid : str
-        ``"paper"`` (Table I gains) or a Ziegler-Nichols rule name.
+        ``"paper"`` (Table I gains), ``"given"`` (``pid_gains``) or a
+        Ziegler-Nichols rule name.
     pid_gains : PIDGains or None
-        Explicit PID gains (override ``pid``).
+        Explicit PID gains (used when given, whatever ``pid`` says).
     limits : Limits
         Safety limits of every controller.
     """
@@ -79,6 +112,7 @@ class DesignParams:
     dsmc_surface: str = "lqr"
     dsmc_c: tuple = paper.DSMC_C
     dsmc_q: float = paper.DSMC_Q
+    dsmc_sliding_poles: tuple = ()
     dsmc_rho: float = paper.DSMC_RHO
     switching: str = "sign"
     boundary: float = 0.0
@@ -93,6 +127,56 @@ class DesignParams:
     pid_gains: PIDGains | None = None
     limits: Limits = field(default_factory=Limits)
 
+    def __post_init__(self):
+        for name, choices in (
+            ("dsmc_surface", _SURFACES),
+            ("switching", _SWITCHING),
+            ("feedforward", tuple(FEEDFORWARD_METHODS)),
+            ("observer", _OBSERVERS),
+            ("pid", ("paper", "given", *ZN_RULES)),
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in choices:
+                raise EhatrackError(f"design {name} must be one of {', '.join(choices)}, got {value!r}")
+        for name in (
+            "lqr_r",
+            "dsmc_q",
+            "dsmc_rho",
+            "boundary",
+            "exponent",
+            "zero_radius",
+            "input_noise",
+            "sensor_noise",
+            "disturbance_noise",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise EhatrackError(f"design {name} must be a finite number, got {value!r}")
+        for name in ("dsmc_c", "dsmc_sliding_poles"):
+            value = getattr(self, name)
+            if not isinstance(value, (tuple, list)) or not all(
+                isinstance(v, (int, float, complex)) and not isinstance(v, bool) for v in value
+            ):
+                raise EhatrackError(f"design {name} must be a list of numbers, got {value!r}")
+            object.__setattr__(self, name, tuple(value))
+        if self.lqr_q is not None:
+            q = np.asarray(self.lqr_q, dtype=object)
+            if q.ndim not in (1, 2) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in q.ravel()
+            ):
+                raise EhatrackError(f"design lqr_q must be a matrix or a diagonal of numbers, got {self.lqr_q!r}")
+        if self.pid == "given" and self.pid_gains is None:
+            raise EhatrackError("design pid = 'given' needs pid_gains")
+        if self.pid_gains is not None and not isinstance(self.pid_gains, PIDGains):
+            raise EhatrackError("design pid_gains must be PIDGains")
+        if not isinstance(self.limits, Limits):
+            raise EhatrackError("design limits must be Limits")
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The parameter names."""
+        return tuple(f.name for f in fields(cls))
+
 
 def design_observer(model, params: DesignParams) -> Observer:
     """The observer ``params`` asks for."""
@@ -105,8 +189,9 @@ def design_observer(model, params: DesignParams) -> Observer:
     raise EhatrackError(f"observer must be 'kalman' or 'deadbeat', got {params.observer!r}")
 
 
-def state_feedback_spec(fb: StateFeedback, ff: Feedforward, obs: Observer, name: str,
-                        limits: Limits | None = None) -> ControllerSpec:
+def state_feedback_spec(
+    fb: StateFeedback, ff: Feedforward, obs: Observer, name: str, limits: Limits | None = None
+) -> ControllerSpec:
     """Bundle a state-feedback law, its feedforward and observer into a spec.
 
     Parameters
@@ -128,24 +213,52 @@ def state_feedback_spec(fb: StateFeedback, ff: Feedforward, obs: Observer, name:
         Design details (poles, ZPETC zeros, reaching-law figures) go into ``info``.
     """
     m = fb.model
-    info = {"design": fb.kind, "closed_loop_poles": fb.closed_loop_poles().tolist(),
-            "observer_poles": obs.error_poles(m).tolist(), "observer": obs.params,
-            "zpetc": {"unacceptable_zeros": ff.unacceptable_zeros.tolist(),
-                      "acceptable_zeros": ff.acceptable_zeros.tolist(),
-                      "gain_compensation": ff.gain_compensation, "delay": ff.delay}}
+    info = {
+        "design": fb.kind,
+        "closed_loop_poles": fb.closed_loop_poles().tolist(),
+        "observer_poles": obs.error_poles(m).tolist(),
+        "observer": obs.params,
+        "zpetc": {
+            "unacceptable_zeros": ff.unacceptable_zeros.tolist(),
+            "acceptable_zeros": ff.acceptable_zeros.tolist(),
+            "gain_compensation": ff.gain_compensation,
+            "delay": ff.delay,
+        },
+    }
     if fb.kind == "dsmc":
-        info.update(q=fb.q, rho=fb.rho, reaching_pole=fb.reaching_pole, **{
-            k: v for k, v in fb.info.items() if k != "reaching_pole"})
+        info.update(
+            q=fb.q,
+            rho=fb.rho,
+            reaching_pole=fb.reaching_pole,
+            **{k: v for k, v in fb.info.items() if k != "reaching_pole"},
+        )
     else:
         info.update(fb.info)
-    return ControllerSpec(name=name, kind="state", ts=m.ts, model=m, observer_kind=obs.kind,
-                          disturbance=obs.disturbance, observer_gain=obs.gain, k=fb.k, c=fb.c, k_sw=fb.k_sw, switching=fb.switching,
-                          boundary=fb.boundary, ff_method=ff.method, ff_b=ff.b, ff_a=ff.a,
-                          preview=ff.preview, limits=limits or Limits(), info=info)
+    return ControllerSpec(
+        name=name,
+        kind="state",
+        ts=m.ts,
+        model=m,
+        observer_kind=obs.kind,
+        disturbance=obs.disturbance,
+        observer_gain=obs.gain,
+        k=fb.k,
+        c=fb.c,
+        k_sw=fb.k_sw,
+        switching=fb.switching,
+        boundary=fb.boundary,
+        ff_method=ff.method,
+        ff_b=ff.b,
+        ff_a=ff.a,
+        preview=ff.preview,
+        limits=limits or Limits(),
+        info=info,
+    )
 
 
-def pid_spec(gains: PIDGains, model, name: str = "PID", limits: Limits | None = None,
-             tuning: str = "given") -> ControllerSpec:
+def pid_spec(
+    gains: PIDGains, model, name: str = "PID", limits: Limits | None = None, tuning: str = "given"
+) -> ControllerSpec:
     """A PID spec on ``e = r - y``.
 
     Parameters
@@ -162,46 +275,117 @@ def pid_spec(gains: PIDGains, model, name: str = "PID", limits: Limits | None = 
         Where the gains come from, for reports.
     """
     model = as_model(model)
-    return ControllerSpec(name=name, kind="pid", ts=model.ts, model=model, kp=gains.kp, ki=gains.ki,
-                          kd=gains.kd, alpha=gains.alpha, limits=limits or Limits(),
-                          info={"tuning": tuning})
+    return ControllerSpec(
+        name=name,
+        kind="pid",
+        ts=model.ts,
+        model=model,
+        kp=gains.kp,
+        ki=gains.ki,
+        kd=gains.kd,
+        alpha=gains.alpha,
+        limits=limits or Limits(),
+        info={"tuning": tuning},
+    )
+
+
+def _state_feedback(model, controller: str, params: DesignParams) -> StateFeedback:
+    """The DSMC or LQR law ``params`` asks for, checked stable on ``model``."""
+    lqr_q = None if params.lqr_q is None else np.asarray(params.lqr_q, dtype=float)
+    if lqr_q is not None and lqr_q.ndim == 1:
+        lqr_q = np.diag(lqr_q)
+    if controller == "lqr":
+        fb = design_lqr(model, lqr_q, params.lqr_r)
+    else:
+        if params.dsmc_surface == "lqr":
+            c, q = surface_from_gain(model, design_lqr(model, lqr_q, params.lqr_r).k)
+        elif params.dsmc_surface == "table":
+            c, q = np.asarray(params.dsmc_c, dtype=float), float(params.dsmc_q)
+            if c.size != model.order:
+                raise EhatrackError(
+                    f"the sliding surface C needs {model.order} coefficients for this order-{model.order} model, "
+                    f"got {c.size}"
+                )
+        else:
+            q = float(params.dsmc_q)
+            c = surface_from_poles(model, params.dsmc_sliding_poles, q)
+        fb = design_dsmc(model, c, q, params.dsmc_rho, params.switching, params.boundary, params.exponent)
+    poles = fb.closed_loop_poles()
+    if not np.all(np.abs(poles) < 1.0):
+        raise EhatrackError(
+            f"the {controller.upper()} loop is unstable on this model: poles {np.array2string(poles, precision=4)}"
+        )
+    return fb
+
+
+def _pid_gains(model, params: DesignParams) -> tuple[PIDGains, str]:
+    if params.pid_gains is not None:
+        return params.pid_gains, "given"
+    if params.pid == "paper":
+        return PAPER_PID, "Table I"
+    return ziegler_nichols(model, params.pid), f"Ziegler-Nichols ({params.pid})"
+
+
+def design(
+    model=None, controller: str = "dsmc", params: DesignParams | None = None, name: str | None = None
+) -> ControllerSpec:
+    """Design one controller: the entry point every path calls.
+
+    Parameters
+    ----------
+    model : DiscreteModel or control.TransferFunction, optional
+        Design model, V -> mm (eq. (10) if None).  Must be strictly proper,
+        of order at most the runtime's limit, and have no zero at z = 1.
+    controller : {"dsmc", "lqr", "pid"}
+        DSMC-2DOF, LQR-2DOF or the PID baseline.
+    params : DesignParams, optional
+        Design choices (the paper's by default).
+    name : str, optional
+        Controller name (``"DSMC"``, ``"LQR"``, ``"PID"`` by default).
+
+    Returns
+    -------
+    ControllerSpec
+        The controller, with its design figures in ``info``.
+
+    Raises
+    ------
+    EhatrackError
+        For any design that cannot run safely: an unstable loop, an unstable
+        feedforward filter, a model beyond the runtime's limits, parameters
+        out of range.
+    """
+    if controller not in CONTROLLERS:
+        raise EhatrackError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    model = paper_model() if model is None else as_model(model)
+    params = DesignParams() if params is None else params
+    if not isinstance(params, DesignParams):
+        raise EhatrackError("params must be DesignParams")
+    if model.order > MAX_ORDER or (params.disturbance_noise > 0 and model.order + 1 > MAX_ORDER):
+        raise EhatrackError(
+            f"model order {model.order}{' plus the disturbance state' if params.disturbance_noise > 0 else ''} "
+            f"exceeds the runtime's limit {MAX_ORDER}"
+        )
+    model.equilibrium()  # a zero at z = 1 cannot hold a position: refuse before designing
+    name = name or controller.upper()
+    if controller == "pid":
+        gains, tuning = _pid_gains(model, params)
+        return pid_spec(gains, model, name, params.limits, tuning)
+    fb = _state_feedback(model, controller, params)
+    ff = design_feedforward(fb.closed_loop(), params.feedforward, params.zero_radius)
+    obs = design_observer(model, params)
+    return state_feedback_spec(fb, ff, obs, name, params.limits)
 
 
 def design_all(model=None, params: DesignParams | None = None) -> dict[str, ControllerSpec]:
-    """DSMC-2DOF, LQR-2DOF and PID designed on ``model`` (eq. 10 by default).
+    """DSMC-2DOF, LQR-2DOF and PID designed on ``model`` (eq. 10 by default), each by :func:`design`.
 
     Returns
     -------
     dict
         ``{"DSMC": spec, "LQR": spec, "PID": spec}``.
     """
-    model = paper_model() if model is None else as_model(model)
-    params = params or DesignParams()
-    model.equilibrium()  # a zero at z = 1 cannot hold a position: refuse before designing
-    obs = design_observer(model, params)
-    lqr = design_lqr(model, params.lqr_q, params.lqr_r)
-    if params.dsmc_surface == "lqr":
-        c, q = surface_from_gain(model, lqr.k)
-    elif params.dsmc_surface == "table":
-        c, q = np.asarray(params.dsmc_c, dtype=float), float(params.dsmc_q)
-    else:
-        raise EhatrackError(f"dsmc_surface must be 'lqr' or 'table', got {params.dsmc_surface!r}")
-    dsmc = design_dsmc(model, c, q, params.dsmc_rho, params.switching, params.boundary, params.exponent)
-    specs = {}
-    for name, fb in (("DSMC", dsmc), ("LQR", lqr)):
-        if not np.all(np.abs(fb.closed_loop_poles()) < 1.0):
-            raise EhatrackError(f"the {name} loop is unstable on this model: poles "
-                                f"{np.array2string(fb.closed_loop_poles(), precision=4)}")
-        ff = design_feedforward(fb.closed_loop(), params.feedforward, params.zero_radius)
-        specs[name] = state_feedback_spec(fb, ff, obs, name, params.limits)
-    if params.pid_gains is not None:
-        gains, tuning = params.pid_gains, "given"
-    elif params.pid == "paper":
-        gains, tuning = PAPER_PID, "Table I"
-    else:
-        gains, tuning = ziegler_nichols(model, params.pid), f"Ziegler-Nichols ({params.pid})"
-    specs["PID"] = pid_spec(gains, model, "PID", params.limits, tuning)
-    return specs
+    return {name: design(model, name.lower(), params, name) for name in ("DSMC", "LQR", "PID")}
 
 
 def paper_designs() -> dict[str, ControllerSpec]:

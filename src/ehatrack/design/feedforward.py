@@ -18,6 +18,7 @@ arminwitte/llsi's controller designer):
 * NPZ-ignore: ``v = A / (B+ B-(1)) . r(k+d+s)``; the loop
   ``z^s B-(z^-1) / B-(1)``: unit DC gain, small gain and phase errors.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -27,8 +28,16 @@ import numpy as np
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import DiscreteModel, as_model
 
-__all__ = ["Feedforward", "design_zpetc", "design_zmetc", "design_npz_ignore", "design_inverse",
-           "design_feedforward", "passthrough", "FEEDFORWARD_METHODS"]
+__all__ = [
+    "Feedforward",
+    "design_zpetc",
+    "design_zmetc",
+    "design_npz_ignore",
+    "design_inverse",
+    "design_feedforward",
+    "passthrough",
+    "FEEDFORWARD_METHODS",
+]
 
 
 @dataclass(frozen=True)
@@ -72,7 +81,7 @@ class Feedforward:
 
 
 def _split(loop: DiscreteModel, radius: float):
-    num = loop.num[np.flatnonzero(loop.num)[0]:]
+    num = loop.num[np.flatnonzero(loop.num)[0] :]
     zeros = np.roots(num) if num.size > 1 else np.zeros(0, dtype=complex)
     bad = np.abs(zeros) >= radius
     return num[0], zeros[~bad], zeros[bad]
@@ -105,15 +114,22 @@ def design_zpetc(loop, radius: float = 1.0) -> Feedforward:
     if not (np.isfinite(radius) and radius > 0):
         raise EhatrackError(f"the zero radius threshold must be positive, got {radius!r}")
     if np.any(np.abs(loop.poles()) >= 1.0):
-        raise EhatrackError("the loop to invert is unstable (a pole on or outside the unit circle): "
-                            "design the feedback first")
+        raise EhatrackError(
+            "the loop to invert is unstable (a pole on or outside the unit circle): design the feedback first"
+        )
     lead, good, bad = _split(loop, radius)
+    unstable = good[np.abs(good) >= 1.0]
+    if unstable.size:
+        raise EhatrackError(
+            f"zero radius {radius:g} keeps the zero(s) {np.array2string(unstable, precision=4)} on or outside the "
+            "unit circle in the inverse: the feedforward filter would be unstable; use a radius of at most 1"
+        )
     if np.any(np.abs(bad - 1.0) < 1e-9):
         raise EhatrackError("the loop has a zero at z = 1: no feedforward can give unit DC gain")
     d = loop.relative_degree
     s = bad.size
-    b_minus = _real_poly(bad)            # 1 + m1 z^-1 + ... (monic in z^-1)
-    b_minus_star = b_minus[::-1]         # reversed coefficients
+    b_minus = _real_poly(bad)  # 1 + m1 z^-1 + ... (monic in z^-1)
+    b_minus_star = b_minus[::-1]  # reversed coefficients
     b_plus = lead * _real_poly(good)
     gain = 1.0 / np.sum(b_minus) ** 2
     b = np.convolve(loop.den, b_minus_star) * gain
@@ -134,7 +150,8 @@ def design_inverse(loop) -> Feedforward:
     if bad.size:
         raise EhatrackError(
             f"the loop has zeros on or outside the unit circle ({np.array2string(bad, precision=4)}): "
-            "its direct inverse is unstable; use ZPETC")
+            "its direct inverse is unstable; use ZPETC"
+        )
     return design_zpetc(loop, 1.0)
 
 
@@ -153,8 +170,16 @@ def design_zmetc(loop, radius: float = 1.0) -> Feedforward:
         return base
     b_minus_star = _real_poly(base.unacceptable_zeros)[::-1]
     loop = as_model(loop)
-    return Feedforward(loop.den.copy(), np.convolve(base.a, b_minus_star), base.delay, base.delay,
-                       base.unacceptable_zeros, base.acceptable_zeros, 1.0, "zmetc")
+    return Feedforward(
+        loop.den.copy(),
+        np.convolve(base.a, b_minus_star),
+        base.delay,
+        base.delay,
+        base.unacceptable_zeros,
+        base.acceptable_zeros,
+        1.0,
+        "zmetc",
+    )
 
 
 def design_npz_ignore(loop, radius: float = 1.0) -> Feedforward:
@@ -164,13 +189,25 @@ def design_npz_ignore(loop, radius: float = 1.0) -> Feedforward:
         return base
     loop = as_model(loop)
     gain = float(np.sum(_real_poly(base.unacceptable_zeros)))
-    return Feedforward(loop.den / gain, base.a.copy(), base.preview, base.delay,
-                       base.unacceptable_zeros, base.acceptable_zeros, 1.0 / gain, "npz-ignore")
+    return Feedforward(
+        loop.den / gain,
+        base.a.copy(),
+        base.preview,
+        base.delay,
+        base.unacceptable_zeros,
+        base.acceptable_zeros,
+        1.0 / gain,
+        "npz-ignore",
+    )
 
 
 #: Feedforward designers by name.
-FEEDFORWARD_METHODS = {"zpetc": design_zpetc, "zmetc": design_zmetc, "npz-ignore": design_npz_ignore,
-                       "inverse": lambda loop, radius=1.0: design_inverse(loop)}
+FEEDFORWARD_METHODS = {
+    "zpetc": design_zpetc,
+    "zmetc": design_zmetc,
+    "npz-ignore": design_npz_ignore,
+    "inverse": lambda loop, radius=1.0: design_inverse(loop),
+}
 
 
 def design_feedforward(loop, method: str = "zpetc", radius: float = 1.0) -> Feedforward:

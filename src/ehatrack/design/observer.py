@@ -4,6 +4,7 @@ The runtime applies ``xhat(k) = xbar + M (y(k) - Psi xbar)`` with
 ``xbar = Phi xhat(k-1) + Gamma u(k-1)``; the estimation error obeys
 ``e(k) = (I - M Psi) Phi e(k-1)``.  This module designs M.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -14,7 +15,6 @@ import scipy.linalg
 
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import as_model
-
 from ehatrack.model.disturbance import augment_disturbance
 
 __all__ = ["Observer", "design_kalman", "design_deadbeat"]
@@ -38,8 +38,9 @@ class Observer:
         return np.linalg.eigvals((np.eye(n) - np.outer(self.gain, psi)) @ phi)
 
 
-def design_kalman(model, input_noise: float = 0.05, sensor_noise: float = 0.05,
-                  disturbance_noise: float = 0.0) -> Observer:
+def design_kalman(
+    model, input_noise: float = 0.05, sensor_noise: float = 0.05, disturbance_noise: float = 0.0
+) -> Observer:
     """Steady-state Kalman current estimator.
 
     Parameters
@@ -78,8 +79,16 @@ def design_kalman(model, input_noise: float = 0.05, sensor_noise: float = 0.05,
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise EhatrackError(f"the Kalman Riccati equation has no solution: {exc}") from None
     m = p @ psi / (psi @ p @ psi + sensor_noise**2)
-    return Observer(m, "kalman", {"input_noise": float(input_noise), "sensor_noise": float(sensor_noise),
-                                  "disturbance_noise": float(disturbance_noise)}, disturbance_noise > 0)
+    return Observer(
+        m,
+        "kalman",
+        {
+            "input_noise": float(input_noise),
+            "sensor_noise": float(sensor_noise),
+            "disturbance_noise": float(disturbance_noise),
+        },
+        disturbance_noise > 0,
+    )
 
 
 def design_deadbeat(model) -> Observer:

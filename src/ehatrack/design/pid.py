@@ -4,6 +4,7 @@ The runtime law (control/pid.h) is ``u = Kp e + Ki sum(e) + Kd d`` with per-samp
 gains and a first-order filtered difference ``d``.  Continuous settings map
 as ``Ki = Kp Ts / Ti`` and ``Kd = Kp Td / Ts``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -14,9 +15,9 @@ import numpy as np
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import as_model
 
-__all__ = ["PIDGains", "ultimate_gain", "ziegler_nichols", "PAPER_PID"]
+__all__ = ["PIDGains", "ultimate_gain", "ziegler_nichols", "PAPER_PID", "ZN_RULES"]
 
-_ZN_RULES = {
+ZN_RULES = {
     # Kp/Ku, Ti/Tu, Td/Tu
     "classic": (0.6, 0.5, 0.125),
     "pessen": (0.7, 0.4, 0.15),
@@ -59,7 +60,7 @@ class PIDGains:
         return self.kp + self.ki * z / (z - 1) + self.kd * (1 - self.alpha) * (z - 1) / (z - self.alpha)
 
     @classmethod
-    def from_continuous(cls, kp: float, ti: float, td: float, ts: float, n_filter: float = 0.0) -> "PIDGains":
+    def from_continuous(cls, kp: float, ti: float, td: float, ts: float, n_filter: float = 0.0) -> PIDGains:
         """From ``Kp, Ti, Td`` (s); a derivative filter ``Td/N`` with N = n_filter (0: none)."""
         if not (ti > 0 and td >= 0 and ts > 0):
             raise EhatrackError("Ti must be > 0, Td >= 0 and Ts > 0")
@@ -87,8 +88,10 @@ def ultimate_gain(model) -> tuple[float, float]:
     model = as_model(model)
     gm, _, wcg, _ = control.margin(model.tf())
     if not (np.isfinite(gm) and np.isfinite(wcg) and wcg > 0 and gm > 0):
-        raise EhatrackError("proportional feedback never reaches the stability limit: "
-                            "Ziegler-Nichols has no ultimate gain for this model")
+        raise EhatrackError(
+            "proportional feedback never reaches the stability limit: "
+            "Ziegler-Nichols has no ultimate gain for this model"
+        )
     return float(gm), float(2.0 * np.pi / wcg)
 
 
@@ -102,9 +105,9 @@ def ziegler_nichols(model, rule: str = "classic", n_filter: float = 10.0) -> PID
     n_filter : float
         Derivative filter ``Td / N`` (0 for none).
     """
-    if rule not in _ZN_RULES:
-        raise EhatrackError(f"unknown Ziegler-Nichols rule {rule!r}; choose from {sorted(_ZN_RULES)}")
+    if rule not in ZN_RULES:
+        raise EhatrackError(f"unknown Ziegler-Nichols rule {rule!r}; choose from {sorted(ZN_RULES)}")
     model = as_model(model)
     ku, tu = ultimate_gain(model)
-    a, b, c = _ZN_RULES[rule]
+    a, b, c = ZN_RULES[rule]
     return PIDGains.from_continuous(a * ku, b * tu, c * tu, model.ts, n_filter)

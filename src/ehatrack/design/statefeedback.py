@@ -4,6 +4,7 @@ Both produce a :class:`StateFeedback`: the gain K, the sliding surface C and
 switching gain, the closed-loop matrix ``Phi_cl = Phi - Gamma K`` and the loop
 ``T(z) = Psi (zI - Phi_cl)^-1 Gamma`` (eq. 20) that the feedforward inverts.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -15,9 +16,7 @@ from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import DiscreteModel, as_model
 from ehatrack.spec.vocabulary import SWITCHING_MODES
 
-__all__ = ["StateFeedback", "design_dsmc", "design_lqr", "surface_from_gain",
-           "surface_from_poles", "SWITCHING_MODES"]
-
+__all__ = ["StateFeedback", "design_dsmc", "design_lqr", "surface_from_gain", "surface_from_poles", "SWITCHING_MODES"]
 
 
 @dataclass(frozen=True)
@@ -99,8 +98,9 @@ def _check_model(model) -> DiscreteModel:
     return model
 
 
-def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
-                boundary: float = 0.0, exponent: float = 0.5) -> StateFeedback:
+def design_dsmc(
+    model, c, q: float, rho: float, switching: str = "sign", boundary: float = 0.0, exponent: float = 0.5
+) -> StateFeedback:
     """Discrete sliding mode control with the reaching law (13), eq. (19).
 
     Parameters
@@ -146,7 +146,8 @@ def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
     lam = 1.0 - q * model.ts
     if not (0.0 < lam < 1.0):
         raise EhatrackError(
-            f"1 - q Ts = {lam:.6g} is outside (0, 1): the reaching law (13) needs 0 < q < 1/Ts = {1 / model.ts:g} 1/s")
+            f"1 - q Ts = {lam:.6g} is outside (0, 1): the reaching law (13) needs 0 < q < 1/Ts = {1 / model.ts:g} 1/s"
+        )
     if not (np.isfinite(rho) and rho >= 0):
         raise EhatrackError(f"rho_sw must be a non-negative number, got {rho!r}")
     if switching not in SWITCHING_MODES:
@@ -159,7 +160,8 @@ def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
         # Inside the layer s(k+1) = (lam - rho Ts / phi) s: stable only if rho Ts / phi < 1 + lam.
         raise EhatrackError(
             f"boundary layer width {boundary:g} is too thin: inside it s(k+1) = (1 - qTs - rho Ts/phi) s "
-            f"diverges; use phi > rho Ts / (2 - q Ts) = {rho * model.ts / (1.0 + lam):.4g}")
+            f"diverges; use phi > rho Ts / (2 - q Ts) = {rho * model.ts / (1.0 + lam):.4g}"
+        )
     cg = float(c @ gamma)
     if abs(cg) < 1e-12:
         raise EhatrackError("C Gamma = 0: the sliding surface does not see the input")
@@ -177,11 +179,14 @@ def design_dsmc(model, c, q: float, rho: float, switching: str = "sign",
         cycle = rho * model.ts / (1.0 + lam)
     else:
         cycle = 0.0  # inside a stable boundary layer s decays to zero on the nominal plant
-    info = {"reaching_pole": lam, "c_gamma": cg,
-            "quasi_sliding_band": fb.quasi_sliding_band(),
-            "two_cycle_amplitude": cycle,
-            "max_disturbance_bound": fb.max_disturbance_bound(),
-            "stable": bool(np.all(np.abs(poles) < 1.0))}
+    info = {
+        "reaching_pole": lam,
+        "c_gamma": cg,
+        "quasi_sliding_band": fb.quasi_sliding_band(),
+        "two_cycle_amplitude": cycle,
+        "max_disturbance_bound": fb.max_disturbance_bound(),
+        "stable": bool(np.all(np.abs(poles) < 1.0)),
+    }
     object.__setattr__(fb, "info", info)
     return fb
 
@@ -214,8 +219,9 @@ def design_lqr(model, Q=None, R: float = 1.0) -> StateFeedback:
     except Exception as exc:  # python-control raises several types for DARE failures
         raise EhatrackError(f"the LQR Riccati equation has no stabilising solution: {exc}") from None
     k = np.asarray(k).ravel()
-    fb = StateFeedback(model, k, np.zeros(n), 0.0, "none", 0.0, float("nan"), float("nan"), "lqr",
-                       {"Q": Q.tolist(), "R": float(R)})
+    fb = StateFeedback(
+        model, k, np.zeros(n), 0.0, "none", 0.0, float("nan"), float("nan"), "lqr", {"Q": Q.tolist(), "R": float(R)}
+    )
     return fb
 
 

@@ -11,12 +11,25 @@ May import: :mod:`ehatrack.model`, :mod:`ehatrack.ident` (model files),
 :mod:`ehatrack.spec`, :mod:`ehatrack.design`, :mod:`ehatrack.runtime`,
 :mod:`ehatrack.twin`, :mod:`ehatrack.reporting`.
 """
+
 from ehatrack.experiment.config import ExperimentConfig, load_config
 from ehatrack.experiment.metrics import rmse, steady_state_errors, tracking_metrics
 from ehatrack.experiment.plant_config import PlantConfig, build_plant
 from ehatrack.experiment.run import ExperimentResult, run_experiment
 from ehatrack.experiment.trajectory import Trajectory, from_csv, paper_trajectory, point_to_point
 
-__all__ = ["ExperimentConfig", "load_config", "PlantConfig", "build_plant", "ExperimentResult",
-           "run_experiment", "Trajectory", "paper_trajectory", "point_to_point", "from_csv", "rmse",
-           "steady_state_errors", "tracking_metrics"]
+__all__ = [
+    "ExperimentConfig",
+    "load_config",
+    "PlantConfig",
+    "build_plant",
+    "ExperimentResult",
+    "run_experiment",
+    "Trajectory",
+    "paper_trajectory",
+    "point_to_point",
+    "from_csv",
+    "rmse",
+    "steady_state_errors",
+    "tracking_metrics",
+]

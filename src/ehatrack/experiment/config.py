@@ -15,6 +15,7 @@ Every table is optional; what is left out takes the paper's value::
 
 Relative paths are taken from the config file's folder.
 """
+
 from __future__ import annotations
 
 import tomllib
@@ -22,13 +23,13 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from ehatrack.design.api import DesignParams
-from ehatrack.errors import EhatrackError
-from ehatrack.model.discrete import DiscreteModel, paper_model
 from ehatrack.design.pid import PIDGains
+from ehatrack.errors import EhatrackError
 from ehatrack.experiment.plant_config import PlantConfig
+from ehatrack.experiment.trajectory import PAPER_POINTS, Trajectory, from_csv, point_to_point
+from ehatrack.model.discrete import DiscreteModel, paper_model
 from ehatrack.spec.controller_spec import ControllerSpec, Limits
 from ehatrack.spec.files import load_spec
-from ehatrack.experiment.trajectory import PAPER_POINTS, Trajectory, from_csv, point_to_point
 
 __all__ = ["ExperimentConfig", "load_config", "load_model_file"]
 
@@ -60,8 +61,9 @@ def load_model_file(path) -> DiscreteModel:
 def _check_keys(table: dict, allowed: set, where: str) -> None:
     unknown = set(table) - allowed
     if unknown:
-        raise EhatrackError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; "
-                            f"allowed: {', '.join(sorted(allowed))}")
+        raise EhatrackError(
+            f"{where}: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(allowed))}"
+        )
 
 
 def _num(v, where):
@@ -90,8 +92,9 @@ def load_config(path, plant_kind: str | None = None) -> ExperimentConfig:
     return config_from_dict(d, path.parent, path.name, plant_kind)
 
 
-def config_from_dict(d: dict, base: Path = Path("."), source: str = "config",
-                     plant_kind: str | None = None) -> ExperimentConfig:
+def config_from_dict(
+    d: dict, base: Path = Path("."), source: str = "config", plant_kind: str | None = None
+) -> ExperimentConfig:
     """Build an :class:`ExperimentConfig` from a parsed TOML document."""
     _check_keys(d, _TABLES, source)
     for t in _TABLES & set(d):
@@ -118,14 +121,23 @@ def config_from_dict(d: dict, base: Path = Path("."), source: str = "config",
         raise EhatrackError(f"{source}: {exc}") from None
 
     des = dict(d.get("design", {}))
-    allowed = {f.name for f in fields(DesignParams)} - {"limits", "pid_gains"} | {"pid_kp", "pid_ki", "pid_kd", "pid_alpha"}
+    allowed = {f.name for f in fields(DesignParams)} - {"limits", "pid_gains"} | {
+        "pid_kp",
+        "pid_ki",
+        "pid_kd",
+        "pid_alpha",
+    }
     _check_keys(des, allowed, f"{source} [design]")
     gains = None
     if "pid_alpha" in des and not any(k.startswith("pid_k") for k in des):
         raise EhatrackError(f"{source} [design]: pid_alpha needs the gains pid_kp, pid_ki, pid_kd")
     if any(k.startswith("pid_k") for k in des):
-        gains = PIDGains(_num(des.pop("pid_kp", 0.0), "design.pid_kp"), _num(des.pop("pid_ki", 0.0), "design.pid_ki"),
-                         _num(des.pop("pid_kd", 0.0), "design.pid_kd"), _num(des.pop("pid_alpha", 0.0), "design.pid_alpha"))
+        gains = PIDGains(
+            _num(des.pop("pid_kp", 0.0), "design.pid_kp"),
+            _num(des.pop("pid_ki", 0.0), "design.pid_ki"),
+            _num(des.pop("pid_kd", 0.0), "design.pid_kd"),
+            _num(des.pop("pid_alpha", 0.0), "design.pid_alpha"),
+        )
     if "dsmc_c" in des:
         des["dsmc_c"] = tuple(float(x) for x in des["dsmc_c"])
     try:
@@ -134,8 +146,7 @@ def config_from_dict(d: dict, base: Path = Path("."), source: str = "config",
         raise EhatrackError(f"{source} [design]: {exc}") from None
 
     pl = dict(d.get("plant", {}))
-    _check_keys(pl, {"kind", "deadband", "noise_std", "quant", "seed", "twin_params", "overrides"},
-                f"{source} [plant]")
+    _check_keys(pl, {"kind", "deadband", "noise_std", "quant", "seed", "twin_params", "overrides"}, f"{source} [plant]")
     if plant_kind:
         pl["kind"] = plant_kind
     if "twin_params" in pl:
@@ -148,8 +159,9 @@ def config_from_dict(d: dict, base: Path = Path("."), source: str = "config",
     plant = PlantConfig(**pl)
 
     tr = d.get("trajectory", {})
-    _check_keys(tr, {"points", "start", "duration", "transition", "sse_window", "csv", "column"},
-                f"{source} [trajectory]")
+    _check_keys(
+        tr, {"points", "start", "duration", "transition", "sse_window", "csv", "column"}, f"{source} [trajectory]"
+    )
     if "csv" in tr:
         traj = from_csv(base / tr["csv"], model.ts, column=tr.get("column", "r"))
     else:

@@ -5,12 +5,13 @@
 * Maximum absolute error, and the control total variation ``sum |u(k) - u(k-1)|``
   (V), a measure of chattering.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-from ehatrack.runtime.simulate import SimulationResult
 from ehatrack.experiment.trajectory import Trajectory
+from ehatrack.runtime.simulate import SimulationResult
 
 __all__ = ["rmse", "steady_state_errors", "tracking_metrics"]
 
@@ -35,8 +36,7 @@ def steady_state_errors(error, time, windows) -> list[float]:
     return out
 
 
-def tracking_metrics(result: SimulationResult, traj: Trajectory,
-                     window: tuple[float, float] | None = None) -> dict:
+def tracking_metrics(result: SimulationResult, traj: Trajectory, window: tuple[float, float] | None = None) -> dict:
     """All metrics of one run.
 
     Returns

@@ -1,4 +1,5 @@
 """Which plant an experiment runs on, as plain settings, and its construction."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -58,9 +59,9 @@ def build_plant(cfg: PlantConfig):
     """A runtime plant for ``cfg`` (a fresh instance every call)."""
     if cfg.kind == "linear":
         model = cfg.model or paper_model()
-        return LinearPlant(model, deadband=cfg.deadband, noise_std=cfg.noise_std, quant=cfg.quant,
-                           seed=cfg.seed)
+        return LinearPlant(model, deadband=cfg.deadband, noise_std=cfg.noise_std, quant=cfg.quant, seed=cfg.seed)
     from ehatrack import twin  # imported lazily: only twin runs need it
+
     params = twin.load_params(cfg.twin_params) if cfg.twin_params else twin.default_params()
     if cfg.overrides:
         params = params.replace(**cfg.overrides)

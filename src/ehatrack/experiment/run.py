@@ -1,15 +1,15 @@
 """The point-to-point experiment: several controllers, one plant, one trajectory."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from ehatrack.experiment.metrics import tracking_metrics
 from ehatrack.experiment.plant_config import PlantConfig, build_plant, describe_plant
+from ehatrack.experiment.trajectory import Trajectory
+from ehatrack.reporting.progress import Progress
 from ehatrack.runtime.simulate import SimulationResult, simulate
 from ehatrack.spec.controller_spec import ControllerSpec
-from ehatrack.experiment.trajectory import Trajectory
-
-from ehatrack.reporting.progress import Progress
 
 __all__ = ["ExperimentResult", "run_experiment"]
 
@@ -37,10 +37,15 @@ class ExperimentResult:
     extra_windows: dict = field(default_factory=dict)
 
 
-def run_experiment(specs: dict[str, ControllerSpec], plant_cfg: PlantConfig, traj: Trajectory,
-                   y0: float | None = None, rmse_window: tuple[float, float] | None = None,
-                   extra_windows: dict[str, tuple[float, float]] | None = None,
-                   progress: bool = True) -> ExperimentResult:
+def run_experiment(
+    specs: dict[str, ControllerSpec],
+    plant_cfg: PlantConfig,
+    traj: Trajectory,
+    y0: float | None = None,
+    rmse_window: tuple[float, float] | None = None,
+    extra_windows: dict[str, tuple[float, float]] | None = None,
+    progress: bool = True,
+) -> ExperimentResult:
     """Run each controller on a fresh plant built from ``plant_cfg``.
 
     Parameters

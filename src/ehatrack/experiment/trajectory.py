@@ -4,6 +4,7 @@ A point-to-point trajectory visits set-points with smooth (quintic,
 ``10t^3 - 15t^4 + 6t^5``) transitions followed by holds; the last
 ``sse_window`` seconds of each hold are where steady-state errors are taken.
 """
+
 from __future__ import annotations
 
 import csv
@@ -56,9 +57,15 @@ def _quintic(tau: np.ndarray) -> np.ndarray:
     return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
 
 
-def point_to_point(points, start: float = 0.0, duration: float = 200.0, transition: float = 2.0,
-                   ts: float = 0.005, sse_window: float = 1.0,
-                   stroke: tuple[float, float] = (0.0, 300.0)) -> Trajectory:
+def point_to_point(
+    points,
+    start: float = 0.0,
+    duration: float = 200.0,
+    transition: float = 2.0,
+    ts: float = 0.005,
+    sse_window: float = 1.0,
+    stroke: tuple[float, float] = (0.0, 300.0),
+) -> Trajectory:
     """Smooth point-to-point trajectory with equal segments.
 
     Parameters
@@ -91,8 +98,9 @@ def point_to_point(points, start: float = 0.0, duration: float = 200.0, transiti
     lo, hi = stroke
     bad = [p for p in [start, *pts] if not lo <= p <= hi]
     if bad:
-        raise EhatrackError(f"set-point(s) {', '.join(f'{b:g}' for b in bad)} mm lie outside the stroke "
-                            f"[{lo:g}, {hi:g}] mm")
+        raise EhatrackError(
+            f"set-point(s) {', '.join(f'{b:g}' for b in bad)} mm lie outside the stroke [{lo:g}, {hi:g}] mm"
+        )
     for name, val in (("duration", duration), ("ts", ts), ("sse_window", sse_window)):
         if not (np.isfinite(val) and val > 0):
             raise EhatrackError(f"{name} must be positive, got {val!r}")
@@ -100,9 +108,11 @@ def point_to_point(points, start: float = 0.0, duration: float = 200.0, transiti
         raise EhatrackError(f"transition must be >= 0 s, got {transition!r}")
     seg = duration / pts.size
     if transition + sse_window > seg:
-        raise EhatrackError(f"each point gets {seg:.3g} s: transition ({transition:g} s) plus the "
-                            f"steady-state window ({sse_window:g} s) do not fit")
-    n = int(round(duration / ts))
+        raise EhatrackError(
+            f"each point gets {seg:.3g} s: transition ({transition:g} s) plus the "
+            f"steady-state window ({sse_window:g} s) do not fit"
+        )
+    n = round(duration / ts)
     time = np.arange(n) * ts
     r = np.full(n, float(start))
     prev = float(start)
@@ -114,9 +124,14 @@ def point_to_point(points, start: float = 0.0, duration: float = 200.0, transiti
         r[mask] = prev + (p - prev) * shape
         prev = p
         windows.append((t0 + seg - sse_window, t0 + seg))
-    return Trajectory(time, r, float(ts), tuple(float(p) for p in pts), tuple(windows),
-                      {"start": float(start), "transition": float(transition), "segment": seg,
-                       "sse_window": float(sse_window)})
+    return Trajectory(
+        time,
+        r,
+        float(ts),
+        tuple(float(p) for p in pts),
+        tuple(windows),
+        {"start": float(start), "transition": float(transition), "segment": seg, "sse_window": float(sse_window)},
+    )
 
 
 def paper_trajectory(ts: float = 0.005, **kw) -> Trajectory:
@@ -124,8 +139,9 @@ def paper_trajectory(ts: float = 0.005, **kw) -> Trajectory:
     return point_to_point(PAPER_POINTS, ts=ts, **kw)
 
 
-def from_csv(path, ts: float, column: str = "r", time_column: str = "t",
-             stroke: tuple[float, float] = (0.0, 300.0)) -> Trajectory:
+def from_csv(
+    path, ts: float, column: str = "r", time_column: str = "t", stroke: tuple[float, float] = (0.0, 300.0)
+) -> Trajectory:
     """A reference from a CSV file with a header (columns ``t`` and ``r`` by default).
 
     The time column must be uniform at ``ts``; positions must lie within the stroke.

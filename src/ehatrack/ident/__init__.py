@@ -24,11 +24,12 @@ Job: data in, model out.  May import: :mod:`ehatrack.model`,
 :mod:`ehatrack.errors`, :mod:`ehatrack.jsonutil`, :mod:`ehatrack.reporting`.
 Runs no plant and no controller.
 """
+
 from ehatrack.ident.arx import arx
+from ehatrack.ident.closed_loop import ClosedLoopExperiment, closed_loop_simulation, identify_closed_loop
 from ehatrack.ident.data import IOData, detrend, from_arrays, load_csv, load_data, load_mat, split
 from ehatrack.ident.estimate import identify
 from ehatrack.ident.excitation import check_excitation, excitation_order, multisine, prbs
-from ehatrack.ident.closed_loop import ClosedLoopExperiment, closed_loop_simulation, identify_closed_loop
 from ehatrack.ident.modelio import load_model, save_model
 from ehatrack.ident.orders import parse_orders
 from ehatrack.ident.pem import armax, oe
@@ -46,10 +47,38 @@ from ehatrack.ident.quality import (
 from ehatrack.ident.result import IdentResult
 from ehatrack.ident.selection import Selection, select_orders
 
-__all__ = ["arx", "oe", "armax", "identify", "select_orders", "Selection", "IdentResult",
-           "IOData", "from_arrays", "load_csv", "load_mat", "load_data", "detrend", "split",
-           "prbs", "multisine", "excitation_order", "check_excitation",
-           "ClosedLoopExperiment", "identify_closed_loop",
-           "closed_loop_simulation", "save_model", "load_model", "parse_orders",
-           "Quality", "ResidualTest", "evaluate", "fit_percent", "fpe", "predict",
-           "prediction_errors", "residual_analysis", "simulate"]
+__all__ = [
+    "arx",
+    "oe",
+    "armax",
+    "identify",
+    "select_orders",
+    "Selection",
+    "IdentResult",
+    "IOData",
+    "from_arrays",
+    "load_csv",
+    "load_mat",
+    "load_data",
+    "detrend",
+    "split",
+    "prbs",
+    "multisine",
+    "excitation_order",
+    "check_excitation",
+    "ClosedLoopExperiment",
+    "identify_closed_loop",
+    "closed_loop_simulation",
+    "save_model",
+    "load_model",
+    "parse_orders",
+    "Quality",
+    "ResidualTest",
+    "evaluate",
+    "fit_percent",
+    "fpe",
+    "predict",
+    "prediction_errors",
+    "residual_analysis",
+    "simulate",
+]

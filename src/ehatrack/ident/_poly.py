@@ -1,4 +1,5 @@
 """Small helpers on polynomials in z^-1 and on shifted signals (internal)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -46,7 +47,6 @@ def stabilise(p: np.ndarray, rmax: float = 0.995) -> np.ndarray:
     r = np.where(mag > rmax, r * rmax / np.maximum(mag, 1e-300), r)
     q = np.real(np.poly(r))
     return q * p[0]
-
 
 
 def impulse_basis(den: np.ndarray, m: int, n: int, rtol: float = 1e-14) -> np.ndarray:

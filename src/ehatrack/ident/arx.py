@@ -8,6 +8,7 @@ solution of ``y(k) = φ(k)ᵀ θ`` over ``k = n0 .. N-1`` with
 The covariance is ``λ (ΦᵀΦ)⁻¹``,
 ``λ = Σε² / (N - d)``.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,10 +29,10 @@ def arx_regression(u: np.ndarray, y: np.ndarray, na: int, nb: int, nk: int, n0: 
     rows = n - n0
     phi = np.empty((rows, na + nb))
     for i in range(1, na + 1):
-        phi[:, i - 1] = -y[n0 - i:n - i]
+        phi[:, i - 1] = -y[n0 - i : n - i]
     for j in range(nb):
         s = nk + j
-        phi[:, na + j] = u[n0 - s:n - s]
+        phi[:, na + j] = u[n0 - s : n - s]
     return phi, y[n0:]
 
 
@@ -70,8 +71,9 @@ def arx_solve(u, y, na: int, nb: int, nk: int, n0: int | None = None):
     return a, b, target - phi @ theta, phi, theta
 
 
-def arx(data: IOData, na: int = 3, nb: int = 3, nk: int = 1, evaluate_fit: bool = True,
-        closed_loop: bool = False) -> IdentResult:
+def arx(
+    data: IOData, na: int = 3, nb: int = 3, nk: int = 1, evaluate_fit: bool = True, closed_loop: bool = False
+) -> IdentResult:
     """Estimate an ARX model ``A y = q^-nk B u + e`` by least squares.
 
     Parameters
@@ -98,8 +100,9 @@ def arx(data: IOData, na: int = 3, nb: int = 3, nk: int = 1, evaluate_fit: bool 
     """
     orders = make_orders("arx", na, nb, nk)
     n0, d = check_samples(data.n, orders)
-    warnings = [] if closed_loop else check_excitation(data.u, orders["nb"], orders["na"],
-                                                       f"the input '{data.input_name}'")
+    warnings = (
+        [] if closed_loop else check_excitation(data.u, orders["nb"], orders["na"], f"the input '{data.input_name}'")
+    )
     if closed_loop and np.ptp(data.u) == 0:
         raise EhatrackError("the input is constant: a constant input cannot identify a dynamic model")
     a, b, e, phi, theta = arx_solve(data.u, data.y, orders["na"], orders["nb"], orders["nk"], n0)
@@ -112,10 +115,26 @@ def arx(data: IOData, na: int = 3, nb: int = 3, nk: int = 1, evaluate_fit: bool 
     names = [f"a{i}" for i in range(1, orders["na"] + 1)] + [f"b{j}" for j in range(orders["nb"])]
     if not np.any(b):
         raise EhatrackError("the estimated numerator is zero: the output does not respond to the input")
-    res = IdentResult(method="arx", b=b, a=a, nk=orders["nk"], ts=data.ts, c=np.ones(1), d=a.copy(),
-                      orders=orders, params=theta, param_names=names, cov=cov, residuals=e,
-                      n_used=n, warnings=warnings, input_name=data.input_name,
-                      output_name=data.output_name, u_offset=data.u_offset, y_offset=data.y_offset)
+    res = IdentResult(
+        method="arx",
+        b=b,
+        a=a,
+        nk=orders["nk"],
+        ts=data.ts,
+        c=np.ones(1),
+        d=a.copy(),
+        orders=orders,
+        params=theta,
+        param_names=names,
+        cov=cov,
+        residuals=e,
+        n_used=n,
+        warnings=warnings,
+        input_name=data.input_name,
+        output_name=data.output_name,
+        u_offset=data.u_offset,
+        y_offset=data.y_offset,
+    )
     if evaluate_fit:
         res.quality = evaluate(res, data, closed_loop=closed_loop)
     return res

@@ -27,6 +27,7 @@ The known controller is used only to report a **closed-loop simulation fit**
 (``r → y`` through the identified plant and Kp), the fit that makes sense for
 an integrating plant whose open-loop simulation from u drifts.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -38,11 +39,10 @@ from ehatrack.errors import EhatrackError
 from ehatrack.ident.data import IOData, detrend, split
 from ehatrack.ident.estimate import identify
 from ehatrack.ident.excitation import multisine, prbs
-from ehatrack.ident.quality import evaluate, fit_percent, simulate
+from ehatrack.ident.quality import Quality, evaluate, fit_percent, simulate
 from ehatrack.ident.result import IdentResult
 
-__all__ = ["ClosedLoopExperiment", "identify_closed_loop",
-           "closed_loop_simulation", "reference_signal"]
+__all__ = ["ClosedLoopExperiment", "identify_closed_loop", "closed_loop_simulation", "reference_signal"]
 
 
 @dataclass
@@ -67,9 +67,16 @@ class ClosedLoopExperiment:
     excitation: dict
 
 
-def reference_signal(n: int, ts: float = 0.005, r0: float = 150.0, kind: str = "prbs",
-                     amplitude: float = 2.0, hold: int = 2, band=(0.1, 40.0),
-                     seed: int = 0) -> np.ndarray:
+def reference_signal(
+    n: int,
+    ts: float = 0.005,
+    r0: float = 150.0,
+    kind: str = "prbs",
+    amplitude: float = 2.0,
+    hold: int = 2,
+    band=(0.1, 40.0),
+    seed: int = 0,
+) -> np.ndarray:
     """Reference for the experiment: mid-stroke plus an excitation.
 
     Parameters
@@ -98,8 +105,7 @@ def reference_signal(n: int, ts: float = 0.005, r0: float = 150.0, kind: str = "
     raise EhatrackError(f"unknown excitation '{kind}' (use prbs or multisine)")
 
 
-def closed_loop_simulation(res: IdentResult, r, kp: float, u_offset: float = 0.0,
-                           y=None) -> np.ndarray:
+def closed_loop_simulation(res: IdentResult, r, kp: float, u_offset: float = 0.0, y=None) -> np.ndarray:
     """Output of the identified plant in the loop ``u = kp (r - y)``, about the operating point.
 
     With ``G = q^-nk B/A`` and detrended signals (``u = u_d + u_offset``,
@@ -123,15 +129,29 @@ def closed_loop_simulation(res: IdentResult, r, kp: float, u_offset: float = 0.0
     n = max(res.a.size, bf.size)
     a_cl = np.pad(res.a, (0, n - res.a.size)) + kp * np.pad(bf, (0, n - bf.size))
     w = kp * np.asarray(r, dtype=float) - u_offset
-    proxy = IdentResult("cl", res.b, a_cl, res.nk, res.ts, np.ones(1), np.ones(1), res.orders,
-                        res.params, res.param_names, res.cov, res.residuals, res.n_used)
+    proxy = IdentResult(
+        "cl",
+        res.b,
+        a_cl,
+        res.nk,
+        res.ts,
+        np.ones(1),
+        np.ones(1),
+        res.orders,
+        res.params,
+        res.param_names,
+        res.cov,
+        res.residuals,
+        res.n_used,
+    )
     if y is None:
         return lfilter(bf, a_cl, w)
     return simulate(proxy, w, y, ic="estimate")
 
 
-def identify_closed_loop(exp: ClosedLoopExperiment, orders=(3, 3, 1), method: str = "armax",
-                         validation: float = 0.3) -> tuple[IdentResult, object]:
+def identify_closed_loop(
+    exp: ClosedLoopExperiment, orders=(3, 3, 1), method: str = "armax", validation: float = 0.3
+) -> tuple[IdentResult, Quality | None]:
     """Identify the plant from a closed-loop experiment (direct PEM, ARMAX by default).
 
     Parameters
@@ -154,7 +174,7 @@ def identify_closed_loop(exp: ClosedLoopExperiment, orders=(3, 3, 1), method: st
         Fits and residual tests on the validation part.
     """
     data = detrend(exp.data, "constant")
-    est, val = (split(data, 1 - validation) if validation else (data, None))
+    est, val = split(data, 1 - validation) if validation else (data, None)
     res = identify(est, method, orders, closed_loop=True)
     if method != "armax":
         res.warnings.append(f"{method.upper()} is biased on closed-loop data; ARMAX is consistent")
@@ -166,6 +186,6 @@ def identify_closed_loop(exp: ClosedLoopExperiment, orders=(3, 3, 1), method: st
             q = vq = evaluate(res, part, label="validation", closed_loop=True)
         r_d = part.extra["r"] - part.y_offset
         ycl = closed_loop_simulation(res, r_d, exp.kp, part.u_offset, part.y)
-        q.y_cl = ycl[q.n0:]
-        q.fit_closed_loop = fit_percent(part.y[q.n0:], q.y_cl)
+        q.y_cl = ycl[q.n0 :]
+        q.fit_closed_loop = fit_percent(part.y[q.n0 :], q.y_cl)
     return res, vq

@@ -7,18 +7,19 @@ and the arrays a caller passes in are copied, never modified.
 Units follow the project conventions (u in V, y in mm, time in s) but nothing
 here depends on them.
 """
+
 from __future__ import annotations
 
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ehatrack.errors import EhatrackError
 
-__all__ = ["IOData", "from_arrays", "load_csv", "load_mat", "load_data", "detrend",
-           "split", "check_sample_time"]
+__all__ = ["IOData", "from_arrays", "load_csv", "load_mat", "load_data", "detrend", "split", "check_sample_time"]
 
 #: Relative tolerance on the spacing of time stamps (fraction of the sample time).
 TIME_RTOL = 1e-3
@@ -36,7 +37,8 @@ def _as_signal(x, name: str) -> np.ndarray:
     if bad.size:
         raise EhatrackError(
             f"{name} has {bad.size} non-finite value(s) (NaN or inf), first at sample {bad[0]}; "
-            "remove or interpolate them before identification")
+            "remove or interpolate them before identification"
+        )
     arr.setflags(write=False)
     return arr
 
@@ -70,15 +72,15 @@ def check_sample_time(t, rtol: float = TIME_RTOL) -> float:
     bad = np.flatnonzero(dt <= 0)
     if bad.size:
         k = bad[0]
-        raise EhatrackError(
-            f"time must increase: sample {k + 1} has t = {t[k + 1]:g} s after t = {t[k]:g} s")
+        raise EhatrackError(f"time must increase: sample {k + 1} has t = {t[k + 1]:g} s after t = {t[k]:g} s")
     ts = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(dt - ts)
     k = int(np.argmax(dev))
     if dev[k] > rtol * ts:
         raise EhatrackError(
             f"the sample time is not uniform: step {k} (t = {t[k]:g} -> {t[k + 1]:g} s) is "
-            f"{dt[k]:g} s against a mean of {ts:g} s; resample the data to a uniform grid")
+            f"{dt[k]:g} s against a mean of {ts:g} s; resample the data to a uniform grid"
+        )
     return float(ts)
 
 
@@ -142,24 +144,32 @@ class IOData:
         """Time stamps, s."""
         return self.t0 + self.ts * np.arange(self.n)
 
-    def replace(self, **changes) -> "IOData":
+    def replace(self, **changes) -> IOData:
         """A copy with some fields changed."""
-        fields = dict(u=self.u, y=self.y, ts=self.ts, t0=self.t0, input_name=self.input_name,
-                      output_name=self.output_name, u_offset=self.u_offset,
-                      y_offset=self.y_offset, extra=self.extra)
+        fields: dict[str, Any] = dict(
+            u=self.u,
+            y=self.y,
+            ts=self.ts,
+            t0=self.t0,
+            input_name=self.input_name,
+            output_name=self.output_name,
+            u_offset=self.u_offset,
+            y_offset=self.y_offset,
+            extra=self.extra,
+        )
         fields.update(changes)
         return IOData(**fields)
 
-    def __getitem__(self, sl: slice) -> "IOData":
+    def __getitem__(self, sl: slice) -> IOData:
         if not isinstance(sl, slice) or (sl.step not in (None, 1)):
             raise EhatrackError("IOData can only be sliced with a contiguous slice")
         start = range(self.n)[sl].start if self.n else 0
-        return self.replace(u=self.u[sl], y=self.y[sl], t0=self.t0 + start * self.ts,
-                            extra={k: v[sl] for k, v in self.extra.items()})
+        return self.replace(
+            u=self.u[sl], y=self.y[sl], t0=self.t0 + start * self.ts, extra={k: v[sl] for k, v in self.extra.items()}
+        )
 
     def __repr__(self) -> str:
-        return (f"IOData(n={self.n}, ts={self.ts:g} s, input='{self.input_name}', "
-                f"output='{self.output_name}')")
+        return f"IOData(n={self.n}, ts={self.ts:g} s, input='{self.input_name}', output='{self.output_name}')"
 
 
 def from_arrays(u, y, ts: float | None = None, t=None, **kw) -> IOData:
@@ -189,29 +199,28 @@ def from_arrays(u, y, ts: float | None = None, t=None, **kw) -> IOData:
 
 def _column(cols: dict, name: str, path) -> np.ndarray:
     if name not in cols:
-        raise EhatrackError(
-            f"{path}: no column '{name}' (columns: {', '.join(cols) or 'none'})")
+        raise EhatrackError(f"{path}: no column '{name}' (columns: {', '.join(cols) or 'none'})")
     return cols[name]
 
 
-def _build(cols: dict, path, input: str, output: str, time: str | None, ts: float | None,
-           extra_names=()) -> IOData:
+def _build(cols: dict, path, input: str, output: str, time: str | None, ts: float | None, extra_names=()) -> IOData:
     u = _column(cols, input, path)
     y = _column(cols, output, path)
     t = cols.get(time) if time else None
     if time and t is None and ts is None:
         raise EhatrackError(
-            f"{path}: no time column '{time}' (columns: {', '.join(cols)}); give the sample time instead")
+            f"{path}: no time column '{time}' (columns: {', '.join(cols)}); give the sample time instead"
+        )
     extra = {k: cols[k] for k in extra_names if k in cols}
     try:
-        return from_arrays(u, y, ts=ts if t is None else None, t=t, input_name=input,
-                           output_name=output, extra=extra)
+        return from_arrays(u, y, ts=ts if t is None else None, t=t, input_name=input, output_name=output, extra=extra)
     except EhatrackError as exc:
         raise EhatrackError(f"{path}: {exc}") from None
 
 
-def load_csv(path, input: str = "u", output: str = "y", time: str | None = "t",
-             ts: float | None = None, extra=("r",)) -> IOData:
+def load_csv(
+    path, input: str = "u", output: str = "y", time: str | None = "t", ts: float | None = None, extra=("r",)
+) -> IOData:
     """Read a CSV file with a header row of column names.
 
     Parameters
@@ -241,6 +250,7 @@ def load_csv(path, input: str = "u", output: str = "y", time: str | None = "t",
     if not rows:
         raise EhatrackError(f"{path}: the file is empty")
     header = [h.strip() for h in rows[0]]
+
     def _is_number(text):
         try:
             float(text)
@@ -255,20 +265,21 @@ def load_csv(path, input: str = "u", output: str = "y", time: str | None = "t",
     data = np.empty((len(rows) - 1, len(header)))
     for i, row in enumerate(rows[1:]):
         if len(row) != len(header):
-            raise EhatrackError(
-                f"{path}: line {i + 2} has {len(row)} fields, the header {len(header)}")
+            raise EhatrackError(f"{path}: line {i + 2} has {len(row)} fields, the header {len(header)}")
         for j, cell in enumerate(row):
             try:
                 data[i, j] = float(cell)
             except ValueError:
                 raise EhatrackError(
-                    f"{path}: line {i + 2}, column '{header[j]}': '{cell.strip()}' is not a number") from None
+                    f"{path}: line {i + 2}, column '{header[j]}': '{cell.strip()}' is not a number"
+                ) from None
     cols = {h: data[:, j] for j, h in enumerate(header)}
     return _build(cols, path, input, output, time, ts, extra)
 
 
-def load_mat(path, input: str = "u", output: str = "y", time: str | None = "t",
-             ts: float | None = None, extra=("r",)) -> IOData:
+def load_mat(
+    path, input: str = "u", output: str = "y", time: str | None = "t", ts: float | None = None, extra=("r",)
+) -> IOData:
     """Read a MATLAB ``.mat`` file whose variables are the signals.
 
     Parameters
@@ -326,14 +337,17 @@ def detrend(data: IOData, kind: str = "constant") -> IOData:
         return data
     if kind == "constant":
         mu, my = float(np.mean(data.u)), float(np.mean(data.y))
-        return data.replace(u=data.u - mu, y=data.y - my, u_offset=data.u_offset + mu,
-                            y_offset=data.y_offset + my)
+        return data.replace(u=data.u - mu, y=data.y - my, u_offset=data.u_offset + mu, y_offset=data.y_offset + my)
     if kind == "linear":
         k = np.arange(data.n, dtype=float)
         pu = np.polyfit(k, data.u, 1)
         py = np.polyfit(k, data.y, 1)
-        return data.replace(u=data.u - np.polyval(pu, k), y=data.y - np.polyval(py, k),
-                            u_offset=data.u_offset + pu[1], y_offset=data.y_offset + py[1])
+        return data.replace(
+            u=data.u - np.polyval(pu, k),
+            y=data.y - np.polyval(py, k),
+            u_offset=data.u_offset + pu[1],
+            y_offset=data.y_offset + py[1],
+        )
     raise EhatrackError(f"unknown detrend kind '{kind}' (use constant, linear or none)")
 
 
@@ -349,7 +363,7 @@ def split(data: IOData, fraction: float = 0.7) -> tuple[IOData, IOData]:
     """
     if not (0.0 < fraction < 1.0):
         raise EhatrackError(f"the estimation fraction must lie strictly between 0 and 1, got {fraction!r}")
-    k = int(round(fraction * data.n))
+    k = round(fraction * data.n)
     if k < 2 or data.n - k < 2:
         raise EhatrackError(f"{data.n} samples are too few to split at {fraction:g}")
     return data[:k], data[k:]

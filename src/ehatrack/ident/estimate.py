@@ -1,4 +1,5 @@
 """One entry point for every estimator: :func:`identify`."""
+
 from __future__ import annotations
 
 from ehatrack.ident.arx import arx
@@ -35,13 +36,13 @@ def identify(data: IOData, method: str = "armax", orders=(3, 3, 1), **kw) -> Ide
     elif isinstance(orders, dict):
         o = make_orders(method, orders["na"], orders["nb"], orders["nk"], nc=orders.get("nc"))
     else:
-        o = list(orders)
-        if len(o) == 3:
-            o = make_orders(method, o[0], o[1], o[2])
-        elif len(o) == 4 and method == "armax":
-            o = make_orders(method, o[0], o[1], o[3], nc=o[2])
+        given = list(orders)
+        if len(given) == 3:
+            o = make_orders(method, given[0], given[1], given[2])
+        elif len(given) == 4 and method == "armax":
+            o = make_orders(method, given[0], given[1], given[3], nc=given[2])
         else:
-            o = parse_orders(",".join(str(v) for v in o), method)
+            o = parse_orders(",".join(str(v) for v in given), method)
     if method == "arx":
         return arx(data, o["na"], o["nb"], o["nk"], **kw)
     if method == "oe":

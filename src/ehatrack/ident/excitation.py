@@ -7,6 +7,7 @@
   persistent excitation of an input, and a clear error for an input that
   cannot identify the requested model (a constant input above all).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,8 +18,7 @@ from ehatrack.errors import EhatrackError
 __all__ = ["prbs", "multisine", "excitation_order", "check_excitation"]
 
 
-def prbs(n: int, amplitude: float = 1.0, hold: int = 1, nbits: int | None = None,
-         seed: int = 0) -> np.ndarray:
+def prbs(n: int, amplitude: float = 1.0, hold: int = 1, nbits: int | None = None, seed: int = 0) -> np.ndarray:
     """Maximum-length pseudo-random binary sequence.
 
     Parameters
@@ -55,8 +55,9 @@ def prbs(n: int, amplitude: float = 1.0, hold: int = 1, nbits: int | None = None
     return amplitude * (2.0 * np.repeat(seq.astype(float), hold)[:n] - 1.0)
 
 
-def multisine(n: int, ts: float, f_min: float, f_max: float, amplitude: float = 1.0,
-              n_lines: int | None = None) -> np.ndarray:
+def multisine(
+    n: int, ts: float, f_min: float, f_max: float, amplitude: float = 1.0, n_lines: int | None = None
+) -> np.ndarray:
     """Multisine with Schroeder phases on the DFT grid of ``n`` samples.
 
     Parameters
@@ -85,8 +86,7 @@ def multisine(n: int, ts: float, f_min: float, f_max: float, amplitude: float = 
     df = 1.0 / (n * ts)
     k_lo, k_hi = max(1, int(np.ceil(f_min / df))), min(n // 2 - 1, int(np.floor(f_max / df)))
     if k_hi < k_lo:
-        raise EhatrackError(
-            f"the band {f_min:g}-{f_max:g} Hz holds no line of the {df:g} Hz grid; use more samples")
+        raise EhatrackError(f"the band {f_min:g}-{f_max:g} Hz holds no line of the {df:g} Hz grid; use more samples")
     lines = np.arange(k_lo, k_hi + 1)
     m = n_lines or min(200, lines.size)
     lines = np.unique(lines[np.round(np.linspace(0, lines.size - 1, m)).astype(int)])
@@ -122,7 +122,7 @@ def excitation_order(u, max_order: int = 50, rtol: float = 1e-9) -> int:
     if max_order < 1 or not np.any(u):
         return 0
     rows = n - max_order + 1
-    phi = np.column_stack([u[max_order - 1 - i:max_order - 1 - i + rows] for i in range(max_order)])
+    phi = np.column_stack([u[max_order - 1 - i : max_order - 1 - i + rows] for i in range(max_order)])
     g = phi.T @ phi / rows
     order = 0
     for m in range(1, max_order + 1):
@@ -162,8 +162,11 @@ def check_excitation(u, nb: int, na: int = 0, name: str = "the input") -> list[s
     if order < nb:
         raise EhatrackError(
             f"{name} is persistently exciting of order {order} only; a model with nb = {nb} "
-            f"needs at least {nb} (use a PRBS or a multisine)")
+            f"needs at least {nb} (use a PRBS or a multisine)"
+        )
     if order < na + nb:
-        return [f"{name} is persistently exciting of order {order}, below na + nb = {na + nb}: "
-                "the estimate may not be unique"]
+        return [
+            f"{name} is persistently exciting of order {order}, below na + nb = {na + nb}: "
+            "the estimate may not be unique"
+        ]
     return []

@@ -21,6 +21,7 @@ sample time ``ts`` in s.  Layout (TOML shown; JSON has the same keys)::
 :func:`load_model` also reads a document whose ``b, a, nk, ts`` are at the
 top level, and the ``--json`` output of ``ehatrack identify``.
 """
+
 from __future__ import annotations
 
 import json
@@ -47,23 +48,34 @@ def model_to_zinv(model) -> dict:
     nk = int(np.flatnonzero(num)[0])
     b = np.trim_zeros(num[nk:], "b")
     a = np.trim_zeros(np.asarray(m.den, dtype=float), "b")
-    return {"b": [float(v) for v in b], "a": [float(v) for v in a], "nk": nk,
-            "ts": float(m.ts), "name": m.name}
+    return {"b": [float(v) for v in b], "a": [float(v) for v in a], "nk": nk, "ts": float(m.ts), "name": m.name}
 
 
 def _identification_table(res) -> dict:
-    info = {"method": res.method, "orders": {k: int(v) for k, v in res.orders.items()},
-            "loss": res.loss, "fpe": res.fpe, "aic": res.aic, "n_used": int(res.n_used),
-            "input": res.input_name, "output": res.output_name,
-            "operating_point_input": float(res.u_offset),
-            "operating_point_output": float(res.y_offset),
-            "noise_c": [float(v) for v in res.c], "noise_d": [float(v) for v in res.d],
-            "parameter_std": {n: float(s) for n, s in zip(res.param_names, res.param_std)}}
+    info = {
+        "method": res.method,
+        "orders": {k: int(v) for k, v in res.orders.items()},
+        "loss": res.loss,
+        "fpe": res.fpe,
+        "aic": res.aic,
+        "n_used": int(res.n_used),
+        "input": res.input_name,
+        "output": res.output_name,
+        "operating_point_input": float(res.u_offset),
+        "operating_point_output": float(res.y_offset),
+        "noise_c": [float(v) for v in res.c],
+        "noise_d": [float(v) for v in res.d],
+        "parameter_std": {n: float(s) for n, s in zip(res.param_names, res.param_std, strict=True)},
+    }
     if res.quality is not None:
         q = res.quality
-        info.update(fit_simulation=q.fit_simulation, fit_prediction=q.fit_prediction,
-                    fit_definition=q.to_dict()["fit_definition"], residuals_white=q.resid.white,
-                    residuals_independent=q.resid.independent)
+        info.update(
+            fit_simulation=q.fit_simulation,
+            fit_prediction=q.fit_prediction,
+            fit_definition=q.to_dict()["fit_definition"],
+            residuals_white=q.resid.white,
+            residuals_independent=q.resid.independent,
+        )
         if q.fit_closed_loop is not None:
             info["fit_closed_loop_simulation"] = q.fit_closed_loop
     return {k: v for k, v in info.items() if not (isinstance(v, float) and not math.isfinite(v))}
@@ -91,8 +103,12 @@ def save_model(result_or_model, path) -> Path:
         raise EhatrackError(f"{path}: a model file must end in .toml or .json")
     if hasattr(result_or_model, "params") and hasattr(result_or_model, "model"):
         res = result_or_model
-        doc = {"format": FORMAT, "version": 1, "model": model_to_zinv(res.model),
-               "identification": _identification_table(res)}
+        doc = {
+            "format": FORMAT,
+            "version": 1,
+            "model": model_to_zinv(res.model),
+            "identification": _identification_table(res),
+        }
     else:
         doc = {"format": FORMAT, "version": 1, "model": model_to_zinv(result_or_model)}
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -109,8 +125,7 @@ def _coefficients(doc: dict, key: str, path) -> np.ndarray:
     v = doc[key]
     if isinstance(v, (int, float)) and not isinstance(v, bool):
         v = [v]
-    if not isinstance(v, list) or not v or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+    if not isinstance(v, list) or not v or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
         raise EhatrackError(f"{path}: '{key}' must be a non-empty list of numbers")
     arr = np.asarray(v, dtype=float)
     if not np.all(np.isfinite(arr)):

@@ -6,6 +6,7 @@ three numbers are given).  ``nb`` counts numerator parameters and ``nk >= 1``
 is the input delay in samples, so that ``G = q^-nk B(q)/A(q)`` is strictly
 proper as the design code requires.
 """
+
 from __future__ import annotations
 
 from ehatrack.errors import EhatrackError
@@ -39,8 +40,9 @@ def make_orders(method: str, na: int, nb: int, nk: int, nc: int | None = None) -
     if vals["nb"] < 1:
         raise EhatrackError("nb must be at least 1: a model without numerator has no input effect")
     if vals["nk"] < 1:
-        raise EhatrackError("nk must be at least 1: ehatrack needs a strictly proper model "
-                            "(one sample or more of delay from u to y)")
+        raise EhatrackError(
+            "nk must be at least 1: ehatrack needs a strictly proper model (one sample or more of delay from u to y)"
+        )
     if method in ("oe", "armax") and vals["na"] < 1:
         raise EhatrackError(f"{method.upper()} needs a denominator order of at least 1")
     if method != "armax" and vals["nc"]:
@@ -83,6 +85,6 @@ def check_samples(n: int, orders: dict) -> tuple[int, int]:
     need = n0 + 2 * d + 1
     if n < need:
         raise EhatrackError(
-            f"too few samples: {n} given, a model with {d} parameters and {n0} initial "
-            f"samples needs at least {need}")
+            f"too few samples: {n} given, a model with {d} parameters and {n0} initial samples needs at least {need}"
+        )
     return n0, d

@@ -26,6 +26,7 @@ that :func:`scipy.optimize.least_squares` cannot express.  ``A`` of ARMAX may
 be unstable or integrating, which is why ARMAX (not OE) is the method for an
 integrating plant and for closed-loop data.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -52,8 +53,7 @@ from ehatrack.ident.result import IdentResult
 __all__ = ["oe", "armax", "levenberg_marquardt"]
 
 
-def levenberg_marquardt(fun, theta0: np.ndarray, feasible, maxiter: int = 100,
-                        tol: float = 1e-10):
+def levenberg_marquardt(fun, theta0: np.ndarray, feasible, maxiter: int = 100, tol: float = 1e-10):
     """Minimise ``Σ ε(θ)²`` with a feasibility constraint.
 
     Parameters
@@ -79,7 +79,7 @@ def levenberg_marquardt(fun, theta0: np.ndarray, feasible, maxiter: int = 100,
     mu = 1e-6
     converged = False
     it = 0
-    for it in range(1, maxiter + 1):
+    for it in range(1, maxiter + 1):  # noqa: B007 - the count is reported after the loop
         g = jac.T @ e
         h = jac.T @ jac
         scale = np.diag(h).copy()
@@ -126,15 +126,25 @@ def _covariance(e: np.ndarray, jac: np.ndarray, d: int) -> np.ndarray:
 def _prepare(data: IOData, method: str, orders: dict, closed_loop: bool):
     n0, d = check_samples(data.n, orders)
     if np.ptp(data.u) == 0:
-        raise EhatrackError(f"the input '{data.input_name}' is constant: a constant input "
-                            "cannot identify a dynamic model")
-    warnings = [] if closed_loop else check_excitation(data.u, orders["nb"], orders["na"],
-                                                       f"the input '{data.input_name}'")
+        raise EhatrackError(
+            f"the input '{data.input_name}' is constant: a constant input cannot identify a dynamic model"
+        )
+    warnings = (
+        [] if closed_loop else check_excitation(data.u, orders["nb"], orders["na"], f"the input '{data.input_name}'")
+    )
     return n0, d, warnings
 
 
-def oe(data: IOData, nf: int = 3, nb: int = 3, nk: int = 1, maxiter: int = 100,
-       tol: float = 1e-10, evaluate_fit: bool = True, closed_loop: bool = False) -> IdentResult:
+def oe(
+    data: IOData,
+    nf: int = 3,
+    nb: int = 3,
+    nk: int = 1,
+    maxiter: int = 100,
+    tol: float = 1e-10,
+    evaluate_fit: bool = True,
+    closed_loop: bool = False,
+) -> IdentResult:
     """Estimate an output-error model ``y = q^-nk B/F u + e``.
 
     Parameters
@@ -164,8 +174,10 @@ def oe(data: IOData, nf: int = 3, nb: int = 3, nk: int = 1, maxiter: int = 100,
     u, y = data.u, data.y
     nf, nb, nk = orders["na"], orders["nb"], orders["nk"]
     if closed_loop:
-        warnings.append("OE on closed-loop data is biased (the input is correlated with the "
-                        "noise); ARMAX (direct method) is consistent")
+        warnings.append(
+            "OE on closed-loop data is biased (the input is correlated with the "
+            "noise); ARMAX (direct method) is consistent"
+        )
 
     # Start: ARX, stabilised, then Steiglitz-McBride passes; keep the candidate
     # with the smallest OE criterion (SM is biased under coloured noise, ARX under white).
@@ -207,27 +219,55 @@ def oe(data: IOData, nf: int = 3, nb: int = 3, nk: int = 1, maxiter: int = 100,
 
     theta0 = np.concatenate([b, f[1:]])
     theta, e, jac, it, conv = levenberg_marquardt(
-        fun, theta0, lambda th: is_stable(np.concatenate([[1.0], th[nb:]])), maxiter, tol)
+        fun, theta0, lambda th: is_stable(np.concatenate([[1.0], th[nb:]])), maxiter, tol
+    )
     b, f = theta[:nb], np.concatenate([[1.0], theta[nb:]])
     if max_root(f) > 0.999:
-        warnings.append(f"the OE predictor is held stable and F has a root at |z| = {max_root(f):.4f}: "
-                        "the plant looks integrating or unstable; use ARX or ARMAX")
+        warnings.append(
+            f"the OE predictor is held stable and F has a root at |z| = {max_root(f):.4f}: "
+            "the plant looks integrating or unstable; use ARX or ARMAX"
+        )
     if not conv:
         warnings.append(f"the search stopped after {it} iterations without meeting its tolerance")
     names = [f"b{j}" for j in range(nb)] + [f"f{i}" for i in range(1, nf + 1)]
-    res = IdentResult(method="oe", b=b, a=f, nk=nk, ts=data.ts, c=np.ones(1), d=np.ones(1),
-                      orders=orders, params=theta, param_names=names,
-                      cov=_covariance(e, jac, d), residuals=e, n_used=e.size, iterations=it,
-                      converged=conv, warnings=warnings, input_name=data.input_name,
-                      output_name=data.output_name, u_offset=data.u_offset, y_offset=data.y_offset)
+    res = IdentResult(
+        method="oe",
+        b=b,
+        a=f,
+        nk=nk,
+        ts=data.ts,
+        c=np.ones(1),
+        d=np.ones(1),
+        orders=orders,
+        params=theta,
+        param_names=names,
+        cov=_covariance(e, jac, d),
+        residuals=e,
+        n_used=e.size,
+        iterations=it,
+        converged=conv,
+        warnings=warnings,
+        input_name=data.input_name,
+        output_name=data.output_name,
+        u_offset=data.u_offset,
+        y_offset=data.y_offset,
+    )
     if evaluate_fit:
         res.quality = evaluate(res, data, closed_loop=closed_loop)
     return res
 
 
-def armax(data: IOData, na: int = 3, nb: int = 3, nc: int | None = None, nk: int = 1,
-          maxiter: int = 100, tol: float = 1e-10, evaluate_fit: bool = True,
-          closed_loop: bool = False) -> IdentResult:
+def armax(
+    data: IOData,
+    na: int = 3,
+    nb: int = 3,
+    nc: int | None = None,
+    nk: int = 1,
+    maxiter: int = 100,
+    tol: float = 1e-10,
+    evaluate_fit: bool = True,
+    closed_loop: bool = False,
+) -> IdentResult:
     """Estimate an ARMAX model ``A y = q^-nk B u + C e``.
 
     Parameters
@@ -268,8 +308,8 @@ def armax(data: IOData, na: int = 3, nb: int = 3, nc: int | None = None, nk: int
     if nc:
         phi = np.hstack([phi, shifted(ehat, range(1, nc + 1))[n0:]])
     theta0, *_ = np.linalg.lstsq(phi, target, rcond=None)
-    c0 = stabilise(np.concatenate([[1.0], theta0[na + nb:]]))
-    theta0[na + nb:] = c0[1:]
+    c0 = stabilise(np.concatenate([[1.0], theta0[na + nb :]]))
+    theta0[na + nb :] = c0[1:]
 
     lags_a = list(range(1, na + 1))
     lags_b = [nk + j for j in range(nb)]
@@ -277,8 +317,8 @@ def armax(data: IOData, na: int = 3, nb: int = 3, nc: int | None = None, nk: int
 
     def fun(theta, jac):
         aa = np.concatenate([[1.0], theta[:na]])
-        bb = theta[na:na + nb]
-        cc = np.concatenate([[1.0], theta[na + nb:]])
+        bb = theta[na : na + nb]
+        cc = np.concatenate([[1.0], theta[na + nb :]])
         w = lfilter(aa, [1.0], y) - lfilter(bfull(bb, nk), [1.0], u)
         e_full, h = noise_residuals(w, cc, n0)
         e = e_full[n0:]
@@ -295,21 +335,38 @@ def armax(data: IOData, na: int = 3, nb: int = 3, nc: int | None = None, nk: int
         return e, j
 
     theta, e, jac, it, conv = levenberg_marquardt(
-        fun, theta0, lambda th: is_stable(np.concatenate([[1.0], th[na + nb:]])), maxiter, tol)
+        fun, theta0, lambda th: is_stable(np.concatenate([[1.0], th[na + nb :]])), maxiter, tol
+    )
     a = np.concatenate([[1.0], theta[:na]])
-    b = theta[na:na + nb]
-    c = np.concatenate([[1.0], theta[na + nb:]])
+    b = theta[na : na + nb]
+    c = np.concatenate([[1.0], theta[na + nb :]])
     if not conv:
         warnings.append(f"the search stopped after {it} iterations without meeting its tolerance")
     if nc and max_root(c) > 0.999:
         warnings.append("C has a root on the unit circle: the noise model is at its stability limit")
-    names = ([f"a{i}" for i in lags_a] + [f"b{j}" for j in range(nb)]
-             + [f"c{i}" for i in lags_c])
-    res = IdentResult(method="armax", b=b, a=a, nk=nk, ts=data.ts, c=c, d=a.copy(), orders=orders,
-                      params=theta, param_names=names, cov=_covariance(e, jac, d), residuals=e,
-                      n_used=e.size, iterations=it, converged=conv, warnings=warnings,
-                      input_name=data.input_name, output_name=data.output_name,
-                      u_offset=data.u_offset, y_offset=data.y_offset)
+    names = [f"a{i}" for i in lags_a] + [f"b{j}" for j in range(nb)] + [f"c{i}" for i in lags_c]
+    res = IdentResult(
+        method="armax",
+        b=b,
+        a=a,
+        nk=nk,
+        ts=data.ts,
+        c=c,
+        d=a.copy(),
+        orders=orders,
+        params=theta,
+        param_names=names,
+        cov=_covariance(e, jac, d),
+        residuals=e,
+        n_used=e.size,
+        iterations=it,
+        converged=conv,
+        warnings=warnings,
+        input_name=data.input_name,
+        output_name=data.output_name,
+        u_offset=data.u_offset,
+        y_offset=data.y_offset,
+    )
     if evaluate_fit:
         res.quality = evaluate(res, data, closed_loop=closed_loop)
     return res

@@ -11,6 +11,7 @@
 Samples ``0 .. n0-1`` (``n0 = max(na, nb + nk - 1, nc)``) are the initial
 conditions of the predictor; fits, losses and correlations use ``k >= n0``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -23,8 +24,20 @@ from scipy.stats import chi2, norm
 from ehatrack.errors import EhatrackError
 from ehatrack.ident._poly import bfull, noise_residuals, oe_residuals
 
-__all__ = ["fit_percent", "loss", "fpe", "aic", "simulate", "prediction_errors", "predict",
-           "residual_analysis", "evaluate", "ResidualTest", "Quality", "warmup"]
+__all__ = [
+    "fit_percent",
+    "loss",
+    "fpe",
+    "aic",
+    "simulate",
+    "prediction_errors",
+    "predict",
+    "residual_analysis",
+    "evaluate",
+    "ResidualTest",
+    "Quality",
+    "warmup",
+]
 
 
 def fit_percent(y, yhat) -> float:
@@ -52,7 +65,7 @@ def fit_percent(y, yhat) -> float:
 def loss(e) -> float:
     """Loss function ``V = det(Σ e eᵀ / N)``; for one output the mean of ``e²``."""
     e = np.asarray(e, dtype=float)
-    return float(np.mean(e ** 2))
+    return float(np.mean(e**2))
 
 
 def fpe(e, d: int) -> float:
@@ -146,8 +159,11 @@ def prediction_errors(res, u, y) -> np.ndarray:
         return noise_residuals(w, np.asarray(res.c, dtype=float), warmup(res))[0]
     if res.c.size == 1 and res.d.size == 1:
         # OE: ε = y - B/F u with the initial state estimated (as in the estimator).
-        return oe_residuals(np.asarray(res.b, float), np.asarray(res.a, float), res.nk, u, y,
-                            warmup(res))[0] / res.c[0] * res.d[0]
+        return (
+            oe_residuals(np.asarray(res.b, float), np.asarray(res.a, float), res.nk, u, y, warmup(res))[0]
+            / res.c[0]
+            * res.d[0]
+        )
     v = y - lfilter(bfull(res.b, res.nk), res.a, u)
     return lfilter(res.d, res.c, v)
 
@@ -162,7 +178,7 @@ def _xcorr(x: np.ndarray, z: np.ndarray, maxlag: int) -> np.ndarray:
     n = x.size
     nfft = 1 << int(np.ceil(np.log2(2 * n)))
     c = np.fft.irfft(np.fft.rfft(x, nfft) * np.conj(np.fft.rfft(z, nfft)), nfft) / n
-    return np.concatenate([c[-maxlag:], c[:maxlag + 1]]) if maxlag else c[:1]
+    return np.concatenate([c[-maxlag:], c[: maxlag + 1]]) if maxlag else c[:1]
 
 
 @dataclass
@@ -219,18 +235,24 @@ class ResidualTest:
 
     def to_dict(self) -> dict:
         """Plain numbers."""
-        return {"confidence": self.confidence, "max_lag": int(self.lags[-1]),
-                "auto_correlation": [float(v) for v in self.auto], "auto_bound": self.auto_bound,
-                "cross_correlation": [float(v) for v in self.cross], "cross_bound": self.cross_bound,
-                "auto_outside": int(np.sum(np.abs(self.auto[1:]) > self.auto_bound)),
-                "cross_outside": int(np.sum(np.abs(self.cross) > self.cross_bound)),
-                "white": self.white, "p_white": self.p_white,
-                "independent": self.independent, "p_independent": self.p_indep,
-                "independence_from_lag": self.tau0}
+        return {
+            "confidence": self.confidence,
+            "max_lag": int(self.lags[-1]),
+            "auto_correlation": [float(v) for v in self.auto],
+            "auto_bound": self.auto_bound,
+            "cross_correlation": [float(v) for v in self.cross],
+            "cross_bound": self.cross_bound,
+            "auto_outside": int(np.sum(np.abs(self.auto[1:]) > self.auto_bound)),
+            "cross_outside": int(np.sum(np.abs(self.cross) > self.cross_bound)),
+            "white": self.white,
+            "p_white": self.p_white,
+            "independent": self.independent,
+            "p_independent": self.p_indep,
+            "independence_from_lag": self.tau0,
+        }
 
 
-def residual_analysis(e, u, maxlag: int = 25, confidence: float = 0.99,
-                      closed_loop: bool = False) -> ResidualTest:
+def residual_analysis(e, u, maxlag: int = 25, confidence: float = 0.99, closed_loop: bool = False) -> ResidualTest:
     """Residual tests of MATLAB's ``resid`` with portmanteau summaries.
 
     Parameters
@@ -273,15 +295,27 @@ def residual_analysis(e, u, maxlag: int = 25, confidence: float = 0.99,
     q_white = float(n * (n + 2) * np.sum(rho_e[1:] ** 2 / (n - k)))
     p_white = float(chi2.sf(q_white, maxlag))
     tau0 = 1 if closed_loop else 0
-    r = reu[maxlag + tau0:]
-    ru = toeplitz(rho_u[:r.size])
+    r = reu[maxlag + tau0 :]
+    ru = toeplitz(rho_u[: r.size])
     try:
         q_indep = float(n * r @ np.linalg.solve(ru, r))
     except np.linalg.LinAlgError:
         q_indep = float(n * r @ np.linalg.pinv(ru) @ r)
     p_indep = float(chi2.sf(q_indep, r.size))
-    return ResidualTest(np.arange(maxlag + 1), rho_e, auto_bound, np.arange(-maxlag, maxlag + 1),
-                        reu, cross_bound, q_white, p_white, q_indep, p_indep, tau0, confidence)
+    return ResidualTest(
+        np.arange(maxlag + 1),
+        rho_e,
+        auto_bound,
+        np.arange(-maxlag, maxlag + 1),
+        reu,
+        cross_bound,
+        q_white,
+        p_white,
+        q_indep,
+        p_indep,
+        tau0,
+        confidence,
+    )
 
 
 @dataclass
@@ -331,12 +365,17 @@ class Quality:
 
     def to_dict(self) -> dict:
         """Plain numbers, keys prefixed by nothing for estimation data, ``validation_`` otherwise."""
-        out = {"fit_simulation": self.fit_simulation, "fit_prediction": self.fit_prediction,
-               "mse_prediction": self.mse_prediction,
-               "fit_definition": ("fit % = 100 (1 - |y - yhat| / |y - mean(y)|); fit_simulation: "
-                                  f"yhat = G u, initial state {self.ic}; fit_prediction: yhat = "
-                                  "one-step-ahead prediction"),
-               "residual_test": self.resid.to_dict()}
+        out = {
+            "fit_simulation": self.fit_simulation,
+            "fit_prediction": self.fit_prediction,
+            "mse_prediction": self.mse_prediction,
+            "fit_definition": (
+                "fit % = 100 (1 - |y - yhat| / |y - mean(y)|); fit_simulation: "
+                f"yhat = G u, initial state {self.ic}; fit_prediction: yhat = "
+                "one-step-ahead prediction"
+            ),
+            "residual_test": self.resid.to_dict(),
+        }
         if self.fit_closed_loop is not None:
             out["fit_closed_loop_simulation"] = self.fit_closed_loop
         if self.label != "estimation":
@@ -346,22 +385,29 @@ class Quality:
     def summary(self) -> str:
         """Labelled fits and residual test verdicts."""
         r = self.resid
-        s = (f"  {self.label} data: fit {self.fit_simulation:.2f} % (simulation, ic {self.ic}), "
-             f"{self.fit_prediction:.2f} % (one-step prediction)")
+        s = (
+            f"  {self.label} data: fit {self.fit_simulation:.2f} % (simulation, ic {self.ic}), "
+            f"{self.fit_prediction:.2f} % (one-step prediction)"
+        )
         if self.fit_closed_loop is not None:
             s += f", {self.fit_closed_loop:.2f} % (closed-loop simulation r -> y)"
         if self.fit_simulation < 0:
-            s += ("\n  note: the open-loop simulation drifts (an integrating or unstable model "
-                  "driven by the logged input); judge it by the prediction"
-                  + (" and closed-loop fits" if self.fit_closed_loop is not None else " fit"))
-        s += (f"\n  residuals ({self.label}): whiteness {'passed' if r.white else 'FAILED'} "
-              f"(p = {r.p_white:.3g}), independence from u {'passed' if r.independent else 'FAILED'} "
-              f"(p = {r.p_indep:.3g}), 99 % bounds, {int(r.lags[-1])} lags")
+            s += (
+                "\n  note: the open-loop simulation drifts (an integrating or unstable model "
+                "driven by the logged input); judge it by the prediction"
+                + (" and closed-loop fits" if self.fit_closed_loop is not None else " fit")
+            )
+        s += (
+            f"\n  residuals ({self.label}): whiteness {'passed' if r.white else 'FAILED'} "
+            f"(p = {r.p_white:.3g}), independence from u {'passed' if r.independent else 'FAILED'} "
+            f"(p = {r.p_indep:.3g}), 99 % bounds, {int(r.lags[-1])} lags"
+        )
         return s
 
 
-def evaluate(res, data, label: str = "estimation", ic: str = "estimate", maxlag: int = 25,
-             closed_loop: bool = False) -> Quality:
+def evaluate(
+    res, data, label: str = "estimation", ic: str = "estimate", maxlag: int = 25, closed_loop: bool = False
+) -> Quality:
     """Fit %, prediction error and residual tests of ``res`` on ``data``.
 
     Parameters
@@ -387,8 +433,19 @@ def evaluate(res, data, label: str = "estimation", ic: str = "estimate", maxlag:
         ysim = simulate(res, data.u, data.y, ic=ic)
     w = slice(n0, None)
     y = data.y[w]
-    q = Quality(label=label, fit_simulation=fit_percent(y, ysim[w]),
-                fit_prediction=fit_percent(y, y - e[w]), mse_prediction=loss(e[w]), n0=n0, ic=ic,
-                resid=residual_analysis(e[w], data.u[w], maxlag=maxlag, closed_loop=closed_loop),
-                time=data.time[w], y=y, y_sim=ysim[w], y_pred=y - e[w], e=e[w], u=data.u[w])
+    q = Quality(
+        label=label,
+        fit_simulation=fit_percent(y, ysim[w]),
+        fit_prediction=fit_percent(y, y - e[w]),
+        mse_prediction=loss(e[w]),
+        n0=n0,
+        ic=ic,
+        resid=residual_analysis(e[w], data.u[w], maxlag=maxlag, closed_loop=closed_loop),
+        time=data.time[w],
+        y=y,
+        y_sim=ysim[w],
+        y_pred=y - e[w],
+        e=e[w],
+        u=data.u[w],
+    )
     return q

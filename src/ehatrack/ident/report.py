@@ -12,6 +12,7 @@
 * ``bode.png`` – magnitude and phase of the model (and a reference model);
 * ``compare.png`` – measured output against simulation and one-step prediction.
 """
+
 from __future__ import annotations
 
 import json
@@ -19,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ehatrack.jsonutil import to_plain
 from ehatrack.ident.modelio import save_model
+from ehatrack.jsonutil import to_plain
 
 __all__ = ["write_report", "result_document"]
 
@@ -62,14 +63,20 @@ def _plot_residuals(q, path: Path, title: str) -> None:
     fig, ax = plt.subplots(2, 1, figsize=(8, 6))
     ax[0].stem(r.lags, r.auto, basefmt=" ")
     ax[0].axhspan(-r.auto_bound, r.auto_bound, color="C1", alpha=0.2, label="99 % bound")
-    ax[0].set(title=f"{title}: residual auto-correlation ({'white' if r.white else 'NOT white'}, "
-                    f"p = {r.p_white:.3g})", xlabel="lag (samples)", ylabel="ρ_ε")
+    ax[0].set(
+        title=f"{title}: residual auto-correlation ({'white' if r.white else 'NOT white'}, p = {r.p_white:.3g})",
+        xlabel="lag (samples)",
+        ylabel="ρ_ε",
+    )
     ax[0].legend(loc="upper right")
     ax[1].stem(r.cross_lags, r.cross, basefmt=" ")
     ax[1].axhspan(-r.cross_bound, r.cross_bound, color="C1", alpha=0.2, label="99 % bound")
-    ax[1].set(title=f"input-residual cross-correlation ({'independent' if r.independent else 'NOT independent'}"
-                    f" from lag {r.tau0}, p = {r.p_indep:.3g})",
-              xlabel="lag τ (samples; ε(k) vs u(k-τ))", ylabel="ρ_εu")
+    ax[1].set(
+        title=f"input-residual cross-correlation ({'independent' if r.independent else 'NOT independent'}"
+        f" from lag {r.tau0}, p = {r.p_indep:.3g})",
+        xlabel="lag τ (samples; ε(k) vs u(k-τ))",
+        ylabel="ρ_εu",
+    )
     ax[1].legend(loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -111,8 +118,10 @@ def _plot_compare(q, path: Path) -> None:
         ax[0].plot(t, q.y_cl[:n], lw=1, ls=":", label=f"closed-loop simulation, fit {q.fit_closed_loop:.2f} %")
     lim = np.ptp(q.y[:n]) or 1.0
     ax[0].set_ylim(q.y[:n].min() - 0.5 * lim, q.y[:n].max() + 0.5 * lim)
-    ax[0].set(ylabel="output (detrended)", title=f"{q.label} data: measured and model outputs "
-                                                  f"(first {n} samples of the window)")
+    ax[0].set(
+        ylabel="output (detrended)",
+        title=f"{q.label} data: measured and model outputs (first {n} samples of the window)",
+    )
     ax[0].legend(fontsize=8, loc="upper right")
     ax[1].plot(t, q.e[:n], lw=0.8)
     ax[1].set(xlabel="time (s)", ylabel="one-step error ε")
@@ -123,51 +132,86 @@ def _plot_compare(q, path: Path) -> None:
 
 def _md(res, val_quality, extra_lines) -> str:
     m = res.model
-    lines = [f"# Identification report: {m.name}", "",
-             f"Method **{res.method.upper()}**, orders {res.orders}, sample time {res.ts:g} s, "
-             f"{res.n_used} residuals in the criterion, {res.iterations} iterations"
-             f"{'' if res.converged else ' (not converged)'}.", ""]
+    lines = [
+        f"# Identification report: {m.name}",
+        "",
+        f"Method **{res.method.upper()}**, orders {res.orders}, sample time {res.ts:g} s, "
+        f"{res.n_used} residuals in the criterion, {res.iterations} iterations"
+        f"{'' if res.converged else ' (not converged)'}.",
+        "",
+    ]
     lines += extra_lines
-    lines += ["## Model", "", "`y(k) = q^-nk B(q^-1)/A(q^-1) u(k)` with", "",
-              "| parameter | value | std. dev. |", "|---|---|---|"]
-    lines += [f"| {n} | {v:.6g} | {s:.3g} |" for n, v, s in zip(res.param_names, res.params, res.param_std)]
-    lines += ["", f"- B(z⁻¹) = {[round(float(v), 6) for v in res.b]}, nk = {res.nk}",
-              f"- A(z⁻¹) = {[round(float(v), 6) for v in res.a]}"]
+    lines += [
+        "## Model",
+        "",
+        "`y(k) = q^-nk B(q^-1)/A(q^-1) u(k)` with",
+        "",
+        "| parameter | value | std. dev. |",
+        "|---|---|---|",
+    ]
+    rows = zip(res.param_names, res.params, res.param_std, strict=True)
+    lines += [f"| {n} | {v:.6g} | {s:.3g} |" for n, v, s in rows]
+    lines += [
+        "",
+        f"- B(z⁻¹) = {[round(float(v), 6) for v in res.b]}, nk = {res.nk}",
+        f"- A(z⁻¹) = {[round(float(v), 6) for v in res.a]}",
+    ]
     if res.method == "armax":
         lines.append(f"- C(z⁻¹) = {[round(float(v), 6) for v in res.c]}")
-    lines += [f"- poles: {', '.join(f'{p:.4f}' for p in m.poles())}",
-              f"- zeros: {', '.join(f'{z:.4f}' for z in m.zeros()) or 'none'}",
-              f"- operating point removed: {res.input_name} = {res.u_offset:.6g}, "
-              f"{res.output_name} = {res.y_offset:.6g}", "",
-              "## Quality", "",
-              "fit % = 100 (1 - ‖y - ŷ‖ / ‖y - mean y‖); *simulation*: ŷ = G u with the initial "
-              "state estimated; *prediction*: one-step-ahead predictor.", "",
-              "| data | fit, simulation | fit, one-step prediction | fit, closed-loop simulation |",
-              "|---|---|---|---|"]
+    lines += [
+        f"- poles: {', '.join(f'{p:.4f}' for p in m.poles())}",
+        f"- zeros: {', '.join(f'{z:.4f}' for z in m.zeros()) or 'none'}",
+        f"- operating point removed: {res.input_name} = {res.u_offset:.6g}, {res.output_name} = {res.y_offset:.6g}",
+        "",
+        "## Quality",
+        "",
+        "fit % = 100 (1 - ‖y - ŷ‖ / ‖y - mean y‖); *simulation*: ŷ = G u with the initial "
+        "state estimated; *prediction*: one-step-ahead predictor.",
+        "",
+        "| data | fit, simulation | fit, one-step prediction | fit, closed-loop simulation |",
+        "|---|---|---|---|",
+    ]
     for q in (res.quality, val_quality):
         if q is None:
             continue
         cl = f"{q.fit_closed_loop:.2f} %" if q.fit_closed_loop is not None else "–"
         lines.append(f"| {q.label} | {q.fit_simulation:.2f} % | {q.fit_prediction:.2f} % | {cl} |")
-    lines += ["", f"- loss function V = {res.loss:.6g}", f"- FPE = {res.fpe:.6g}",
-              f"- AIC (normalised) = {res.aic:.6g}", ""]
+    lines += [
+        "",
+        f"- loss function V = {res.loss:.6g}",
+        f"- FPE = {res.fpe:.6g}",
+        f"- AIC (normalised) = {res.aic:.6g}",
+        "",
+    ]
     for q in (res.quality, val_quality):
         if q is None:
             continue
         r = q.resid
-        lines.append(f"- residuals, {q.label} data: whiteness {'passed' if r.white else '**failed**'} "
-                     f"(Ljung–Box p = {r.p_white:.3g}); independence from past inputs "
-                     f"{'passed' if r.independent else '**failed**'} (p = {r.p_indep:.3g}); "
-                     f"99 % bounds, {int(r.lags[-1])} lags")
+        lines.append(
+            f"- residuals, {q.label} data: whiteness {'passed' if r.white else '**failed**'} "
+            f"(Ljung–Box p = {r.p_white:.3g}); independence from past inputs "
+            f"{'passed' if r.independent else '**failed**'} (p = {r.p_indep:.3g}); "
+            f"99 % bounds, {int(r.lags[-1])} lags"
+        )
     if res.warnings:
         lines += ["", "## Warnings", ""] + [f"- {w}" for w in res.warnings]
-    lines += ["", "## Figures", "", "![residuals](residuals.png)", "", "![Bode](bode.png)", "",
-              "![comparison](compare.png)", ""]
+    lines += [
+        "",
+        "## Figures",
+        "",
+        "![residuals](residuals.png)",
+        "",
+        "![Bode](bode.png)",
+        "",
+        "![comparison](compare.png)",
+        "",
+    ]
     return "\n".join(lines)
 
 
-def write_report(res, out_dir, val_quality=None, fmt: str = "toml", reference=None,
-                 extra: dict | None = None, extra_lines=()) -> dict:
+def write_report(
+    res, out_dir, val_quality=None, fmt: str = "toml", reference=None, extra: dict | None = None, extra_lines=()
+) -> dict:
     """Write model file, summaries and figures into ``out_dir``.
 
     Parameters

@@ -12,6 +12,7 @@ Model structure (MATLAB System Identification Toolbox conventions, z^-1):
 for ARX/ARMAX and ``F`` for OE, always ``a[0] = 1``) and the noise part as
 ``c`` / ``d`` so that ``G = q^-nk B/a`` and ``H = c/d``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ehatrack.ident.quality import Quality
 from ehatrack.model.discrete import DiscreteModel
 
 __all__ = ["IdentResult"]
@@ -80,7 +82,7 @@ class IdentResult:
     n_used: int
     iterations: int = 0
     converged: bool = True
-    quality: object = None
+    quality: Quality | None = None
     warnings: list = field(default_factory=list)
     input_name: str = "u"
     output_name: str = "y"
@@ -119,7 +121,7 @@ class IdentResult:
     @property
     def loss(self) -> float:
         """Loss function ``V = det(Σεεᵀ/N) = mean(ε²)``, units of y squared."""
-        return float(np.mean(self.residuals ** 2))
+        return float(np.mean(self.residuals**2))
 
     @property
     def fpe(self) -> float:
@@ -134,26 +136,37 @@ class IdentResult:
 
     @property
     def fit_simulation(self) -> float:
-        """Fit %, ŷ by simulation, on the estimation data."""
-        return self.quality.fit_simulation
+        """Fit %, ŷ by simulation, on the estimation data (NaN when not evaluated)."""
+        return self.quality.fit_simulation if self.quality is not None else float("nan")
 
     @property
     def fit_prediction(self) -> float:
-        """Fit %, ŷ by one-step prediction, on the estimation data."""
-        return self.quality.fit_prediction
+        """Fit %, ŷ by one-step prediction, on the estimation data (NaN when not evaluated)."""
+        return self.quality.fit_prediction if self.quality is not None else float("nan")
 
     def to_dict(self) -> dict:
         """Plain-number summary (the ``--json`` document of ``ehatrack identify``)."""
         out = {
-            "model": {"b": [float(v) for v in self.b], "a": [float(v) for v in self.a],
-                      "nk": int(self.nk), "ts": float(self.ts), "name": self.model.name},
+            "model": {
+                "b": [float(v) for v in self.b],
+                "a": [float(v) for v in self.a],
+                "nk": int(self.nk),
+                "ts": float(self.ts),
+                "name": self.model.name,
+            },
             "method": self.method,
             "orders": {k: int(v) for k, v in self.orders.items()},
             "noise": {"c": [float(v) for v in self.c], "d": [float(v) for v in self.d]},
-            "parameters": {n: {"value": float(v), "std": float(s)}
-                           for n, v, s in zip(self.param_names, self.params, self.param_std)},
-            "loss": self.loss, "fpe": self.fpe, "aic": self.aic, "n_used": self.n_used,
-            "iterations": self.iterations, "converged": bool(self.converged),
+            "parameters": {
+                n: {"value": float(v), "std": float(s)}
+                for n, v, s in zip(self.param_names, self.params, self.param_std, strict=True)
+            },
+            "loss": self.loss,
+            "fpe": self.fpe,
+            "aic": self.aic,
+            "n_used": self.n_used,
+            "iterations": self.iterations,
+            "converged": bool(self.converged),
             "operating_point": {self.input_name: self.u_offset, self.output_name: self.y_offset},
             "warnings": list(self.warnings),
         }
@@ -164,11 +177,13 @@ class IdentResult:
     def summary(self) -> str:
         """A few lines for the terminal; every fit says how ŷ was obtained."""
         m = self.model
-        lines = [f"{m.name} estimated from {self.n_used} residuals, Ts = {self.ts:g} s",
-                 "  B(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.b) + f"   (delay nk = {self.nk})",
-                 "  A(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.a),
-                 "  poles: " + ", ".join(f"{p:.4g}" for p in m.poles()),
-                 "  zeros: " + (", ".join(f"{z:.4g}" for z in m.zeros()) or "none")]
+        lines = [
+            f"{m.name} estimated from {self.n_used} residuals, Ts = {self.ts:g} s",
+            "  B(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.b) + f"   (delay nk = {self.nk})",
+            "  A(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.a),
+            "  poles: " + ", ".join(f"{p:.4g}" for p in m.poles()),
+            "  zeros: " + (", ".join(f"{z:.4g}" for z in m.zeros()) or "none"),
+        ]
         if self.method == "armax":
             lines.insert(3, "  C(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.c))
         if self.quality is not None:

@@ -1,4 +1,5 @@
 """Order selection by AIC or FPE over a range of orders."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -54,8 +55,9 @@ class Selection:
     table: list
 
 
-def select_orders(data: IOData, method: str = "arx", na=range(1, 6), nb=range(1, 6),
-                  nk=(1,), nc=None, criterion: str = "aic", **kw) -> Selection:
+def select_orders(
+    data: IOData, method: str = "arx", na=range(1, 6), nb=range(1, 6), nk=(1,), nc=None, criterion: str = "aic", **kw
+) -> Selection:
     """Estimate every combination of orders and keep the best by AIC or FPE.
 
     All candidates are compared on the same residual window (the one of the
@@ -88,9 +90,9 @@ def select_orders(data: IOData, method: str = "arx", na=range(1, 6), nb=range(1,
             orders["nc"] = a_ if c_ is None else c_
         r = identify(data, m, orders, evaluate_fit=False, **kw)
         skip = n0_max - (data.n - r.residuals.size)  # this model's n0 is data.n - size
-        e = r.residuals[max(skip, 0):]
+        e = r.residuals[max(skip, 0) :]
         n, d = e.size, r.n_params
-        v = float(np.mean(e ** 2))
+        v = float(np.mean(e**2))
         fpe = v * (1 + d / n) / (1 - d / n)
         aic = float(np.log(v) + 2 * d / n) if v > 0 else -np.inf
         val = aic if criterion == "aic" else fpe

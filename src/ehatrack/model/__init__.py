@@ -10,6 +10,7 @@ or python-control ``TransferFunction``/``StateSpace``; outputs: models.
 May import: :mod:`ehatrack.errors`, :mod:`ehatrack.jsonutil`.  Imported by
 every later stage.
 """
+
 from ehatrack.model.discrete import PAPER_TS, DiscreteModel, as_model, paper_model
 
 __all__ = ["DiscreteModel", "as_model", "paper_model", "PAPER_TS"]

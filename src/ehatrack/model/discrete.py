@@ -13,6 +13,7 @@ MATLAB's ``tf2ss`` controller form, newest state first (DESIGN.md §3):
 python-control ``TransferFunction`` / ``StateSpace`` objects are accepted by
 :func:`as_model` and returned by :meth:`DiscreteModel.tf` / :meth:`DiscreteModel.ss`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -30,7 +31,7 @@ PAPER_TS = 0.005
 
 def _trim_leading_zeros(p: np.ndarray) -> np.ndarray:
     nz = np.flatnonzero(p)
-    return p[nz[0]:] if nz.size else np.zeros(1)
+    return p[nz[0] :] if nz.size else np.zeros(1)
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,8 @@ class DiscreteModel:
             kind = "not proper" if num.size > den.size else "biproper (direct feed-through)"
             raise EhatrackError(
                 f"the model is {kind}: ehatrack needs a strictly proper model "
-                "(at least one sample of delay from u to y)")
+                "(at least one sample of delay from u to y)"
+            )
         den_lead = den[0]
         den = den / den_lead
         num = np.concatenate([np.zeros(den.size - num.size), num / den_lead])
@@ -91,7 +93,7 @@ class DiscreteModel:
 
     # --- construction -------------------------------------------------
     @classmethod
-    def from_zinv(cls, b, a, nk: int, ts: float, name: str = "model") -> "DiscreteModel":
+    def from_zinv(cls, b, a, nk: int, ts: float, name: str = "model") -> DiscreteModel:
         """Model ``z^-nk B(z^-1) / A(z^-1)`` from z^-1 coefficients (``a[0] = 1``).
 
         Parameters
@@ -200,13 +202,15 @@ class DiscreteModel:
         phi, gamma, psi = self.canonical()
         return control.ss(phi, gamma[:, None], psi[None, :], 0.0, self.ts)
 
-    def with_name(self, name: str) -> "DiscreteModel":
+    def with_name(self, name: str) -> DiscreteModel:
         """Same model, another label."""
         return DiscreteModel(self.num, self.den, self.ts, name)
 
     def __repr__(self) -> str:
-        return (f"DiscreteModel(num={np.array2string(self.num, precision=6)}, "
-                f"den={np.array2string(self.den, precision=6)}, ts={self.ts})")
+        return (
+            f"DiscreteModel(num={np.array2string(self.num, precision=6)}, "
+            f"den={np.array2string(self.den, precision=6)}, ts={self.ts})"
+        )
 
 
 def as_model(obj, ts: float | None = None, name: str = "model") -> DiscreteModel:
@@ -253,5 +257,6 @@ def as_model(obj, ts: float | None = None, name: str = "model") -> DiscreteModel
 
 def paper_model() -> DiscreteModel:
     """The identified model of eq. (10), ``Ts = 5 ms``, u in V, y in mm."""
-    return DiscreteModel([0.0, -0.03093, 0.3836, -0.2738],
-                         [1.0, -1.887, 1.056, -0.1695], PAPER_TS, "eq. (10)")
+    num = np.array([0.0, -0.03093, 0.3836, -0.2738])
+    den = np.array([1.0, -1.887, 1.056, -0.1695])
+    return DiscreteModel(num, den, PAPER_TS, "eq. (10)")

@@ -1,4 +1,5 @@
 """A constant input disturbance as an extra model state (offset-free estimation)."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -8,6 +8,7 @@ piston force balance (4) give the third-order position model (5)
 which the zero-order hold turns into the discrete model (6).  SI units
 throughout (m, s, Pa, m^3/s); :func:`discretize` returns mm per V.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -82,8 +83,7 @@ class LinearisedEHA:
         (2)-(4) gives the ``Vt`` shown here (and only this form is
         dimensionless).
         """
-        return (self.k_c + self.c_tp) / (2.0 * self.a_p) * np.sqrt(
-            4.0 * self.beta_e * self.m_t / self.v_t)
+        return (self.k_c + self.c_tp) / (2.0 * self.a_p) * np.sqrt(4.0 * self.beta_e * self.m_t / self.v_t)
 
 
 def continuous_tf(p: LinearisedEHA) -> control.TransferFunction:

@@ -8,6 +8,7 @@ run with its timing.
 
 May import: everything below it (:mod:`ehatrack.experiment` and down).
 """
+
 from ehatrack.realtime.hil import PlantServer
 from ehatrack.realtime.loop import LocalPlantIO, PlantIO, RealtimeResult, UdpPlantIO, run_realtime
 

@@ -6,6 +6,7 @@ Protocol (:data:`ehatrack.realtime.loop.PACKET`): the controller sends
 answers the first reading.  The server steps only when asked, so the
 controller's clock paces the simulated bench.  Listens on loopback by default.
 """
+
 from __future__ import annotations
 
 import socket
@@ -63,7 +64,7 @@ class PlantServer:
         while not self._stop.is_set():
             try:
                 data, addr = self.sock.recvfrom(64)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 break
@@ -74,7 +75,7 @@ class PlantServer:
                 if max_requests is not None and answered >= max_requests:
                     break
 
-    def start(self) -> "PlantServer":
+    def start(self) -> PlantServer:
         """Serve in a background thread."""
         self._thread = threading.Thread(target=self.serve_forever, daemon=True)
         self._thread.start()

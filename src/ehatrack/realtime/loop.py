@@ -7,6 +7,7 @@ deadline).  Each sample: read the position, ``u = Controller.step(y, r(k+P))``
 (``ehatrack hil``), :class:`LocalPlantIO` drives an in-process runtime plant;
 a DAQ driver implements the same three methods.
 """
+
 from __future__ import annotations
 
 import gc
@@ -17,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ehatrack.runtime.controller import Controller
 from ehatrack.errors import EhatrackError
+from ehatrack.runtime.controller import Controller
 from ehatrack.spec.controller_spec import ControllerSpec
 
 __all__ = ["PlantIO", "LocalPlantIO", "UdpPlantIO", "RealtimeResult", "run_realtime", "PACKET"]
@@ -81,9 +82,11 @@ class UdpPlantIO(PlantIO):
         while True:
             try:
                 data, _ = self.sock.recvfrom(64)
-            except socket.timeout:
-                raise EhatrackError(f"no reply from the plant at {self.addr[0]}:{self.addr[1]} "
-                                    f"(sample {seq if seq != RESET_SEQ else 'reset'})") from None
+            except TimeoutError:
+                raise EhatrackError(
+                    f"no reply from the plant at {self.addr[0]}:{self.addr[1]} "
+                    f"(sample {seq if seq != RESET_SEQ else 'reset'})"
+                ) from None
             except OSError as exc:
                 raise EhatrackError(f"plant at {self.addr[0]}:{self.addr[1]}: {exc}") from None
             if len(data) != PACKET.size:
@@ -128,10 +131,13 @@ class RealtimeResult:
 
     def timing(self) -> dict:
         """Summary of loop timing, µs."""
-        return {"compute_mean_us": float(np.mean(self.compute_us)),
-                "compute_max_us": float(np.max(self.compute_us)),
-                "lateness_p99_us": float(np.percentile(self.lateness_us, 99)),
-                "lateness_max_us": float(np.max(self.lateness_us)), "overruns": int(self.overruns)}
+        return {
+            "compute_mean_us": float(np.mean(self.compute_us)),
+            "compute_max_us": float(np.max(self.compute_us)),
+            "lateness_p99_us": float(np.percentile(self.lateness_us, 99)),
+            "lateness_max_us": float(np.max(self.lateness_us)),
+            "overruns": int(self.overruns),
+        }
 
 
 def _wait_until(deadline: float) -> None:
@@ -144,8 +150,9 @@ def _wait_until(deadline: float) -> None:
             time.sleep(left - 3e-4)
 
 
-def run_realtime(spec: ControllerSpec, io: PlantIO, ref, y0: float | None = None,
-                 pace: bool = True, progress=None) -> RealtimeResult:
+def run_realtime(
+    spec: ControllerSpec, io: PlantIO, ref, y0: float | None = None, pace: bool = True, progress=None
+) -> RealtimeResult:
     """Run ``spec`` in real time against ``io`` over the reference ``ref`` (mm, one per sample).
 
     Parameters
@@ -175,7 +182,7 @@ def run_realtime(spec: ControllerSpec, io: PlantIO, ref, y0: float | None = None
     ctl.reset(y0, ref[0])
     t0 = time.perf_counter()
     overruns = 0
-    every = max(1, int(round(1.0 / ts)))
+    every = max(1, round(1.0 / ts))
     gc_was_enabled = gc.isenabled()
     gc.disable()  # a collection inside the loop would cost a deadline
     try:

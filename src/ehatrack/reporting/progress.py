@@ -1,4 +1,5 @@
 """Progress of long jobs on stderr."""
+
 from __future__ import annotations
 
 import sys
@@ -23,5 +24,8 @@ class Progress:
             width = 24
             filled = int(width * self.done / max(self.total, 1))
             bar = "#" * filled + "-" * (width - filled)
-            print(f"{self.label} [{bar}] {self.done}/{self.total} {what} "
-                  f"({time.perf_counter() - self.t0:.2f} s)", file=self.stream, flush=True)
+            print(
+                f"{self.label} [{bar}] {self.done}/{self.total} {what} ({time.perf_counter() - self.t0:.2f} s)",
+                file=self.stream,
+                flush=True,
+            )

@@ -10,6 +10,7 @@ reference samples; outputs: per-sample logs (:class:`SimulationResult`).
 May import: :mod:`ehatrack.spec`, :mod:`ehatrack.model`, :mod:`ehatrack.errors`.
 Never the design code.
 """
+
 from ehatrack.runtime.controller import Controller
 from ehatrack.runtime.linear_plant import LinearPlant
 from ehatrack.runtime.simulate import SimulationResult, simulate

@@ -6,6 +6,7 @@ live in ctypes buffers sized by the library itself, so the Python side does
 not depend on the layout of the instance structs; the one struct Python fills,
 :class:`ControllerConfig`, is checked against the library's ``sizeof``.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -19,11 +20,25 @@ import numpy as np
 from ehatrack.errors import EhatrackError
 from ehatrack.spec.vocabulary import MAX_FF_COEFS, MAX_ORDER, MAX_PREVIEW
 
-__all__ = ["lib", "ControllerConfig", "Plant", "CPlantInterface", "MAX_ORDER",
-           "MAX_FF_COEFS", "MAX_PREVIEW", "check_status", "Log", "run_loop"]
+__all__ = [
+    "lib",
+    "ControllerConfig",
+    "Plant",
+    "CPlantInterface",
+    "MAX_ORDER",
+    "MAX_FF_COEFS",
+    "MAX_PREVIEW",
+    "check_status",
+    "Log",
+    "run_loop",
+]
 
-_STATUS = {0: "ok", -1: "bad argument (size or NULL)", -2: "invalid parameter value",
-           -3: "the loop diverged (non-finite signal)"}
+_STATUS = {
+    0: "ok",
+    -1: "bad argument (size or NULL)",
+    -2: "invalid parameter value",
+    -3: "the loop diverged (non-finite signal)",
+}
 
 _dbl_p = ctypes.POINTER(ctypes.c_double)
 
@@ -38,24 +53,39 @@ class ControllerConfig(ctypes.Structure):
     """Mirror of ``eha_controller_config_t`` (control/controller.h)."""
 
     _fields_ = [
-        ("kind", ctypes.c_int), ("n", ctypes.c_int),
+        ("kind", ctypes.c_int),
+        ("n", ctypes.c_int),
         ("phi", ctypes.c_double * (MAX_ORDER * MAX_ORDER)),
-        ("gamma", ctypes.c_double * MAX_ORDER), ("psi", ctypes.c_double * MAX_ORDER),
-        ("obs_gain", ctypes.c_double * MAX_ORDER), ("x_eq", ctypes.c_double * MAX_ORDER),
+        ("gamma", ctypes.c_double * MAX_ORDER),
+        ("psi", ctypes.c_double * MAX_ORDER),
+        ("obs_gain", ctypes.c_double * MAX_ORDER),
+        ("x_eq", ctypes.c_double * MAX_ORDER),
         ("u_eq", ctypes.c_double),
-        ("k", ctypes.c_double * MAX_ORDER), ("c", ctypes.c_double * MAX_ORDER),
+        ("k", ctypes.c_double * MAX_ORDER),
+        ("c", ctypes.c_double * MAX_ORDER),
         ("phi_cl", ctypes.c_double * (MAX_ORDER * MAX_ORDER)),
-        ("k_sw", ctypes.c_double), ("switch_mode", ctypes.c_int), ("phi_bl", ctypes.c_double),
-        ("ff_nb", ctypes.c_int), ("ff_na", ctypes.c_int), ("ff_preview", ctypes.c_int),
-        ("ff_b", ctypes.c_double * MAX_FF_COEFS), ("ff_a", ctypes.c_double * MAX_FF_COEFS),
-        ("kp", ctypes.c_double), ("ki", ctypes.c_double), ("kd", ctypes.c_double),
+        ("k_sw", ctypes.c_double),
+        ("switch_mode", ctypes.c_int),
+        ("phi_bl", ctypes.c_double),
+        ("ff_nb", ctypes.c_int),
+        ("ff_na", ctypes.c_int),
+        ("ff_preview", ctypes.c_int),
+        ("ff_b", ctypes.c_double * MAX_FF_COEFS),
+        ("ff_a", ctypes.c_double * MAX_FF_COEFS),
+        ("kp", ctypes.c_double),
+        ("ki", ctypes.c_double),
+        ("kd", ctypes.c_double),
         ("alpha", ctypes.c_double),
-        ("u_min", ctypes.c_double), ("u_max", ctypes.c_double), ("du_max", ctypes.c_double),
-        ("y_min", ctypes.c_double), ("y_max", ctypes.c_double), ("u_fault", ctypes.c_double),
+        ("u_min", ctypes.c_double),
+        ("u_max", ctypes.c_double),
+        ("du_max", ctypes.c_double),
+        ("y_min", ctypes.c_double),
+        ("y_max", ctypes.c_double),
+        ("u_fault", ctypes.c_double),
     ]
 
     @classmethod
-    def from_numbers(cls, numbers: dict) -> "ControllerConfig":
+    def from_numbers(cls, numbers: dict) -> ControllerConfig:
         """The struct holding ``numbers`` (:func:`ehatrack.spec.numbers.config_numbers`)."""
         cfg = cls()
         for name, value in numbers.items():
@@ -71,8 +101,12 @@ class ControllerConfig(ctypes.Structure):
 class CPlantInterface(ctypes.Structure):
     """Mirror of ``eha_plant_t``: an instance pointer and three callbacks."""
 
-    _fields_ = [("self", ctypes.c_void_p), ("measure", ctypes.c_void_p),
-                ("position", ctypes.c_void_p), ("step", ctypes.c_void_p)]
+    _fields_ = [
+        ("self", ctypes.c_void_p),
+        ("measure", ctypes.c_void_p),
+        ("position", ctypes.c_void_p),
+        ("step", ctypes.c_void_p),
+    ]
 
 
 class CLog(ctypes.Structure):
@@ -108,16 +142,25 @@ def lib() -> ctypes.CDLL:
     so.eha_controller_reset.restype = None
     so.eha_controller_step.argtypes = [vp, ctypes.c_double, ctypes.c_double]
     so.eha_controller_step.restype = ctypes.c_double
-    so.eha_plant_linear_init.argtypes = [vp, ctypes.c_int, _dbl_p, _dbl_p, _dbl_p,
-                                         ctypes.c_double, ctypes.c_double, ctypes.c_double,
-                                         ctypes.c_double, ctypes.c_double, ctypes.c_uint64]
+    so.eha_plant_linear_init.argtypes = [
+        vp,
+        ctypes.c_int,
+        _dbl_p,
+        _dbl_p,
+        _dbl_p,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.c_uint64,
+    ]
     so.eha_plant_linear_init.restype = ctypes.c_int
     so.eha_plant_linear_reset.argtypes = [vp, _dbl_p]
     so.eha_plant_linear_reset.restype = None
     so.eha_plant_linear_interface.argtypes = [vp]
     so.eha_plant_linear_interface.restype = CPlantInterface
-    so.eha_run.argtypes = [vp, ctypes.POINTER(CPlantInterface), _dbl_p, ctypes.c_size_t,
-                           ctypes.POINTER(CLog)]
+    so.eha_run.argtypes = [vp, ctypes.POINTER(CPlantInterface), _dbl_p, ctypes.c_size_t, ctypes.POINTER(CLog)]
     so.eha_run.restype = ctypes.c_int
     if so.eha_sizeof_controller_config() != ctypes.sizeof(ControllerConfig):
         raise EhatrackError("the C runtime does not match this ehatrack version (config layout); reinstall")
@@ -125,8 +168,9 @@ def lib() -> ctypes.CDLL:
         getter = getattr(so, f"eha_max_{name}")
         getter.restype = ctypes.c_int
         if getter() != value:
-            raise EhatrackError(f"the C runtime's EHA_MAX_{name.upper()} is {getter()}, this ehatrack "
-                                f"expects {value}; reinstall")
+            raise EhatrackError(
+                f"the C runtime's EHA_MAX_{name.upper()} is {getter()}, this ehatrack expects {value}; reinstall"
+            )
     return so
 
 
@@ -199,10 +243,9 @@ def run_loop(controller_buf, plant: Plant, ref: np.ndarray) -> Log:
     so = lib()
     ref_c = np.ascontiguousarray(ref, dtype=float).copy()
     n = ref_c.size
-    arrays = {name: np.empty(n) for name, _ in CLog._fields_}
+    arrays = {field[0]: np.empty(n) for field in CLog._fields_}
     clog = CLog(**{k: v.ctypes.data_as(_dbl_p) for k, v in arrays.items()})
     iface = plant.interface()
-    code = so.eha_run(controller_buf, ctypes.byref(iface), ref_c.ctypes.data_as(_dbl_p),
-                      n, ctypes.byref(clog))
+    code = so.eha_run(controller_buf, ctypes.byref(iface), ref_c.ctypes.data_as(_dbl_p), n, ctypes.byref(clog))
     check_status(code, "closed-loop run")
     return Log(**arrays)

@@ -3,6 +3,7 @@
 Used step by step in real time (:meth:`Controller.step`) and by the batch
 runner (:func:`ehatrack.runtime.simulate.simulate`); both run the same C code.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -34,8 +35,7 @@ class Controller:
         self.preview = int(spec.preview)
         self._cfg = binding.ControllerConfig.from_numbers(spec.config_numbers())
         self._buf = binding.instance_buffer(so.eha_sizeof_controller())
-        binding.check_status(so.eha_controller_init(self._buf, ctypes.byref(self._cfg)),
-                             f"controller {spec.name!r}")
+        binding.check_status(so.eha_controller_init(self._buf, ctypes.byref(self._cfg)), f"controller {spec.name!r}")
 
     @property
     def handle(self):

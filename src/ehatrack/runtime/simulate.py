@@ -1,13 +1,14 @@
 """Closed-loop simulation through the C runner."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from ehatrack.errors import EhatrackError
 from ehatrack.runtime import binding
 from ehatrack.runtime.controller import Controller
-from ehatrack.errors import EhatrackError
 from ehatrack.spec.controller_spec import ControllerSpec
 
 __all__ = ["SimulationResult", "simulate"]

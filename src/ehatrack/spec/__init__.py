@@ -12,6 +12,7 @@ May import: :mod:`ehatrack.model`, :mod:`ehatrack.errors`,
 :mod:`ehatrack.jsonutil`.  Never the design code nor the C binding: both sit
 above it.
 """
+
 from ehatrack.spec.controller_spec import ControllerSpec, Limits
 from ehatrack.spec.files import load_spec, save_spec
 

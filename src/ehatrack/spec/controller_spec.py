@@ -20,6 +20,7 @@ File layout (TOML; JSON has the same nesting)::
                   y_min, y_max (mm, optional stroke guard), u_fault (V)
     [info]        free-form design notes (not used at run time)
 """
+
 from __future__ import annotations
 
 import math
@@ -123,8 +124,13 @@ class ControllerSpec:
             raise EhatrackError(f"controller.ts must be a positive number of seconds, got {self.ts!r}")
         if self.model is not None and abs(self.model.ts - self.ts) > 1e-12:
             raise EhatrackError(f"the model's sample time {self.model.ts} differs from controller.ts {self.ts}")
-        arrays = {"observer.gain": self.observer_gain, "law.k": self.k, "law.c": self.c,
-                  "feedforward.b": self.ff_b, "feedforward.a": self.ff_a}
+        arrays = {
+            "observer.gain": self.observer_gain,
+            "law.k": self.k,
+            "law.c": self.c,
+            "feedforward.b": self.ff_b,
+            "feedforward.a": self.ff_a,
+        }
         for name, arr in arrays.items():
             if not np.all(np.isfinite(arr)):
                 raise EhatrackError(f"{name} must contain finite numbers")
@@ -149,8 +155,10 @@ class ControllerSpec:
                 raise EhatrackError(f"model order {n} plus a disturbance state exceeds the runtime's limit")
             no = n + 1 if self.disturbance else n
             if self.observer_gain.size != no:
-                raise EhatrackError(f"observer.gain has {self.observer_gain.size} entries; it needs {no} "
-                                    f"(model order {n}{' + disturbance state' if self.disturbance else ''})")
+                raise EhatrackError(
+                    f"observer.gain has {self.observer_gain.size} entries; it needs {no} "
+                    f"(model order {n}{' + disturbance state' if self.disturbance else ''})"
+                )
             for name, arr in (("law.k", self.k), ("law.c", self.c)):
                 if arr.size != n:
                     raise EhatrackError(f"{name} has {arr.size} entries; the model order is {n}")
@@ -167,13 +175,23 @@ class ControllerSpec:
 
     # --- constructors -------------------------------------------------------
     @classmethod
-    def pid(cls, kp: float, ki: float = 0.0, kd: float = 0.0, ts: float = 0.005, alpha: float = 0.0,
-            model: DiscreteModel | None = None, limits: Limits | None = None, name: str = "PID") -> "ControllerSpec":
+    def pid(
+        cls,
+        kp: float,
+        ki: float = 0.0,
+        kd: float = 0.0,
+        ts: float = 0.005,
+        alpha: float = 0.0,
+        model: DiscreteModel | None = None,
+        limits: Limits | None = None,
+        name: str = "PID",
+    ) -> ControllerSpec:
         """A PID spec on ``e = r - y`` (no feedforward); ``model`` only sets the rest command."""
-        return cls(name=name, kind="pid", ts=ts, model=model, kp=kp, ki=ki, kd=kd, alpha=alpha,
-                   limits=limits or Limits())
+        return cls(
+            name=name, kind="pid", ts=ts, model=model, kp=kp, ki=ki, kd=kd, alpha=alpha, limits=limits or Limits()
+        )
 
-    def with_limits(self, limits: Limits) -> "ControllerSpec":
+    def with_limits(self, limits: Limits) -> ControllerSpec:
         """Same controller with other safety limits."""
         return replace(self, limits=limits)
 
@@ -184,6 +202,7 @@ class ControllerSpec:
         See :func:`ehatrack.spec.numbers.config_numbers`.
         """
         from ehatrack.spec.numbers import config_numbers
+
         return config_numbers(self)
 
     # --- serialisation --------------------------------------------------------
@@ -193,12 +212,24 @@ class ControllerSpec:
         if self.model is not None:
             d["model"] = {"num": self.model.num.tolist(), "den": self.model.den.tolist()}
         if self.kind == "state":
-            d["observer"] = {"kind": self.observer_kind, "gain": self.observer_gain.tolist(),
-                             "disturbance": self.disturbance}
-            d["law"] = {"k": self.k.tolist(), "c": self.c.tolist(), "k_sw": self.k_sw,
-                        "switching": self.switching, "boundary": self.boundary}
-        d["feedforward"] = {"method": self.ff_method, "b": self.ff_b.tolist(), "a": self.ff_a.tolist(),
-                            "preview": int(self.preview)}
+            d["observer"] = {
+                "kind": self.observer_kind,
+                "gain": self.observer_gain.tolist(),
+                "disturbance": self.disturbance,
+            }
+            d["law"] = {
+                "k": self.k.tolist(),
+                "c": self.c.tolist(),
+                "k_sw": self.k_sw,
+                "switching": self.switching,
+                "boundary": self.boundary,
+            }
+        d["feedforward"] = {
+            "method": self.ff_method,
+            "b": self.ff_b.tolist(),
+            "a": self.ff_a.tolist(),
+            "preview": int(self.preview),
+        }
         if self.kind == "pid":
             d["pid"] = {"kp": self.kp, "ki": self.ki, "kd": self.kd, "alpha": self.alpha}
         lim = {k: v for k, v in vars(self.limits).items() if v is not None}
@@ -208,7 +239,7 @@ class ControllerSpec:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict, source: str = "spec") -> "ControllerSpec":
+    def from_dict(cls, d: dict, source: str = "spec") -> ControllerSpec:
         """Inverse of :meth:`to_dict`, with checks that name the offending key."""
         r = _Reader(d, source)
         kind = r.get("controller", "kind", str)
@@ -220,19 +251,30 @@ class ControllerSpec:
         if kind == "state":
             if model is None:
                 raise EhatrackError(f"{source}: a state-feedback controller needs its design [model] (num, den)")
-            kw.update(observer_kind=r.get("observer", "kind", str, "custom"),
-                      disturbance=r.get("observer", "disturbance", bool, False),
-                      observer_gain=r.get("observer", "gain", list),
-                      k=r.get("law", "k", list), c=r.get("law", "c", list, None) or [0.0] * len(r.get("law", "k", list)),
-                      k_sw=r.get("law", "k_sw", float, 0.0), switching=r.get("law", "switching", str, "none"),
-                      boundary=r.get("law", "boundary", float, 0.0))
+            kw.update(
+                observer_kind=r.get("observer", "kind", str, "custom"),
+                disturbance=r.get("observer", "disturbance", bool, False),
+                observer_gain=r.get("observer", "gain", list),
+                k=r.get("law", "k", list),
+                c=r.get("law", "c", list, None) or [0.0] * len(r.get("law", "k", list)),
+                k_sw=r.get("law", "k_sw", float, 0.0),
+                switching=r.get("law", "switching", str, "none"),
+                boundary=r.get("law", "boundary", float, 0.0),
+            )
         elif kind == "pid":
-            kw.update(kp=r.get("pid", "kp", float), ki=r.get("pid", "ki", float, 0.0),
-                      kd=r.get("pid", "kd", float, 0.0), alpha=r.get("pid", "alpha", float, 0.0))
+            kw.update(
+                kp=r.get("pid", "kp", float),
+                ki=r.get("pid", "ki", float, 0.0),
+                kd=r.get("pid", "kd", float, 0.0),
+                alpha=r.get("pid", "alpha", float, 0.0),
+            )
         if "feedforward" in d:
-            kw.update(ff_method=r.get("feedforward", "method", str, "custom"),
-                      ff_b=r.get("feedforward", "b", list), ff_a=r.get("feedforward", "a", list),
-                      preview=r.get("feedforward", "preview", int, 0))
+            kw.update(
+                ff_method=r.get("feedforward", "method", str, "custom"),
+                ff_b=r.get("feedforward", "b", list),
+                ff_a=r.get("feedforward", "a", list),
+                preview=r.get("feedforward", "preview", int, 0),
+            )
         if "limits" in d:
             lim = d["limits"]
             if not isinstance(lim, dict):
@@ -281,8 +323,11 @@ class _Reader:
                 raise EhatrackError(f"{self.source}: {table}.{key} must be an integer, got {val!r}")
             return val
         if typ is list:
-            if not isinstance(val, list) or not val or not all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) for x in val):
+            if (
+                not isinstance(val, list)
+                or not val
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in val)
+            ):
                 raise EhatrackError(f"{self.source}: {table}.{key} must be a non-empty list of numbers")
             return [float(x) for x in val]
         if not isinstance(val, typ):

@@ -1,4 +1,5 @@
 """Spec files: a ControllerSpec as TOML or JSON (by file extension), and back."""
+
 from __future__ import annotations
 
 import json

@@ -4,6 +4,7 @@ The runtime binding copies them into the C struct; the C header export
 prints them.  The derived matrices (the canonical state space of the design
 model, ``Phi_cl``, the rest state) are computed here, never stored in a spec.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,9 +17,37 @@ from ehatrack.spec.vocabulary import CONTROLLER_KINDS, SWITCHING_MODES
 __all__ = ["config_numbers", "CONFIG_FIELDS"]
 
 #: Fields of ``eha_controller_config_t`` in declaration order.
-CONFIG_FIELDS = ("kind", "n", "phi", "gamma", "psi", "obs_gain", "x_eq", "u_eq", "k", "c", "phi_cl",
-                 "k_sw", "switch_mode", "phi_bl", "ff_nb", "ff_na", "ff_preview", "ff_b", "ff_a",
-                 "kp", "ki", "kd", "alpha", "u_min", "u_max", "du_max", "y_min", "y_max", "u_fault")
+CONFIG_FIELDS = (
+    "kind",
+    "n",
+    "phi",
+    "gamma",
+    "psi",
+    "obs_gain",
+    "x_eq",
+    "u_eq",
+    "k",
+    "c",
+    "phi_cl",
+    "k_sw",
+    "switch_mode",
+    "phi_bl",
+    "ff_nb",
+    "ff_na",
+    "ff_preview",
+    "ff_b",
+    "ff_a",
+    "kp",
+    "ki",
+    "kd",
+    "alpha",
+    "u_min",
+    "u_max",
+    "du_max",
+    "y_min",
+    "y_max",
+    "u_fault",
+)
 
 
 def config_numbers(spec) -> dict:
@@ -49,15 +78,42 @@ def config_numbers(spec) -> dict:
             phi, gamma, psi = augment_disturbance(phi, gamma, psi)
             phi_cl = np.pad(phi_cl, ((0, 1), (0, 1)))
             k, c, x_eq = np.append(k, 1.0), np.append(c, 0.0), np.append(x_eq, 0.0)
-        d.update(n=phi.shape[0], phi=phi.ravel(), gamma=gamma, psi=psi, obs_gain=spec.observer_gain,
-                 x_eq=x_eq, k=k, c=c, phi_cl=phi_cl.ravel(), k_sw=spec.k_sw,
-                 switch_mode=SWITCHING_MODES[spec.switching], phi_bl=spec.boundary)
-    d.update(ff_nb=spec.ff_b.size, ff_na=spec.ff_a.size, ff_preview=int(spec.preview),
-             ff_b=spec.ff_b, ff_a=spec.ff_a, kp=spec.kp, ki=spec.ki, kd=spec.kd, alpha=spec.alpha)
+        d.update(
+            n=phi.shape[0],
+            phi=phi.ravel(),
+            gamma=gamma,
+            psi=psi,
+            obs_gain=spec.observer_gain,
+            x_eq=x_eq,
+            k=k,
+            c=c,
+            phi_cl=phi_cl.ravel(),
+            k_sw=spec.k_sw,
+            switch_mode=SWITCHING_MODES[spec.switching],
+            phi_bl=spec.boundary,
+        )
+    d.update(
+        ff_nb=spec.ff_b.size,
+        ff_na=spec.ff_a.size,
+        ff_preview=int(spec.preview),
+        ff_b=spec.ff_b,
+        ff_a=spec.ff_a,
+        kp=spec.kp,
+        ki=spec.ki,
+        kd=spec.kd,
+        alpha=spec.alpha,
+    )
     lim = spec.limits
-    d.update(u_min=lim.u_min, u_max=lim.u_max, du_max=lim.du_max, u_fault=lim.u_fault,
-             y_min=-math.inf if lim.y_min is None else lim.y_min,
-             y_max=math.inf if lim.y_max is None else lim.y_max)
+    d.update(
+        u_min=lim.u_min,
+        u_max=lim.u_max,
+        du_max=lim.du_max,
+        u_fault=lim.u_fault,
+        y_min=-math.inf if lim.y_min is None else lim.y_min,
+        y_max=math.inf if lim.y_max is None else lim.y_max,
+    )
     ints = {"kind", "n", "switch_mode", "ff_nb", "ff_na", "ff_preview"}
-    return {key: (int(v) if key in ints else np.asarray(v, dtype=float).ravel() if isinstance(v, np.ndarray)
-                  else float(v)) for key, v in d.items()}
+    return {
+        key: (int(v) if key in ints else np.asarray(v, dtype=float).ravel() if isinstance(v, np.ndarray) else float(v))
+        for key, v in d.items()
+    }

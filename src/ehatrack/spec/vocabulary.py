@@ -5,10 +5,18 @@ The integer codes are the C runtime's (``eha/control/sfb.h``,
 ``eha/common.h``.  The binding checks at load time that the library it
 loads agrees.
 """
+
 from __future__ import annotations
 
-__all__ = ["CONTROLLER_KINDS", "SWITCHING_MODES", "OBSERVER_KINDS", "FEEDFORWARD_METHODS",
-           "MAX_ORDER", "MAX_FF_COEFS", "MAX_PREVIEW"]
+__all__ = [
+    "CONTROLLER_KINDS",
+    "SWITCHING_MODES",
+    "OBSERVER_KINDS",
+    "FEEDFORWARD_METHODS",
+    "MAX_ORDER",
+    "MAX_FF_COEFS",
+    "MAX_PREVIEW",
+]
 
 #: Controller kinds of ``eha_ctrl_kind_t``, by name.
 CONTROLLER_KINDS = {"state": 0, "pid": 1}

@@ -1,5 +1,6 @@
 """The identification experiment on a plant of the runtime: closed-loop P control with an
 excited reference, logged as input/output data for :mod:`ehatrack.ident`."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,9 +20,18 @@ def _default_twin():
     return TwinPlant(default_params(), seed=0)
 
 
-def run_closed_loop_experiment(plant=None, kp: float = 1.0, n: int = 40000, ts: float = 0.005,
-                               r0: float = 150.0, kind: str = "prbs", amplitude: float = 2.0,
-                               hold: int = 2, band=(0.1, 40.0), seed: int = 0) -> ClosedLoopExperiment:
+def run_closed_loop_experiment(
+    plant=None,
+    kp: float = 1.0,
+    n: int = 40000,
+    ts: float = 0.005,
+    r0: float = 150.0,
+    kind: str = "prbs",
+    amplitude: float = 2.0,
+    hold: int = 2,
+    band=(0.1, 40.0),
+    seed: int = 0,
+) -> ClosedLoopExperiment:
     """Run a proportional-control experiment on a runtime plant and log it.
 
     Parameters
@@ -57,13 +67,24 @@ def run_closed_loop_experiment(plant=None, kp: float = 1.0, n: int = 40000, ts: 
     u_lim = getattr(plant, "u_limits", (-10.0, 10.0))
     sat = float(np.mean((sim.u <= u_lim[0] + 1e-9) | (sim.u >= u_lim[1] - 1e-9)))
     if sat > 0.01:
-        raise EhatrackError(f"the command saturates in {100 * sat:.0f} % of the samples: the loop is "
-                            "unstable or the excitation too large; lower kp or the amplitude")
+        raise EhatrackError(
+            f"the command saturates in {100 * sat:.0f} % of the samples: the loop is "
+            "unstable or the excitation too large; lower kp or the amplitude"
+        )
     if np.max(np.abs(sim.y - r)) > 50.0:
-        raise EhatrackError("the closed-loop experiment left the operating region (|r - y| > 50 mm): "
-                            "check kp and the excitation amplitude")
+        raise EhatrackError(
+            "the closed-loop experiment left the operating region (|r - y| > 50 mm): "
+            "check kp and the excitation amplitude"
+        )
     data = IOData(sim.u, sim.y, ts, input_name="u", output_name="y", extra={"r": r})
     desc = plant.describe() if hasattr(plant, "describe") else {"kind": type(plant).__name__}
-    exc = {"kind": kind, "r0_mm": r0, "amplitude_mm": amplitude, "hold": hold,
-           "band_hz": list(band), "seed": seed, "n": int(n)}
+    exc = {
+        "kind": kind,
+        "r0_mm": r0,
+        "amplitude_mm": amplitude,
+        "hold": hold,
+        "band_hz": list(band),
+        "seed": seed,
+        "n": int(n),
+    }
     return ClosedLoopExperiment(data, float(kp), desc, exc)

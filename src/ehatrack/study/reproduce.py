@@ -4,6 +4,7 @@ and where the paper contradicts itself, each with numbers.
 :func:`reproduce` returns a :class:`Reproduction`; :meth:`Reproduction.to_json`
 is the document ``ehatrack reproduce --json`` prints (schema in README.md).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -12,16 +13,16 @@ import control
 import numpy as np
 
 from ehatrack import __version__
-from ehatrack.model import paper
-from ehatrack.design.api import DesignParams, design_all
-from ehatrack.experiment.run import ExperimentResult, run_experiment
-from ehatrack.jsonutil import to_plain
-from ehatrack.model.discrete import DiscreteModel, as_model, paper_model
+from ehatrack.design.api import DesignParams, design, design_all
 from ehatrack.design.pid import PIDGains, ultimate_gain, ziegler_nichols
-from ehatrack.experiment.plant_config import PlantConfig
-from ehatrack.spec.controller_spec import ControllerSpec
 from ehatrack.design.statefeedback import design_dsmc, design_lqr
+from ehatrack.experiment.plant_config import PlantConfig
+from ehatrack.experiment.run import ExperimentResult, run_experiment
 from ehatrack.experiment.trajectory import Trajectory, paper_trajectory
+from ehatrack.jsonutil import to_plain
+from ehatrack.model import paper
+from ehatrack.model.discrete import DiscreteModel, as_model, paper_model
+from ehatrack.spec.controller_spec import ControllerSpec
 
 __all__ = ["Reproduction", "reproduce", "table1", "inconsistencies", "extension_designs"]
 
@@ -46,8 +47,12 @@ def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: Desig
     gm, pm, _, _ = control.margin(PIDGains(pid.kp, pid.ki, pid.kd, pid.alpha).tf(ts) * model.tf())
     return {
         "dsmc": {
-            "C": dsmc.c.tolist(), "q": dsmc.info["q"], "rho": dsmc.info["rho"], "K": dsmc.k.tolist(),
-            "K_sw": dsmc.k_sw, "switching": dsmc.switching,
+            "C": dsmc.c.tolist(),
+            "q": dsmc.info["q"],
+            "rho": dsmc.info["rho"],
+            "K": dsmc.k.tolist(),
+            "K_sw": dsmc.k_sw,
+            "switching": dsmc.switching,
             "closed_loop_poles": _poles(dsmc.info["closed_loop_poles"]),
             "reaching_pole": dsmc.info["reaching_pole"],
             "quasi_sliding_band": dsmc.info["quasi_sliding_band"],
@@ -56,33 +61,66 @@ def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: Desig
             "surface_from": params.dsmc_surface,
         },
         "dsmc_table": {
-            "C": list(paper.DSMC_C), "q": paper.DSMC_Q, "rho": paper.DSMC_RHO,
-            "K": printed.k.tolist(), "K_sw": printed.k_sw, "reaching_pole": printed.reaching_pole,
+            "C": list(paper.DSMC_C),
+            "q": paper.DSMC_Q,
+            "rho": paper.DSMC_RHO,
+            "K": printed.k.tolist(),
+            "K_sw": printed.k_sw,
+            "reaching_pole": printed.reaching_pole,
             "closed_loop_poles": _poles(printed.closed_loop_poles()),
             "max_abs_diff_to_paper_lqr_K": float(np.max(np.abs(printed.k - np.array(paper.LQR_K)))),
             "max_disturbance_bound": printed.max_disturbance_bound(),
         },
-        "lqr": {"Q": lqr_fb.info["Q"], "R": lqr_fb.info["R"], "K": lqr.k.tolist(),
-                "paper_K": list(paper.LQR_K),
-                "max_abs_diff_to_paper": float(np.max(np.abs(lqr.k - np.array(paper.LQR_K)))),
-                "closed_loop_poles": _poles(lqr.info["closed_loop_poles"])},
-        "pid": {"kp": pid.kp, "ki": pid.ki, "kd": pid.kd, "alpha": pid.alpha, "tuning": pid.info["tuning"],
-                "gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else None,
-                "phase_margin_deg": float(pm) if np.isfinite(pm) else None,
-                "paper": {"kp": paper.PID_KP, "ki": paper.PID_KI, "kd": paper.PID_KD},
-                "ziegler_nichols": {"Ku": ku, "Tu": tu, "kp": zn.kp, "ki": zn.ki, "kd": zn.kd,
-                                    "alpha": zn.alpha, "rule": "classic"}},
-        "zpetc": {"preview": int(dsmc.preview), "gain_compensation": dsmc.info["zpetc"]["gain_compensation"],
-                  "paper_gain_compensation": paper.EQ27_GAIN,
-                  "unacceptable_zeros": _poles(dsmc.info["zpetc"]["unacceptable_zeros"]),
-                  "acceptable_zeros": _poles(dsmc.info["zpetc"]["acceptable_zeros"]),
-                  "delay": dsmc.info["zpetc"]["delay"],
-                  "dsmc": {"b": dsmc.ff_b.tolist(), "a": dsmc.ff_a.tolist()},
-                  "lqr": {"b": lqr.ff_b.tolist(), "a": lqr.ff_a.tolist()}},
-        "observer": {"kind": dsmc.observer_kind, "gain": dsmc.observer_gain.tolist(),
-                     "poles": _poles(dsmc.info["observer_poles"]), **dsmc.info["observer"]},
-        "model": {"num": model.num.tolist(), "den": model.den.tolist(), "ts": ts,
-                  "zeros": _poles(model.zeros()), "poles": _poles(model.poles())},
+        "lqr": {
+            "Q": lqr_fb.info["Q"],
+            "R": lqr_fb.info["R"],
+            "K": lqr.k.tolist(),
+            "paper_K": list(paper.LQR_K),
+            "max_abs_diff_to_paper": float(np.max(np.abs(lqr.k - np.array(paper.LQR_K)))),
+            "closed_loop_poles": _poles(lqr.info["closed_loop_poles"]),
+        },
+        "pid": {
+            "kp": pid.kp,
+            "ki": pid.ki,
+            "kd": pid.kd,
+            "alpha": pid.alpha,
+            "tuning": pid.info["tuning"],
+            "gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else None,
+            "phase_margin_deg": float(pm) if np.isfinite(pm) else None,
+            "paper": {"kp": paper.PID_KP, "ki": paper.PID_KI, "kd": paper.PID_KD},
+            "ziegler_nichols": {
+                "Ku": ku,
+                "Tu": tu,
+                "kp": zn.kp,
+                "ki": zn.ki,
+                "kd": zn.kd,
+                "alpha": zn.alpha,
+                "rule": "classic",
+            },
+        },
+        "zpetc": {
+            "preview": int(dsmc.preview),
+            "gain_compensation": dsmc.info["zpetc"]["gain_compensation"],
+            "paper_gain_compensation": paper.EQ27_GAIN,
+            "unacceptable_zeros": _poles(dsmc.info["zpetc"]["unacceptable_zeros"]),
+            "acceptable_zeros": _poles(dsmc.info["zpetc"]["acceptable_zeros"]),
+            "delay": dsmc.info["zpetc"]["delay"],
+            "dsmc": {"b": dsmc.ff_b.tolist(), "a": dsmc.ff_a.tolist()},
+            "lqr": {"b": lqr.ff_b.tolist(), "a": lqr.ff_a.tolist()},
+        },
+        "observer": {
+            "kind": dsmc.observer_kind,
+            "gain": dsmc.observer_gain.tolist(),
+            "poles": _poles(dsmc.info["observer_poles"]),
+            **dsmc.info["observer"],
+        },
+        "model": {
+            "num": model.num.tolist(),
+            "den": model.den.tolist(),
+            "ts": ts,
+            "zeros": _poles(model.zeros()),
+            "poles": _poles(model.poles()),
+        },
     }
 
 
@@ -95,43 +133,67 @@ def inconsistencies(model: DiscreteModel, t1: dict, metrics: dict | None = None)
     out = []
     printed = design_dsmc(model, paper.DSMC_C, paper.DSMC_Q, paper.DSMC_RHO)
     dcl = np.real(np.poly(printed.phi_cl))
-    out.append({
-        "what": "eq. (22) closed-loop denominator D_cl(z)",
-        "paper": list(paper.EQ22_DEN), "computed": dcl.tolist(),
-        "note": "det(zI - Phi_cl) from Table I's C, q and eq. (10); the printed polynomial has poles "
-                + np.array2string(np.roots(paper.EQ22_DEN), precision=4)
-                + ", Table I's design has " + np.array2string(np.roots(dcl), precision=4) + "."})
-    out.append({
-        "what": "eq. (25) numerator of the stable inverse",
-        "paper": list(paper.EQ25_NUM), "computed": dcl.tolist(),
-        "note": "eq. (25) says G_ff1 = D_cl / N_cl+, so its numerator should be D_cl(z^-1); the printed one is "
-                "neither eq. (22)'s D_cl nor the computed one."})
+    out.append(
+        {
+            "what": "eq. (22) closed-loop denominator D_cl(z)",
+            "paper": list(paper.EQ22_DEN),
+            "computed": dcl.tolist(),
+            "note": "det(zI - Phi_cl) from Table I's C, q and eq. (10); the printed polynomial has poles "
+            + np.array2string(np.roots(paper.EQ22_DEN), precision=4)
+            + ", Table I's design has "
+            + np.array2string(np.roots(dcl), precision=4)
+            + ".",
+        }
+    )
+    out.append(
+        {
+            "what": "eq. (25) numerator of the stable inverse",
+            "paper": list(paper.EQ25_NUM),
+            "computed": dcl.tolist(),
+            "note": "eq. (25) says G_ff1 = D_cl / N_cl+, so its numerator should be D_cl(z^-1); the printed one is "
+            "neither eq. (22)'s D_cl nor the computed one.",
+        }
+    )
     z_exact = float(np.max(np.abs(model.zeros())))
-    out.append({
-        "what": "eq. (27) gain compensation 1/(1 - z_u)^2",
-        "paper": paper.EQ27_GAIN, "computed": 1.0 / (1.0 - z_exact) ** 2,
-        "note": f"the printed value comes from the rounded zero 11.654 (1/(1-11.654)^2 = "
-                f"{1.0 / (1.0 - 11.654) ** 2:.6f}); eq. (10)'s zero is {z_exact:.4f}."})
-    out.append({
-        "what": "Table I DSMC gain vs Table I LQR gain",
-        "paper": list(paper.LQR_K), "computed": printed.k.tolist(),
-        "note": "not a contradiction but undocumented: K_smc from C, q agrees with the LQR K within "
-                f"{t1['dsmc_table']['max_abs_diff_to_paper_lqr_K']:.1e}, i.e. the DSMC poles were placed where "
-                f"the LQR put them; an LQR with Q = I, R = {t1['lqr']['R']:g} reproduces K to "
-                f"{t1['lqr']['max_abs_diff_to_paper']:.1e}."})
+    out.append(
+        {
+            "what": "eq. (27) gain compensation 1/(1 - z_u)^2",
+            "paper": paper.EQ27_GAIN,
+            "computed": 1.0 / (1.0 - z_exact) ** 2,
+            "note": f"the printed value comes from the rounded zero 11.654 (1/(1-11.654)^2 = "
+            f"{1.0 / (1.0 - 11.654) ** 2:.6f}); eq. (10)'s zero is {z_exact:.4f}.",
+        }
+    )
+    out.append(
+        {
+            "what": "Table I DSMC gain vs Table I LQR gain",
+            "paper": list(paper.LQR_K),
+            "computed": printed.k.tolist(),
+            "note": "not a contradiction but undocumented: K_smc from C, q agrees with the LQR K within "
+            f"{t1['dsmc_table']['max_abs_diff_to_paper_lqr_K']:.1e}, i.e. the DSMC poles were placed where "
+            f"the LQR put them; an LQR with Q = I, R = {t1['lqr']['R']:g} reproduces K to "
+            f"{t1['lqr']['max_abs_diff_to_paper']:.1e}.",
+        }
+    )
     rm = {}
     if metrics:
         rm = {name: {"0-100 s": m.get("rmse_first_100s"), "0-200 s": m["rmse"]} for name, m in metrics.items()}
-    out.append({
-        "what": "RMSE window",
-        "paper": "\u00a7V says RMSE 'for 100 seconds of tracking control'; Table III is titled '200 seconds'",
-        "computed": rm,
-        "note": "both windows are computed; Table III here uses the whole run."})
-    out.append({
-        "what": "damping ratio of eq. (5)",
-        "paper": "xi = sqrt(4 beta_e M_t) (K_c + C_tp) / (2 A_p)",
-        "computed": "xi = (K_c + C_tp) / (2 A_p) * sqrt(4 beta_e M_t / V_t)",
-        "note": "deriving (5) from (2)-(4) gives V_t under the root; the printed form is not dimensionless."})
+    out.append(
+        {
+            "what": "RMSE window",
+            "paper": "\u00a7V says RMSE 'for 100 seconds of tracking control'; Table III is titled '200 seconds'",
+            "computed": rm,
+            "note": "both windows are computed; Table III here uses the whole run.",
+        }
+    )
+    out.append(
+        {
+            "what": "damping ratio of eq. (5)",
+            "paper": "xi = sqrt(4 beta_e M_t) (K_c + C_tp) / (2 A_p)",
+            "computed": "xi = (K_c + C_tp) / (2 A_p) * sqrt(4 beta_e M_t / V_t)",
+            "note": "deriving (5) from (2)-(4) gives V_t under the root; the printed form is not dimensionless.",
+        }
+    )
     return out
 
 
@@ -153,8 +215,19 @@ class Reproduction:
         exp = self.experiment
         results = {}
         for name, m in exp.metrics.items():
-            results[name] = {k: m[k] for k in ("rmse", "sse", "max_error", "control_tv", "rmse_true",
-                                              "rmse_window", "u_rms", "saturated_fraction")}
+            results[name] = {
+                k: m[k]
+                for k in (
+                    "rmse",
+                    "sse",
+                    "max_error",
+                    "control_tv",
+                    "rmse_true",
+                    "rmse_window",
+                    "u_rms",
+                    "saturated_fraction",
+                )
+            }
             for k, v in m.items():
                 if k.startswith("rmse_") and k not in results[name]:
                     results[name][k] = v
@@ -164,13 +237,22 @@ class Reproduction:
             "plant": exp.plant,
             "model": self.table1["model"],
             "design": {k: v for k, v in self.table1.items() if k != "model"},
-            "trajectory": {"points": list(traj.points), "ts": traj.ts, "duration": traj.duration,
-                           "samples": int(traj.r.size), "hold_windows": [list(w) for w in traj.hold_windows],
-                           **{k: v for k, v in traj.meta.items()}},
+            "trajectory": {
+                "points": list(traj.points),
+                "ts": traj.ts,
+                "duration": traj.duration,
+                "samples": int(traj.r.size),
+                "hold_windows": [list(w) for w in traj.hold_windows],
+                **{k: v for k, v in traj.meta.items()},
+            },
             "results": results,
-            "paper": {"table2_points": list(paper.TABLE2_POINTS),
-                      "table2": {k: list(v) for k, v in paper.TABLE2.items()},
-                      "table3": dict(paper.TABLE3), "fit_percent": paper.FIT_PERCENT, "fpe": paper.FPE},
+            "paper": {
+                "table2_points": list(paper.TABLE2_POINTS),
+                "table2": {k: list(v) for k, v in paper.TABLE2.items()},
+                "table3": dict(paper.TABLE3),
+                "fit_percent": paper.FIT_PERCENT,
+                "fpe": paper.FPE,
+            },
             "inconsistencies": self.inconsistencies,
             "notes": self.notes,
         }
@@ -185,18 +267,24 @@ def extension_designs(model, params: DesignParams) -> dict[str, ControllerSpec]:
     from dataclasses import replace
 
     dn = params.disturbance_noise or EXTENSION_DISTURBANCE_NOISE
-    ext = design_all(model, replace(params, disturbance_noise=dn))
+    dob = replace(params, disturbance_noise=dn)
     out = {}
     for name in ("DSMC", "LQR"):
-        spec = ext[name]
-        out[f"{name}+DOB"] = replace(spec, name=f"{name}+DOB", info={**spec.info, "extension": True})
+        spec = design(model, name.lower(), dob, f"{name}+DOB")
+        out[spec.name] = replace(spec, info={**spec.info, "extension": True})
     return out
 
 
-def reproduce(model=None, params: DesignParams | None = None, plant_cfg: PlantConfig | None = None,
-              traj: Trajectory | None = None, specs: dict[str, ControllerSpec] | None = None,
-              rmse_window: tuple[float, float] | None = None, progress: bool = True,
-              extensions: bool = True) -> Reproduction:
+def reproduce(
+    model=None,
+    params: DesignParams | None = None,
+    plant_cfg: PlantConfig | None = None,
+    traj: Trajectory | None = None,
+    specs: dict[str, ControllerSpec] | None = None,
+    rmse_window: tuple[float, float] | None = None,
+    progress: bool = True,
+    extensions: bool = True,
+) -> Reproduction:
     """Design (unless ``specs`` are given), run the experiment, collect every number.
 
     Parameters
@@ -227,22 +315,24 @@ def reproduce(model=None, params: DesignParams | None = None, plant_cfg: PlantCo
         run_specs.update(extension_designs(model, params))
     t1 = table1(model, designed, params)
     extra = {"first_100s": (0.0, 100.0)} if traj.duration > 100.0 else {}
-    exp = run_experiment(run_specs, plant_cfg, traj, rmse_window=rmse_window, extra_windows=extra,
-                         progress=progress)
+    exp = run_experiment(run_specs, plant_cfg, traj, rmse_window=rmse_window, extra_windows=extra, progress=progress)
     notes = []
     if specs:
         notes.append("controllers loaded from spec files: " + ", ".join(sorted(specs)))
     if any(name.endswith("+DOB") for name in run_specs):
-        notes.append("DSMC+DOB and LQR+DOB are ehatrack extensions, not in the paper: the same feedback and "
-                     "ZPETC, with a Kalman observer that also estimates a constant input disturbance "
-                     f"(random walk {EXTENSION_DISTURBANCE_NOISE} V/sample) which the law cancels. It removes the "
-                     "steady-state error that eq. (10)'s pole at 1.0018 (a plant that drifts, unlike a real "
-                     "cylinder) and friction leave with plain state feedback.")
+        notes.append(
+            "DSMC+DOB and LQR+DOB are ehatrack extensions, not in the paper: the same feedback and "
+            "ZPETC, with a Kalman observer that also estimates a constant input disturbance "
+            f"(random walk {EXTENSION_DISTURBANCE_NOISE} V/sample) which the law cancels. It removes the "
+            "steady-state error that eq. (10)'s pole at 1.0018 (a plant that drifts, unlike a real "
+            "cylinder) and friction leave with plain state feedback."
+        )
     # The paper's contradictions are about its own inputs: always evaluate them on eq. (10).
     eq10 = paper_model()
     same = model.order == eq10.order and np.allclose(model.num, eq10.num) and np.allclose(model.den, eq10.den)
     t1_paper = t1 if same else table1(eq10, design_all(eq10, params), params)
     if not same:
         notes.append(f"designs use the model {model.name!r}; the paper's contradictions are evaluated on eq. (10)")
-    return Reproduction(model, params, run_specs, t1, exp, inconsistencies(eq10, t1_paper, exp.metrics),
-                        plant_cfg, notes)
+    return Reproduction(
+        model, params, run_specs, t1, exp, inconsistencies(eq10, t1_paper, exp.metrics), plant_cfg, notes
+    )

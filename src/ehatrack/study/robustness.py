@@ -4,6 +4,7 @@ Each controller, designed once on the nominal model, runs the same trajectory
 on twins whose supply pressure, moving mass, friction and bulk modulus are
 varied one at a time.  Reported per run: RMSE and the worst steady-state error.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -12,12 +13,12 @@ from pathlib import Path
 import numpy as np
 
 from ehatrack.errors import EhatrackError
-from ehatrack.reporting.progress import Progress
 from ehatrack.experiment.metrics import tracking_metrics
 from ehatrack.experiment.plant_config import PlantConfig, build_plant
+from ehatrack.experiment.trajectory import Trajectory
+from ehatrack.reporting.progress import Progress
 from ehatrack.runtime.simulate import simulate
 from ehatrack.spec.controller_spec import ControllerSpec
-from ehatrack.experiment.trajectory import Trajectory
 
 __all__ = ["Variation", "DEFAULT_VARIATIONS", "robustness_study", "RobustnessResult", "write_robustness"]
 
@@ -69,9 +70,14 @@ class RobustnessResult:
 
     def to_json(self) -> dict:
         """Plain document: rows and the varied quantities."""
-        return {"rows": self.rows, "controllers": list(self.controllers),
-                "variations": [{"name": v.name, "unit": v.unit, "values": list(v.values), "keys": list(v.keys),
-                                "relative": v.relative} for v in self.variations]}
+        return {
+            "rows": self.rows,
+            "controllers": list(self.controllers),
+            "variations": [
+                {"name": v.name, "unit": v.unit, "values": list(v.values), "keys": list(v.keys), "relative": v.relative}
+                for v in self.variations
+            ],
+        }
 
     def table(self) -> str:
         """Plain-text table: RMSE / worst |SSE| per controller."""
@@ -81,15 +87,21 @@ class RobustnessResult:
             for val in v.values:
                 cells = []
                 for c in self.controllers:
-                    r = next(r for r in self.rows if r["variation"] == v.name and r["value"] == val
-                             and r["controller"] == c)
+                    r = next(
+                        r for r in self.rows if r["variation"] == v.name and r["value"] == val and r["controller"] == c
+                    )
                     cells.append(f"{r['rmse']:>10.4f} / {r['worst_sse']:<9.4f}" if r["ok"] else f"{'failed':>22}")
                 lines.append(f"{v.name:<16} {val:>8g}  " + "  ".join(f"{x:>22}" for x in cells))
         return "\n".join(lines)
 
 
-def robustness_study(specs: dict[str, ControllerSpec], traj: Trajectory, base: PlantConfig | None = None,
-                     variations=DEFAULT_VARIATIONS, progress: bool = True) -> RobustnessResult:
+def robustness_study(
+    specs: dict[str, ControllerSpec],
+    traj: Trajectory,
+    base: PlantConfig | None = None,
+    variations=DEFAULT_VARIATIONS,
+    progress: bool = True,
+) -> RobustnessResult:
     """Run every controller on twins varied one quantity at a time.
 
     Parameters
@@ -107,6 +119,7 @@ def robustness_study(specs: dict[str, ControllerSpec], traj: Trajectory, base: P
     if base.kind != "twin":
         raise EhatrackError("the robustness study varies twin parameters: use the twin plant")
     from ehatrack import twin
+
     nominal = twin.load_params(base.twin_params) if base.twin_params else twin.default_params()
     for v in variations:
         for k in v.keys:
@@ -124,11 +137,22 @@ def robustness_study(specs: dict[str, ControllerSpec], traj: Trajectory, base: P
                     res = simulate(spec, build_plant(cfg), traj.r, y0=traj.r[0])
                     m = tracking_metrics(res, traj)
                     sse = np.abs(np.asarray(m["sse"]))
-                    row.update(ok=True, rmse=m["rmse"], worst_sse=float(np.max(sse)) if sse.size else float("nan"),
-                               max_error=m["max_error"], control_tv=m["control_tv"])
+                    row.update(
+                        ok=True,
+                        rmse=m["rmse"],
+                        worst_sse=float(np.max(sse)) if sse.size else float("nan"),
+                        max_error=m["max_error"],
+                        control_tv=m["control_tv"],
+                    )
                 except EhatrackError as exc:
-                    row.update(ok=False, error=str(exc), rmse=float("nan"), worst_sse=float("nan"),
-                               max_error=float("nan"), control_tv=float("nan"))
+                    row.update(
+                        ok=False,
+                        error=str(exc),
+                        rmse=float("nan"),
+                        worst_sse=float("nan"),
+                        max_error=float("nan"),
+                        control_tv=float("nan"),
+                    )
                 rows.append(row)
                 bar.step(f"{v.name} {val:g} {name}")
     return RobustnessResult(rows, tuple(variations), tuple(specs))
@@ -137,6 +161,7 @@ def robustness_study(specs: dict[str, ControllerSpec], traj: Trajectory, base: P
 def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     """``robustness.png`` (RMSE and worst steady-state error vs each quantity) and ``robustness.md``."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -162,6 +187,9 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     fig.suptitle("Robustness on the twin: controllers designed on eq. (10), one quantity varied at a time")
     png = save_figure(fig, out / "robustness.png")
     md = out / "robustness.md"
-    md.write_text("# Robustness study on the twin\n\nRMSE (mm) / worst |steady-state error| (mm)\n\n```\n"
-                  + result.table() + "\n```\n\n![robustness](robustness.png)\n")
+    md.write_text(
+        "# Robustness study on the twin\n\nRMSE (mm) / worst |steady-state error| (mm)\n\n```\n"
+        + result.table()
+        + "\n```\n\n![robustness](robustness.png)\n"
+    )
     return [png, md]

@@ -9,8 +9,8 @@ outputs: a plant of the runtime and calibration results.
 May import: :mod:`ehatrack.runtime` (the binding and the plant base),
 :mod:`ehatrack.model`, :mod:`ehatrack.errors`, :mod:`ehatrack.reporting`.
 """
+
 from ehatrack.twin.params import TwinParams, default_params, load_params, params_from_dict, save_params
 from ehatrack.twin.plant import TwinPlant
 
-__all__ = ["TwinParams", "TwinPlant", "default_params", "load_params", "save_params",
-           "params_from_dict"]
+__all__ = ["TwinParams", "TwinPlant", "default_params", "load_params", "save_params", "params_from_dict"]

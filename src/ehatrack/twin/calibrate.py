@@ -10,6 +10,7 @@ to approach the min-max fit the acceptance bound (1 dB, 5 deg) asks for.
 Fitted: spool natural frequency and damping, DAQ delay, rated flow.  Every
 other parameter is the bench's and stays as given.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -28,7 +29,7 @@ __all__ = ["CalibrationResult", "calibrate", "compare", "FITTED", "BAND_HZ", "FI
 FITTED = {
     "natural_frequency_rad_s": (30.0, 3000.0),
     "damping": (0.05, 3.0),
-    "delay_s": (0.0, None),            # upper bound: the sample time
+    "delay_s": (0.0, None),  # upper bound: the sample time
     "rated_flow_l_min": (5.0, 200.0),
 }
 #: Acceptance band of the calibration, Hz.
@@ -50,8 +51,8 @@ class CalibrationResult:
 
     params: TwinParams
     freq_hz: np.ndarray
-    twin: np.ndarray                 #: complex response of the twin, mm/V
-    reference: np.ndarray            #: complex response of the reference, mm/V
+    twin: np.ndarray  #: complex response of the twin, mm/V
+    reference: np.ndarray  #: complex response of the reference, mm/V
     fitted: dict = field(default_factory=dict)
     initial: dict = field(default_factory=dict)
 
@@ -122,14 +123,16 @@ def compare(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ) 
     """The twin's small-signal response against ``reference`` (eq. (10) if None), no fitting."""
     model = paper_model() if reference is None else as_model(reference)
     if abs(model.ts - params.sample_time_s) > 1e-12:
-        raise EhatrackError(f"the reference model's sample time {model.ts} s differs from the twin's "
-                            f"{params.sample_time_s} s")
+        raise EhatrackError(
+            f"the reference model's sample time {model.ts} s differs from the twin's {params.sample_time_s} s"
+        )
     freq = _band(n_freq, band)
     return CalibrationResult(params, freq, linearize(params).freqresp(freq), _reference_response(model, freq))
 
 
-def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ,
-              fit_band=FIT_BAND_HZ) -> CalibrationResult:
+def calibrate(
+    params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ, fit_band=FIT_BAND_HZ
+) -> CalibrationResult:
     """Fit :data:`FITTED` so the twin's sampled small-signal response matches ``reference``.
 
     Parameters
@@ -161,7 +164,7 @@ def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ
     scale = np.array([100.0, 0.1, 1e-3, 5.0])
 
     def with_x(x) -> TwinParams:
-        return params.replace(**{n: float(v) for n, v in zip(names, x)})
+        return params.replace(**{n: float(v) for n, v in zip(names, x, strict=True)})
 
     def residual(x, power):
         e = linearize(with_x(x)).freqresp(freq) / ref
@@ -170,12 +173,13 @@ def calibrate(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ
 
     x = x0
     for power in (1.0, 4.0):
-        sol = least_squares(residual, x, args=(power,), bounds=(lo, hi), x_scale=scale,
-                            diff_step=1e-4, xtol=1e-10, ftol=1e-12)
+        sol = least_squares(
+            residual, x, args=(power,), bounds=(lo, hi), x_scale=scale, diff_step=1e-4, xtol=1e-10, ftol=1e-12
+        )
         x = sol.x
     best = with_x(x)
     final = compare(best, model, n_freq, band)
-    fitted = {n: float(v) for n, v in zip(names, x)}
+    fitted = {n: float(v) for n, v in zip(names, x, strict=True)}
     initial = {n: float(getattr(params, n)) for n in names}
     initial["max_gain_error_db"] = start.max_gain_error_db
     initial["max_phase_error_deg"] = start.max_phase_error_deg

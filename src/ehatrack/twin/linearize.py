@@ -17,6 +17,7 @@ the linearisation.  At the null the flow gain differs between the two
 directions; the central difference gives their mean, which is the describing
 function of a small sinusoid through the null.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -58,8 +59,9 @@ def small_signal_params(params: TwinParams) -> TwinParams:
     return params.replace(coulomb_n=0.0, static_n=0.0, overlap=0.0)
 
 
-def linearize(params: TwinParams, y0_mm: float | None = None, hard_nonlinearities: bool = False
-              ) -> SampledLinearization:
+def linearize(
+    params: TwinParams, y0_mm: float | None = None, hard_nonlinearities: bool = False
+) -> SampledLinearization:
     """Linearise the twin's 5 ms sample map at rest at ``y0_mm`` (mid-stroke by default).
 
     Parameters

@@ -8,6 +8,7 @@ the SI struct of ``csrc/include/eha/plant/twin.h``.  The shipped default
 cylinder, 80 bar, 5 ms sampling) with the valve dynamics and delay
 calibrated against eq. (10) by ``ehatrack twin calibrate``.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -21,15 +22,14 @@ import tomli_w
 
 from ehatrack.errors import EhatrackError
 
-__all__ = ["TwinParams", "CTwinParams", "load_params", "save_params", "default_params",
-           "params_from_dict", "SCHEMA"]
+__all__ = ["TwinParams", "CTwinParams", "load_params", "save_params", "default_params", "params_from_dict", "SCHEMA"]
 
 
 @dataclass(frozen=True)
 class _Key:
     section: str
-    unit: str           # as printed in messages
-    to_si: float        # factor from file unit to SI
+    unit: str  # as printed in messages
+    to_si: float  # factor from file unit to SI
     c_field: str
     kind: str = "nonneg"  # "pos", "nonneg", "any", "int"
     doc: str = ""
@@ -39,21 +39,22 @@ class _Key:
 SCHEMA: dict[str, _Key] = {
     # DAQ timing
     "sample_time_s": _Key("timing", "s", 1.0, "ts", "pos", "sample time Ts"),
-    "delay_s": _Key("timing", "s", 1.0, "tau_d", "nonneg",
-                    "delay from the sample instant to the command reaching the valve"),
+    "delay_s": _Key(
+        "timing", "s", 1.0, "tau_d", "nonneg", "delay from the sample instant to the command reaching the valve"
+    ),
     "substeps": _Key("timing", "-", 1.0, "n_sub", "int", "ROS2 sub-steps per sample"),
     # valve
     "natural_frequency_rad_s": _Key("valve", "rad/s", 1.0, "w_v", "pos", "spool natural frequency"),
     "damping": _Key("valve", "-", 1.0, "zeta_v", "pos", "spool damping ratio"),
-    "overlap": _Key("valve", "fraction of spool stroke", 1.0, "overlap", "nonneg",
-                    "overlap dead band"),
-    "rated_flow_l_min": _Key("valve", "L/min", 1e-3 / 60.0, "q_n", "pos",
-                             "rated flow per control edge at rated_drop_bar"),
+    "overlap": _Key("valve", "fraction of spool stroke", 1.0, "overlap", "nonneg", "overlap dead band"),
+    "rated_flow_l_min": _Key(
+        "valve", "L/min", 1e-3 / 60.0, "q_n", "pos", "rated flow per control edge at rated_drop_bar"
+    ),
     "rated_drop_bar": _Key("valve", "bar", 1e5, "dp_n", "pos", "pressure drop of the rating, per edge"),
-    "laminar_transition_bar": _Key("valve", "bar", 1e5, "dp_tr", "pos",
-                                   "below this drop the orifice flow turns linear"),
-    "null_leakage_m3_s_pa": _Key("valve", "m^3/(s Pa)", 1.0, "g_v", "nonneg",
-                                 "laminar leakage of each edge at null"),
+    "laminar_transition_bar": _Key(
+        "valve", "bar", 1e5, "dp_tr", "pos", "below this drop the orifice flow turns linear"
+    ),
+    "null_leakage_m3_s_pa": _Key("valve", "m^3/(s Pa)", 1.0, "g_v", "nonneg", "laminar leakage of each edge at null"),
     # supply
     "supply_bar": _Key("supply", "bar", 1e5, "p_s", "pos", "supply pressure (absolute)"),
     "tank_bar": _Key("supply", "bar", 1e5, "p_t", "nonneg", "tank pressure (absolute)"),
@@ -85,15 +86,49 @@ SCHEMA: dict[str, _Key] = {
 _SECTIONS = ("timing", "valve", "supply", "cylinder", "load", "sensor")
 
 
+#: The double fields of ``eha_twin_params_t`` after ts, tau_d and n_sub, in order.
+_C_DOUBLES = (
+    "w_v",
+    "zeta_v",
+    "overlap",
+    "q_n",
+    "dp_n",
+    "dp_tr",
+    "g_v",
+    "p_s",
+    "p_t",
+    "a_a",
+    "a_b",
+    "stroke",
+    "v0_a",
+    "v0_b",
+    "beta",
+    "c_in",
+    "c_ex",
+    "mass",
+    "f_c",
+    "f_s",
+    "v_s",
+    "v_eps",
+    "b_v",
+    "f_load",
+    "k_es",
+    "c_es",
+    "noise_std",
+    "quant",
+)
+
+
 class CTwinParams(ctypes.Structure):
     """Mirror of ``eha_twin_params_t`` (twin.h), SI units."""
 
-    _fields_ = [("ts", ctypes.c_double), ("tau_d", ctypes.c_double), ("n_sub", ctypes.c_int)] + [
-        (name, ctypes.c_double) for name in (
-            "w_v", "zeta_v", "overlap", "q_n", "dp_n", "dp_tr", "g_v", "p_s", "p_t",
-            "a_a", "a_b", "stroke", "v0_a", "v0_b", "beta", "c_in", "c_ex", "mass", "f_c",
-            "f_s", "v_s", "v_eps", "b_v", "f_load", "k_es", "c_es", "noise_std", "quant")
-    ] + [("seed", ctypes.c_uint64)]
+    _fields_ = [
+        ("ts", ctypes.c_double),
+        ("tau_d", ctypes.c_double),
+        ("n_sub", ctypes.c_int),
+        *((name, ctypes.c_double) for name in _C_DOUBLES),
+        ("seed", ctypes.c_uint64),
+    ]
 
 
 @dataclass(frozen=True)
@@ -165,6 +200,7 @@ class TwinParams:
     def _check_consistency(self):
         def bad(msg):
             raise EhatrackError(f"twin parameters are inconsistent: {msg}")
+
         if self.rod_mm >= self.bore_mm:
             bad(f"[cylinder] rod_mm ({self.rod_mm}) must be smaller than bore_mm ({self.bore_mm})")
         if self.supply_bar <= self.tank_bar:
@@ -177,7 +213,7 @@ class TwinParams:
             bad(f"[valve] overlap must be below 1 (a fraction of the spool stroke), got {self.overlap}")
         if self.static_n < self.coulomb_n:
             bad(f"[load] static_n ({self.static_n}) must be at least coulomb_n ({self.coulomb_n})")
-        if self.seed >= 2 ** 64:
+        if self.seed >= 2**64:
             bad("[sensor] seed must fit in 64 bits")
 
     # --- derived quantities (SI) -----------------------------------------
@@ -201,9 +237,9 @@ class TwinParams:
         va = self.dead_volume_a_cm3 * 1e-6 + self.area_a_m2 * x
         vb = self.dead_volume_b_cm3 * 1e-6 + self.area_b_m2 * (self.stroke_mm * 1e-3 - x)
         beta = self.bulk_modulus_mpa * 1e6
-        return math.sqrt(beta * (self.area_a_m2 ** 2 / va + self.area_b_m2 ** 2 / vb) / self.mass_kg)
+        return math.sqrt(beta * (self.area_a_m2**2 / va + self.area_b_m2**2 / vb) / self.mass_kg)
 
-    def replace(self, **changes) -> "TwinParams":
+    def replace(self, **changes) -> TwinParams:
         """A validated copy with some values changed (file units)."""
         unknown = set(changes) - set(SCHEMA)
         if unknown:
@@ -254,8 +290,10 @@ def params_from_dict(data: dict, source: str = "twin parameters") -> TwinParams:
     missing = [k for k in SCHEMA if k not in flat]
     if missing:
         k = missing[0]
-        raise EhatrackError(f"{source}: missing key [{SCHEMA[k].section}] {k} ({SCHEMA[k].unit}: {SCHEMA[k].doc})"
-                            + (f" and {len(missing) - 1} more" if len(missing) > 1 else ""))
+        raise EhatrackError(
+            f"{source}: missing key [{SCHEMA[k].section}] {k} ({SCHEMA[k].unit}: {SCHEMA[k].doc})"
+            + (f" and {len(missing) - 1} more" if len(missing) > 1 else "")
+        )
     try:
         return TwinParams(**flat)
     except EhatrackError as exc:

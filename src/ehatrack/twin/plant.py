@@ -3,6 +3,7 @@
 All physics is C (``csrc/src/plant/twin.c``); this module only declares the C
 functions' argument types and moves numbers across.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -10,8 +11,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ehatrack.runtime import binding
 from ehatrack.errors import EhatrackError
+from ehatrack.runtime import binding
 from ehatrack.twin.params import CTwinParams, TwinParams, default_params
 
 __all__ = ["TwinPlant", "NSTATE", "STATE_NAMES"]
@@ -95,11 +96,15 @@ class TwinPlant(binding.Plant):
     def describe(self) -> dict:
         """Plain description for reports and JSON (parameters in file units)."""
         p = self.params
-        return {"kind": self.kind,
-                "description": (f"nonlinear twin: {p.bore_mm:g}/{p.rod_mm:g}/{p.stroke_mm:g} mm cylinder, "
-                                f"{p.supply_bar:g} bar, {p.mass_kg:g} kg, valve {p.rated_flow_l_min:g} L/min, "
-                                f"Ts {p.sample_time_s * 1e3:g} ms"),
-                "params": p.to_dict()}
+        return {
+            "kind": self.kind,
+            "description": (
+                f"nonlinear twin: {p.bore_mm:g}/{p.rod_mm:g}/{p.stroke_mm:g} mm cylinder, "
+                f"{p.supply_bar:g} bar, {p.mass_kg:g} kg, valve {p.rated_flow_l_min:g} L/min, "
+                f"Ts {p.sample_time_s * 1e3:g} ms"
+            ),
+            "params": p.to_dict(),
+        }
 
     # --- binding.Plant ---------------------------------------------------
     def interface(self) -> binding.CPlantInterface:

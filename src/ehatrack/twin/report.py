@@ -1,4 +1,5 @@
 """Bode comparison figure of the twin against its reference model."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,6 +14,7 @@ __all__ = ["bode_figure"]
 def bode_figure(result: CalibrationResult, path) -> Path:
     """Write a gain/phase comparison (and the errors) of ``result`` to ``path`` (PNG)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -32,8 +34,7 @@ def bode_figure(result: CalibrationResult, path) -> Path:
     ax[2].set_ylabel("error")
     ax[2].set_xlabel("frequency, Hz")
     ax[2].legend(loc="best", fontsize=8)
-    ax[0].set_title(f"twin vs eq. (10): max {result.max_gain_error_db:.2f} dB, "
-                    f"{result.max_phase_error_deg:.2f} deg")
+    ax[0].set_title(f"twin vs eq. (10): max {result.max_gain_error_db:.2f} dB, {result.max_phase_error_deg:.2f} deg")
     for a in ax:
         a.grid(True, which="both", alpha=0.3)
     fig.tight_layout()

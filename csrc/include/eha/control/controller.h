@@ -27,32 +27,32 @@ extern "C" {
 #endif
 
 typedef enum {
-    EHA_CTRL_STATE = 0,  /**< observer + feedforward + state feedback (+ switching) */
-    EHA_CTRL_PID = 1     /**< PID on r(k) - y(k), reference through the preview buffer */
+    EHA_CTRL_STATE = 0, /**< observer + feedforward + state feedback (+ switching) */
+    EHA_CTRL_PID = 1    /**< PID on r(k) - y(k), reference through the preview buffer */
 } eha_ctrl_kind_t;
 
 /** Every number a controller needs.  Arrays beyond n (or nb/na) are ignored. */
 typedef struct {
-    int kind;                                   /**< eha_ctrl_kind_t */
-    int n;                                      /**< model order (state kind) */
-    double phi[EHA_MAX_ORDER * EHA_MAX_ORDER];  /**< design model, row-major */
+    int kind;                                  /**< eha_ctrl_kind_t */
+    int n;                                     /**< model order (state kind) */
+    double phi[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< design model, row-major */
     double gamma[EHA_MAX_ORDER];
     double psi[EHA_MAX_ORDER];
-    double obs_gain[EHA_MAX_ORDER];             /**< observer innovation gain M */
-    double x_eq[EHA_MAX_ORDER];                 /**< rest state per mm of output */
-    double u_eq;                                /**< rest command per mm, V/mm */
-    double k[EHA_MAX_ORDER];                    /**< state gain */
-    double c[EHA_MAX_ORDER];                    /**< sliding surface */
+    double obs_gain[EHA_MAX_ORDER]; /**< observer innovation gain M */
+    double x_eq[EHA_MAX_ORDER];     /**< rest state per mm of output */
+    double u_eq;                    /**< rest command per mm, V/mm */
+    double k[EHA_MAX_ORDER];        /**< state gain */
+    double c[EHA_MAX_ORDER];        /**< sliding surface */
     double phi_cl[EHA_MAX_ORDER * EHA_MAX_ORDER];
-    double k_sw;                                /**< switching gain, V */
-    int switch_mode;                            /**< eha_switch_t */
-    double phi_bl;                              /**< boundary width, or power-law exponent */
+    double k_sw;     /**< switching gain, V */
+    int switch_mode; /**< eha_switch_t */
+    double phi_bl;   /**< boundary width, or power-law exponent */
     int ff_nb, ff_na, ff_preview;
     double ff_b[EHA_MAX_FF_COEFS];
     double ff_a[EHA_MAX_FF_COEFS];
-    double kp, ki, kd, alpha;                   /**< PID kind */
-    double u_min, u_max, du_max;                /**< V, V per sample */
-    double y_min, y_max, u_fault;               /**< stroke guard, mm; V */
+    double kp, ki, kd, alpha;     /**< PID kind */
+    double u_min, u_max, du_max;  /**< V, V per sample */
+    double y_min, y_max, u_fault; /**< stroke guard, mm; V */
 } eha_controller_config_t;
 
 typedef struct {
@@ -68,8 +68,7 @@ typedef struct {
     double r, v, s, u_raw, u;
 } eha_controller_t;
 
-eha_status_t eha_controller_init(eha_controller_t *ctl,
-                                 const eha_controller_config_t *cfg);
+eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg);
 
 /** Start at rest: measured position y0 (mm), reference history r0 (mm). */
 void eha_controller_reset(eha_controller_t *ctl, double y0, double r0);

@@ -22,19 +22,19 @@ extern "C" {
 #define EHA_FF_HIST (EHA_MAX_FF_COEFS + EHA_MAX_PREVIEW)
 
 typedef struct {
-    int nb, na;                      /**< coefficient counts */
-    int preview;                     /**< P, samples */
-    double b[EHA_MAX_FF_COEFS];      /**< numerator, z^-1 powers */
-    double a[EHA_MAX_FF_COEFS];      /**< denominator, a[0] != 0 */
-    double dc_gain;                  /**< b(1)/a(1), for reset */
-    double inv_a0;                   /**< 1 / a[0] */
-    double rhist[EHA_FF_HIST];       /**< rhist[i] = r(k+P-i) */
-    double vhist[EHA_MAX_FF_COEFS];  /**< vhist[j] = v(k-j) */
+    int nb, na;                     /**< coefficient counts */
+    int preview;                    /**< P, samples */
+    double b[EHA_MAX_FF_COEFS];     /**< numerator, z^-1 powers */
+    double a[EHA_MAX_FF_COEFS];     /**< denominator, a[0] != 0 */
+    double dc_gain;                 /**< b(1)/a(1), for reset */
+    double inv_a0;                  /**< 1 / a[0] */
+    double rhist[EHA_FF_HIST];      /**< rhist[i] = r(k+P-i) */
+    double vhist[EHA_MAX_FF_COEFS]; /**< vhist[j] = v(k-j) */
 } eha_ff_t;
 
 /** Check and copy the filter; the filter must have a(1) != 0. */
-eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na,
-                         const double *a, int preview);
+eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na, const double *a,
+                         int preview);
 
 /** Fill the history as if r had been r0 forever (v at its steady state). */
 void eha_ff_reset(eha_ff_t *ff, double r0);

@@ -20,20 +20,19 @@ extern "C" {
 #endif
 
 typedef struct {
-    int n;                                   /**< state order */
+    int n;                                     /**< state order */
     double phi[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< row-major n x n */
     double gamma[EHA_MAX_ORDER];
     double psi[EHA_MAX_ORDER];
-    double m[EHA_MAX_ORDER];                 /**< innovation gain */
-    double xhat[EHA_MAX_ORDER];              /**< estimate x(k|k) */
-    double u_prev;                           /**< applied u(k-1), V */
-    double innovation;                       /**< y(k) - Psi xbar, mm */
+    double m[EHA_MAX_ORDER];    /**< innovation gain */
+    double xhat[EHA_MAX_ORDER]; /**< estimate x(k|k) */
+    double u_prev;              /**< applied u(k-1), V */
+    double innovation;          /**< y(k) - Psi xbar, mm */
 } eha_observer_t;
 
 /** Copy and check the model and gain.  Leaves the estimate at zero. */
-eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi,
-                               const double *gamma, const double *psi,
-                               const double *m);
+eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi, const double *gamma,
+                               const double *psi, const double *m);
 
 /** Set the estimate to x0 (NULL: zero) and the previous command to u0. */
 void eha_observer_reset(eha_observer_t *obs, const double *x0, double u0);

@@ -19,15 +19,15 @@ extern "C" {
 #endif
 
 typedef struct {
-    double kp, ki, kd;      /**< gains, V/mm, V/(mm sample), V sample/mm */
-    double alpha;           /**< derivative filter pole in [0, 1) */
-    double u_min, u_max;    /**< limits used by the anti-windup, V */
-    double integ;           /**< sum of e, mm sample */
-    double e_prev, d;       /**< previous error, filtered difference */
+    double kp, ki, kd;   /**< gains, V/mm, V/(mm sample), V sample/mm */
+    double alpha;        /**< derivative filter pole in [0, 1) */
+    double u_min, u_max; /**< limits used by the anti-windup, V */
+    double integ;        /**< sum of e, mm sample */
+    double e_prev, d;    /**< previous error, filtered difference */
 } eha_pid_t;
 
-eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd,
-                          double alpha, double u_min, double u_max);
+eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd, double alpha,
+                          double u_min, double u_max);
 
 /** Integral to integ0 and previous error to e0. */
 void eha_pid_reset(eha_pid_t *pid, double integ0, double e0);

@@ -16,17 +16,16 @@ extern "C" {
 #endif
 
 typedef struct {
-    double u_min, u_max;   /**< V */
-    double du_max;         /**< V per sample, 0 = off */
-    double y_min, y_max;   /**< mm */
-    double u_fault;        /**< V, command while faulted */
+    double u_min, u_max; /**< V */
+    double du_max;       /**< V per sample, 0 = off */
+    double y_min, y_max; /**< mm */
+    double u_fault;      /**< V, command while faulted */
     double u_prev;
-    int fault;             /**< latched: 1 after a stroke violation */
+    int fault; /**< latched: 1 after a stroke violation */
 } eha_safety_t;
 
-eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max,
-                             double du_max, double y_min, double y_max,
-                             double u_fault);
+eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max, double du_max,
+                             double y_min, double y_max, double u_fault);
 void eha_safety_reset(eha_safety_t *sf, double u0);
 /** Limited command from the raw command and the measured position. */
 double eha_safety_step(eha_safety_t *sf, double u_raw, double y);

@@ -21,28 +21,27 @@ extern "C" {
 #endif
 
 typedef enum {
-    EHA_SWITCH_NONE = 0,      /**< plain state feedback (LQR) */
-    EHA_SWITCH_SIGN = 1,      /**< sign(s), sign(0) = 0 */
-    EHA_SWITCH_BOUNDARY = 2,  /**< sat(s / phi) */
-    EHA_SWITCH_POWER = 3      /**< |s|^alpha sign(s), alpha = phi in (0, 1) */
+    EHA_SWITCH_NONE = 0,     /**< plain state feedback (LQR) */
+    EHA_SWITCH_SIGN = 1,     /**< sign(s), sign(0) = 0 */
+    EHA_SWITCH_BOUNDARY = 2, /**< sat(s / phi) */
+    EHA_SWITCH_POWER = 3     /**< |s|^alpha sign(s), alpha = phi in (0, 1) */
 } eha_switch_t;
 
 typedef struct {
     int n;
-    double k[EHA_MAX_ORDER];                    /**< state gain K, V per state unit */
-    double c[EHA_MAX_ORDER];                    /**< sliding surface C */
-    double k_sw;                                /**< switching gain, V */
-    double phi_bl;                              /**< boundary width, or power-law exponent */
+    double k[EHA_MAX_ORDER]; /**< state gain K, V per state unit */
+    double c[EHA_MAX_ORDER]; /**< sliding surface C */
+    double k_sw;             /**< switching gain, V */
+    double phi_bl;           /**< boundary width, or power-law exponent */
     eha_switch_t mode;
     double phi_cl[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< Phi - Gamma K, row-major */
     double gamma[EHA_MAX_ORDER];
-    double xd[EHA_MAX_ORDER];                   /**< x_d(k) */
-    double s;                                   /**< last sliding variable */
+    double xd[EHA_MAX_ORDER]; /**< x_d(k) */
+    double s;                 /**< last sliding variable */
 } eha_sfb_t;
 
-eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k,
-                          const double *c, double k_sw, eha_switch_t mode,
-                          double phi_bl, const double *phi_cl,
+eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k, const double *c, double k_sw,
+                          eha_switch_t mode, double phi_bl, const double *phi_cl,
                           const double *gamma);
 
 /** Desired state to xd0 (NULL: zero). */

@@ -25,18 +25,16 @@ typedef struct {
     double gamma[EHA_MAX_ORDER];
     double psi[EHA_MAX_ORDER];
     double x[EHA_MAX_ORDER];
-    double y;            /**< Psi x, kept current by reset and step */
+    double y; /**< Psi x, kept current by reset and step */
     double u_min, u_max, deadband;
     double noise_std, quant;
     uint64_t seed;
     eha_rng_t rng;
 } eha_plant_linear_t;
 
-eha_status_t eha_plant_linear_init(eha_plant_linear_t *p, int n,
-                                   const double *phi, const double *gamma,
-                                   const double *psi, double u_min,
-                                   double u_max, double deadband,
-                                   double noise_std, double quant,
+eha_status_t eha_plant_linear_init(eha_plant_linear_t *p, int n, const double *phi,
+                                   const double *gamma, const double *psi, double u_min,
+                                   double u_max, double deadband, double noise_std, double quant,
                                    uint64_t seed);
 /** State to x0 (NULL: zero); reseeds the sensor noise. */
 void eha_plant_linear_reset(eha_plant_linear_t *p, const double *x0);

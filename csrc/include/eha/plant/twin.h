@@ -61,19 +61,19 @@ extern "C" {
 
 /** Parameters, SI units (position m, pressure Pa, flow m^3/s). */
 typedef struct {
-    double ts;         /**< sample time, s */
-    double tau_d;      /**< command delay inside the DAQ, s, in [0, ts] */
-    int n_sub;         /**< sub-steps per sample, >= 1 */
+    double ts;    /**< sample time, s */
+    double tau_d; /**< command delay inside the DAQ, s, in [0, ts] */
+    int n_sub;    /**< sub-steps per sample, >= 1 */
     /* valve */
-    double w_v;        /**< spool natural frequency, rad/s */
-    double zeta_v;     /**< spool damping ratio */
-    double overlap;    /**< overlap dead band, fraction of spool stroke, [0, 1) */
-    double q_n;        /**< rated flow per edge at dp_n, m^3/s */
-    double dp_n;       /**< rated pressure drop per edge, Pa */
-    double dp_tr;      /**< laminar transition pressure, Pa */
-    double g_v;        /**< laminar null leakage per edge, m^3/(s Pa) */
+    double w_v;     /**< spool natural frequency, rad/s */
+    double zeta_v;  /**< spool damping ratio */
+    double overlap; /**< overlap dead band, fraction of spool stroke, [0, 1) */
+    double q_n;     /**< rated flow per edge at dp_n, m^3/s */
+    double dp_n;    /**< rated pressure drop per edge, Pa */
+    double dp_tr;   /**< laminar transition pressure, Pa */
+    double g_v;     /**< laminar null leakage per edge, m^3/(s Pa) */
     /* supply */
-    double p_s, p_t;   /**< supply and tank pressure, Pa */
+    double p_s, p_t; /**< supply and tank pressure, Pa */
     /* cylinder */
     double a_a, a_b;   /**< piston and annulus area, m^2 */
     double stroke;     /**< L, m */
@@ -90,17 +90,17 @@ typedef struct {
     double f_load;     /**< external load force opposing extension, N */
     double k_es, c_es; /**< end-stop stiffness N/m and damping N s/m */
     /* sensor */
-    double noise_std;  /**< sensor noise, mm rms */
-    double quant;      /**< quantisation step, mm (0: none) */
-    uint64_t seed;     /**< noise seed */
+    double noise_std; /**< sensor noise, mm rms */
+    double quant;     /**< quantisation step, mm (0: none) */
+    uint64_t seed;    /**< noise seed */
 } eha_twin_params_t;
 
 typedef struct {
     eha_twin_params_t p;
-    double k_v;                    /**< Q_N / phi(dp_N) */
-    double v_min_a, v_min_b;       /**< volume floors, m^3 */
-    double y[EHA_TWIN_NSTATE];     /**< continuous state */
-    double u_prev;                 /**< command of the previous sample, V */
+    double k_v;                /**< Q_N / phi(dp_N) */
+    double v_min_a, v_min_b;   /**< volume floors, m^3 */
+    double y[EHA_TWIN_NSTATE]; /**< continuous state */
+    double u_prev;             /**< command of the previous sample, V */
     eha_rng_t rng;
 } eha_twin_t;
 
@@ -125,8 +125,7 @@ eha_status_t eha_twin_set_state(eha_twin_t *t, const double *x);
 
 /** Right-hand side f(y, u_c) and, if jac is not NULL, its Jacobian
  *  (row-major 6 x 6) at state y with applied command u_c (V). */
-void eha_twin_rhs(const eha_twin_t *t, const double *y, double u_c,
-                  double *dy, double *jac);
+void eha_twin_rhs(const eha_twin_t *t, const double *y, double u_c, double *dy, double *jac);
 
 /** The interface view of a twin. */
 eha_plant_t eha_twin_interface(eha_twin_t *t);

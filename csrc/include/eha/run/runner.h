@@ -18,17 +18,17 @@ extern "C" {
 
 /** Per-sample logs, each of length n; any pointer may be NULL. */
 typedef struct {
-    double *y_meas;  /**< sensor reading, mm */
-    double *y_true;  /**< true position, mm */
-    double *u;       /**< applied command, V */
-    double *u_raw;   /**< command before the safety block, V */
-    double *v;       /**< feedforward output, V */
-    double *r;       /**< reference r(k), mm */
-    double *s;       /**< sliding variable */
+    double *y_meas; /**< sensor reading, mm */
+    double *y_true; /**< true position, mm */
+    double *u;      /**< applied command, V */
+    double *u_raw;  /**< command before the safety block, V */
+    double *v;      /**< feedforward output, V */
+    double *r;      /**< reference r(k), mm */
+    double *s;      /**< sliding variable */
 } eha_log_t;
 
-eha_status_t eha_run(eha_controller_t *ctl, const eha_plant_t *plant,
-                     const double *ref, size_t n, eha_log_t *log);
+eha_status_t eha_run(eha_controller_t *ctl, const eha_plant_t *plant, const double *ref, size_t n,
+                     eha_log_t *log);
 
 #ifdef __cplusplus
 }
