@@ -14,3 +14,16 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    """A headless Chromium (Debian's package, installed when missing) driven over the DevTools protocol."""
+    from _chromium import Chromium, find_or_install_chromium
+
+    exe, why = find_or_install_chromium()
+    if exe is None:
+        pytest.skip(why)
+    browser = Chromium(exe)
+    yield browser
+    browser.close()

@@ -5,9 +5,15 @@ from __future__ import annotations
 import math
 
 from ehatrack.errors import EhatrackError
-from ehatrack.jsonutil import dumps
 
 __all__ = ["parse_floats", "dumps"]
+
+
+def dumps(obj, indent: int | None = 2) -> str:
+    """Strict JSON of a result (:func:`ehatrack.jsonutil.dumps`, imported here so that ``--help`` needs no numpy)."""
+    from ehatrack.jsonutil import dumps as _dumps
+
+    return _dumps(obj, indent)
 
 
 def parse_floats(text: str, what: str) -> list[float]:

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
-import scipy.linalg
 
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import as_model
@@ -75,6 +73,8 @@ def design_kalman(
         qn[-1, -1] = disturbance_noise**2
     rn = np.array([[sensor_noise**2]])
     try:
+        import scipy.linalg
+
         p = scipy.linalg.solve_discrete_are(phi.T, psi[:, None], qn, rn)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise EhatrackError(f"the Kalman Riccati equation has no solution: {exc}") from None
@@ -97,6 +97,8 @@ def design_deadbeat(model) -> Observer:
     phi, _, psi = model.canonical()
     n = phi.shape[0]
     # (I - M Psi) Phi = Phi - M (Psi Phi): place the poles of the dual pair at zero.
+    import control
+
     try:
         mt = control.acker(phi.T, (psi @ phi)[:, None], np.zeros(n))
     except Exception as exc:

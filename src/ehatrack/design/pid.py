@@ -8,12 +8,15 @@ as ``Ki = Kp Ts / Ti`` and ``Kd = Kp Td / Ts``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import as_model
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["PIDGains", "ultimate_gain", "ziegler_nichols", "PAPER_PID", "ZN_RULES"]
 
@@ -56,6 +59,8 @@ class PIDGains:
 
     def tf(self, ts: float) -> control.TransferFunction:
         """The controller C(z) = Kp + Ki z/(z-1) + Kd (1-alpha)(z-1)/(z-alpha), ``dt = ts``."""
+        import control
+
         z = control.tf([1, 0], [1], ts)
         return self.kp + self.ki * z / (z - 1) + self.kd * (1 - self.alpha) * (z - 1) / (z - self.alpha)
 
@@ -85,6 +90,8 @@ def ultimate_gain(model) -> tuple[float, float]:
     EhatrackError
         If the loop has no finite phase crossover (no ultimate gain).
     """
+    import control
+
     model = as_model(model)
     gm, _, wcg, _ = control.margin(model.tf())
     if not (np.isfinite(gm) and np.isfinite(wcg) and wcg > 0 and gm > 0):

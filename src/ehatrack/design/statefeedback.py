@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from ehatrack.errors import EhatrackError
@@ -89,6 +88,24 @@ class StateFeedback:
     def max_disturbance_bound(self) -> float:
         """Largest L_d meeting eq. (18) with ``rho = eta + L_d``: ``rho / (1 + 2(1-qTs))``."""
         return self.rho / (1.0 + 2.0 * self.reaching_pole)
+
+
+def _dlqr_gain(phi: np.ndarray, gamma: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """LQR gain from the discrete Riccati equation: python-control's ``dlqr`` without slycot, step for step.
+
+    scipy's DARE solver is what ``control.dlqr`` calls when slycot is absent;
+    calling it directly gives the same K (bit for bit) without importing
+    python-control, which costs more than a second at start-up.
+    """
+    import scipy.linalg
+
+    n_cross = np.zeros((phi.shape[0], gamma.shape[1]))
+    try:
+        x = scipy.linalg.solve_discrete_are(phi, gamma, Q, R, e=None, s=n_cross)
+        k = scipy.linalg.solve(gamma.T @ x @ gamma + R, gamma.T @ x @ phi + n_cross.T)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise EhatrackError(f"the LQR Riccati equation has no stabilising solution: {exc}") from None
+    return np.asarray(k).ravel()
 
 
 def _check_model(model) -> DiscreteModel:
@@ -214,11 +231,7 @@ def design_lqr(model, Q=None, R: float = 1.0) -> StateFeedback:
         raise EhatrackError("Q must be symmetric positive semidefinite")
     if not (np.isfinite(R) and R > 0):
         raise EhatrackError(f"R must be a positive number, got {R!r}")
-    try:
-        k, _, _ = control.dlqr(phi, gamma[:, None], Q, np.array([[R]]))
-    except Exception as exc:  # python-control raises several types for DARE failures
-        raise EhatrackError(f"the LQR Riccati equation has no stabilising solution: {exc}") from None
-    k = np.asarray(k).ravel()
+    k = _dlqr_gain(phi, gamma[:, None], Q, np.array([[R]]))
     fb = StateFeedback(
         model, k, np.zeros(n), 0.0, "none", 0.0, float("nan"), float("nan"), "lqr", {"Q": Q.tolist(), "R": float(R)}
     )
@@ -286,6 +299,8 @@ def surface_from_poles(model, sliding_poles, q: float) -> np.ndarray:
     if not (0.0 < lam < 1.0):
         raise EhatrackError(f"1 - q Ts = {lam:.6g} is outside (0, 1)")
     phi, gamma, _ = model.canonical()
+    import control
+
     try:
         k = control.place(phi, gamma[:, None], np.concatenate([poles, [lam]]))
     except Exception as exc:

@@ -16,12 +16,16 @@ python-control ``TransferFunction`` / ``StateSpace`` objects are accepted by
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ehatrack.errors import EhatrackError
+
+if TYPE_CHECKING:  # python-control costs ~1.4 s to import: only where it is used
+    import control
 
 __all__ = ["DiscreteModel", "as_model", "paper_model", "PAPER_TS"]
 
@@ -195,10 +199,14 @@ class DiscreteModel:
 
     def tf(self) -> control.TransferFunction:
         """python-control ``TransferFunction`` with ``dt = ts``."""
+        import control
+
         return control.tf(_trim_leading_zeros(self.num), self.den, self.ts)
 
     def ss(self) -> control.StateSpace:
         """python-control ``StateSpace`` in the canonical ordering."""
+        import control
+
         phi, gamma, psi = self.canonical()
         return control.ss(phi, gamma[:, None], psi[None, :], 0.0, self.ts)
 
@@ -233,9 +241,11 @@ def as_model(obj, ts: float | None = None, name: str = "model") -> DiscreteModel
     """
     if isinstance(obj, DiscreteModel):
         return obj
-    if isinstance(obj, control.StateSpace):
-        obj = control.ss2tf(obj)
-    if isinstance(obj, control.TransferFunction):
+    # a python-control object exists only if the caller imported python-control
+    ctl = sys.modules.get("control")
+    if ctl is not None and isinstance(obj, ctl.StateSpace):
+        obj = ctl.ss2tf(obj)
+    if ctl is not None and isinstance(obj, ctl.TransferFunction):
         if obj.ninputs != 1 or obj.noutputs != 1:
             raise EhatrackError("only single-input single-output models are supported")
         if not obj.isdtime(strict=True):

@@ -12,12 +12,15 @@ throughout (m, s, Pa, m^3/s); :func:`discretize` returns mm per V.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import DiscreteModel, as_model
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["LinearisedEHA", "continuous_tf", "discretize"]
 
@@ -88,6 +91,8 @@ class LinearisedEHA:
 
 def continuous_tf(p: LinearisedEHA) -> control.TransferFunction:
     """Eq. (5) as a continuous python-control transfer function, m per V."""
+    import control
+
     wn, xi = p.natural_frequency, p.damping
     return control.tf([p.gain * wn**2], [1.0, 2.0 * xi * wn, wn**2, 0.0])
 
@@ -108,6 +113,8 @@ def discretize(sys, ts: float, name: str = "ZOH model") -> DiscreteModel:
     DiscreteModel
         The discrete model in mm per V.
     """
+    import control
+
     if isinstance(sys, LinearisedEHA):
         sys = continuous_tf(sys)
     if not (np.isfinite(ts) and ts > 0):

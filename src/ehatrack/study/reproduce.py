@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from ehatrack import __version__
@@ -44,6 +43,8 @@ def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: Desig
     lqr_fb = design_lqr(model, params.lqr_q, params.lqr_r)
     ku, tu = ultimate_gain(model)
     zn = ziegler_nichols(model, "classic")
+    import control
+
     gm, pm, _, _ = control.margin(PIDGains(pid.kp, pid.ki, pid.kd, pid.alpha).tf(ts) * model.tf())
     return {
         "dsmc": {
