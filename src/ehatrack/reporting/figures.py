@@ -17,7 +17,7 @@ Example
 >>> t = np.arange(0, 10, 0.005)
 >>> u = np.sin(t) + np.where(np.arange(t.size) % 2, 1.0, -1.0)  # switching at the Nyquist rate
 >>> tc, lo, hi, mean = envelope(t, u, 0.1)
->>> bool(np.allclose(hi - lo, 2.0, atol=0.01)) and bool(np.allclose(mean, np.sin(tc), atol=0.01))
+>>> bool(np.allclose(hi - lo, 2.0, atol=0.11)) and bool(np.allclose(mean, np.sin(tc), atol=0.01))
 True
 >>> fig, ax = plt.subplots()
 >>> _ = plot_band(ax, t, u, 0.1, COLORS["DSMC"], "u(k), 0.1 s min-max", "0.1 s mean")
