@@ -28,7 +28,8 @@ ALLOWED = {
     "twin": _BASE | {"model", "ident", "spec", "runtime", "reporting"},
     "experiment": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "reporting"},
     "realtime": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "experiment", "reporting"},
-    "study": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "experiment", "reporting"},
+    "campaign": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "experiment", "reporting"},
+    "study": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "experiment", "campaign", "reporting"},
     "cli": set(),  # the top: anything
 }
 

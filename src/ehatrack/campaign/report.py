@@ -1,0 +1,300 @@
+"""The campaign report: distributions per controller, worst cases, sensitivities.
+
+Written as ``report.md`` and ``report.html`` beside ``runs.parquet``, with
+``distributions.png`` (each metric's spread per controller) and
+``sensitivity.png`` (Spearman rank correlation of every factor with every
+metric, per controller).  All numbers come from the stored rows.
+
+Sensitivity: for each controller, metric and factor, Spearman's rank
+correlation ``rho`` over the runs where the factor was set, and its *swing*:
+the spread (max - min) of the metric's median across the factor's values
+(grid) or quintiles (random), in the metric's unit.  ``rho`` says which way
+and how monotonically a parameter moves a metric; the swing says how much.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ehatrack.campaign.metrics import UNITS
+
+__all__ = ["summary_tables", "sensitivities", "worst_cases", "write_report"]
+
+#: Metrics the distribution figure shows first (the issue's three), then the others.
+_HEADLINE = ("rmse", "worst_sse", "control_tv")
+_WORST = 3
+
+
+def _ok(frame):
+    return frame[frame["error"].isna()] if "error" in frame else frame
+
+
+def summary_tables(frame, metrics) -> dict:
+    """Metric -> rows of ``controller, runs, median, p05, p95, max`` (failed runs excluded)."""
+    ok = _ok(frame)
+    out = {}
+    for m in metrics:
+        rows = []
+        for ctl, g in ok.groupby("controller", sort=False):
+            v = g[m].to_numpy(dtype=float)
+            v = v[np.isfinite(v)]
+            if v.size == 0:
+                continue
+            rows.append(
+                {
+                    "controller": ctl,
+                    "runs": int(v.size),
+                    "median": float(np.median(v)),
+                    "p05": float(np.percentile(v, 5)),
+                    "p95": float(np.percentile(v, 95)),
+                    "max": float(np.max(v)),
+                }
+            )
+        out[m] = rows
+    return out
+
+
+def worst_cases(frame, metric: str, factor_cols, n: int = _WORST) -> list[dict]:
+    """Per controller the ``n`` runs with the largest ``metric``, with their factor values."""
+    ok = _ok(frame)
+    out = []
+    for ctl, g in ok.groupby("controller", sort=False):
+        for _, r in g.nlargest(n, metric).iterrows():
+            out.append(
+                {
+                    "controller": ctl,
+                    metric: float(r[metric]),
+                    "run_id": r["run_id"],
+                    "trajectory": r["trajectory"],
+                    "draw": int(r["draw"]),
+                    **{c.removeprefix("factor."): r[c] for c in factor_cols},
+                }
+            )
+    return out
+
+
+def _swing(x: np.ndarray, y: np.ndarray) -> float:
+    values = np.unique(x)
+    if values.size <= 6:
+        groups = [y[x == v] for v in values]
+    else:
+        edges = np.quantile(x, np.linspace(0, 1, 6))
+        idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, 4)
+        groups = [y[idx == i] for i in range(5)]
+    meds = [np.median(g) for g in groups if g.size]
+    return float(max(meds) - min(meds)) if len(meds) > 1 else float("nan")
+
+
+def sensitivities(frame, metrics, factor_cols) -> list[dict]:
+    """Rows ``controller, metric, factor, rho, swing, runs`` (see the module docstring)."""
+    from scipy.stats import spearmanr
+
+    ok = _ok(frame)
+    out = []
+    for ctl, g in ok.groupby("controller", sort=False):
+        for m in metrics:
+            for c in factor_cols:
+                sel = g[[c, m]].dropna()
+                x, y = sel[c].to_numpy(float), sel[m].to_numpy(float)
+                fin = np.isfinite(y)
+                x, y = x[fin], y[fin]
+                if x.size < 3 or np.unique(x).size < 2 or np.unique(y).size < 2:
+                    rho = float("nan")
+                else:
+                    rho = float(spearmanr(x, y).statistic)
+                out.append(
+                    {
+                        "controller": ctl,
+                        "metric": m,
+                        "factor": c.removeprefix("factor."),
+                        "rho": rho,
+                        "swing": _swing(x, y) if x.size else float("nan"),
+                        "runs": int(x.size),
+                    }
+                )
+    return out
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(v):
+            return "—"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _md_table(rows: list[dict]) -> str:
+    if not rows:
+        return "(none)\n"
+    cols = list(rows[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(_fmt(r.get(c)).replace("|", "\\|") for c in cols) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _html_table(rows: list[dict]) -> str:
+    if not rows:
+        return "<p>(none)</p>"
+    cols = list(rows[0])
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(c)))}</td>" for c in cols) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _figures(frame, metrics, sens, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
+
+    from ehatrack.reporting.figures import save_figure
+
+    ok = _ok(frame)
+    # one row per controller, or per controller and trajectory when there are several
+    label = ok["controller"] + (" / " + ok["trajectory"] if ok["trajectory"].nunique() > 1 else "")
+    files = []
+    shown = [m for m in _HEADLINE if m in metrics] + [m for m in metrics if m not in _HEADLINE]
+    shown = shown[:4]
+    ctls = list(dict.fromkeys(ok["controller"]))
+    if shown and ctls:
+        rows = list(dict.fromkeys(label))
+        fig, axes = plt.subplots(1, len(shown), figsize=(4.4 * len(shown), 0.42 * len(rows) + 2.2), squeeze=False)
+        rng = np.random.default_rng(0)
+        new = tuple(int(x) for x in matplotlib.__version__.split(".")[:2]) >= (3, 10)
+        horizontal = {"orientation": "horizontal"} if new else {"vert": False}
+        for ax, m in zip(axes[0], shown, strict=False):
+            data = [ok.loc[label == c, m].to_numpy(float) for c in rows]
+            data = [d[np.isfinite(d)] for d in data]
+            ax.boxplot([d if d.size else [np.nan] for d in data], showfliers=False, widths=0.6, **horizontal)
+            for i, d in enumerate(data):
+                ax.plot(d, i + 1 + rng.uniform(-0.18, 0.18, d.size), ".", color="tab:red", alpha=0.35, ms=3)
+            ax.set_yticks(range(1, len(rows) + 1), rows if ax is axes[0, 0] else [""] * len(rows))
+            ax.invert_yaxis()
+            ax.set_xlabel(f"{m} ({UNITS.get(m, '').split(',')[0]})")
+            pos = np.concatenate([d[d > 0] for d in data]) if data else np.array([])
+            if pos.size and pos.max() / max(pos.min(), 1e-300) > 30:
+                ax.set_xscale("log")
+                ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.grid(alpha=0.3, axis="x", which="both")
+        fig.suptitle("Distribution per controller over the campaign's plants (box: quartiles, whiskers 1.5 IQR)")
+        files.append(save_figure(fig, out / "distributions.png"))
+    factors = list(dict.fromkeys(r["factor"] for r in sens))
+    if factors and ctls:
+        fig, axes = plt.subplots(
+            1, len(shown), figsize=(0.9 * len(factors) * len(shown) + 2.5, 0.45 * len(ctls) + 2.2), squeeze=False
+        )
+        for ax, m in zip(axes[0], shown, strict=False):
+            mat = np.full((len(ctls), len(factors)), np.nan)
+            for r in sens:
+                if r["metric"] == m and r["controller"] in ctls:
+                    mat[ctls.index(r["controller"]), factors.index(r["factor"])] = r["rho"]
+            im = ax.imshow(mat, cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
+            ax.set_xticks(range(len(factors)), factors, rotation=40, ha="right")
+            ax.set_yticks(range(len(ctls)), ctls)
+            ax.set_title(m)
+            for (i, j), v in np.ndenumerate(mat):
+                if np.isfinite(v):
+                    ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
+        fig.colorbar(im, ax=axes[0, -1], shrink=0.8, label="Spearman rho")
+        fig.suptitle("Sensitivity: rank correlation of each factor with each metric")
+        files.append(save_figure(fig, out / "sensitivity.png"))
+    return files
+
+
+def write_report(result, out: Path) -> list[Path]:
+    """``report.md``, ``report.html`` and their figures for a :class:`~ehatrack.campaign.engine.CampaignResult`."""
+    c = result.campaign
+    frame = result.frame
+    out.mkdir(parents=True, exist_ok=True)
+    factor_cols = [f"factor.{f.name}" for f in (*c.grid, *c.random)]
+    metrics = list(c.metrics)
+    tables = summary_tables(frame, metrics)
+    sens = sensitivities(frame, metrics, factor_cols) if factor_cols else []
+    files = _figures(frame, metrics, sens, out)
+    key = "rmse" if "rmse" in metrics else metrics[0]
+    worst = worst_cases(frame, key, factor_cols)
+    top = []
+    for ctl in dict.fromkeys(r["controller"] for r in sens):
+        for m in metrics:
+            rows = [r for r in sens if r["controller"] == ctl and r["metric"] == m and r["swing"] > 0]
+            if rows:
+                best = max(rows, key=lambda r: r["swing"])
+                top.append(
+                    {
+                        "controller": ctl,
+                        "metric": m,
+                        "moved most by": best["factor"],
+                        "rho": best["rho"],
+                        "swing": best["swing"],
+                    }
+                )
+    errors = frame[frame["error"].notna()] if "error" in frame else frame.iloc[:0]
+    err_rows = (
+        [{"error": e, "runs": int(n)} for e, n in errors["error"].value_counts().head(10).items()]
+        if len(errors)
+        else []
+    )
+    factors_desc = [
+        {
+            "factor": f.name,
+            "kind": "random" if f.is_random else "grid",
+            "sets": ", ".join(f.params),
+            "values": f.dist.describe() if f.dist else ", ".join(f"{v:g}" for v in f.values),
+            "unit": f.unit,
+        }
+        for f in (*c.grid, *c.random)
+    ]
+    head = {
+        "campaign": c.name,
+        "runs": result.runs,
+        "failed": result.failed,
+        "run now": result.done,
+        "skipped (stored)": result.skipped,
+        "executor": result.executor,
+        "wall time (s)": round(result.wall_s, 2),
+        "runs/s": round(result.runs_per_s, 2) if math.isfinite(result.runs_per_s) else "—",
+        "plant": c.plant.kind,
+        "draws per grid point": c.draws,
+        "seed": c.seed,
+        "grid": c.combine,
+    }
+    sections = [
+        ("Campaign", [head], None),
+        ("Factors", factors_desc, None),
+    ]
+    for m in metrics:
+        sections.append((f"{m} ({UNITS.get(m, '')})", tables[m], None))
+    sections.append((f"Worst cases by {key}, with their parameters", worst, None))
+    sections.append(("Which parameter moves which metric most", top, None))
+    sections.append(("Sensitivities (Spearman rho, swing of the median in the metric's unit)", sens, None))
+    sections.append(("Failed runs", err_rows, None))
+    figs = [f.name for f in files]
+
+    md = [f"# Campaign {c.name}\n"]
+    for title, rows, _ in sections:
+        md.append(f"## {title}\n\n{_md_table(rows)}")
+    for f in figs:
+        md.append(f"![{f}]({f})\n")
+    md_path = out / "report.md"
+    md_path.write_text("\n".join(md))
+
+    style = (
+        "body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
+        "table{border-collapse:collapse;margin:.5em 0 1.5em}td,th{border:1px solid #ccc;padding:.25em .6em;"
+        "text-align:right}th{background:#f3f3f3}img{max-width:100%}"
+    )
+    body = [f"<h1>Campaign {html.escape(c.name)}</h1>"]
+    for title, rows, _ in sections:
+        body.append(f"<h2>{html.escape(title)}</h2>{_html_table(rows)}")
+    body += [f'<p><img src="{html.escape(f)}" alt="{html.escape(f)}"></p>' for f in figs]
+    html_path = out / "report.html"
+    html_path.write_text(
+        f"<!doctype html><html><head><meta charset='utf-8'><title>Campaign {html.escape(c.name)}</title>"
+        f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n"
+    )
+    return [md_path, html_path, *files]

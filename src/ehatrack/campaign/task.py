@@ -1,0 +1,156 @@
+"""What a worker does: run a batch of runs through the C runtime.
+
+This module is all a worker needs (a Dask worker or a local process imports
+it from the installed package; nothing is read from the submitting
+machine's disk).  A batch carries the specs it uses as plain dictionaries
+and the runs; the :class:`RunContext` — trajectories, nominal plant, metric
+settings — is sent once per campaign (a Dask scatter, or a process pool's
+initializer).  Each run builds its plant with
+:func:`ehatrack.experiment.plant_config.build_plant` and runs
+:func:`ehatrack.runtime.simulate.simulate`; a run that raises is returned
+with its error and the others go on.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["RunContext", "run_batch", "plant_config", "set_context", "run_batch_with_context"]
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What every run of a campaign shares.
+
+    Attributes
+    ----------
+    kind : {"twin", "linear"}
+        Plant kind.
+    nominal : dict
+        Nominal plant parameters (file units).
+    linear_model : DiscreteModel or None
+        Model of a linear plant.
+    trajectories : dict
+        Name -> Trajectory.
+    metrics : tuple of str
+        Metric names.
+    rmse_window : tuple or None
+        RMSE window, s.
+    """
+
+    kind: str
+    nominal: dict
+    linear_model: Any
+    trajectories: dict
+    metrics: tuple
+    rmse_window: tuple | None
+
+
+def plant_config(ctx: RunContext, plant: dict, seed: int):
+    """The :class:`~ehatrack.experiment.plant_config.PlantConfig` of one run.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        Nominal plant.
+    plant : dict
+        The run's varied parameters (file units).
+    seed : int
+        Sensor-noise seed.
+    """
+    from ehatrack.experiment.plant_config import PlantConfig
+
+    values = {**ctx.nominal, **plant}
+    if ctx.kind == "linear":
+        from ehatrack.model.discrete import DiscreteModel
+
+        m = ctx.linear_model
+        gain = values["gain"]
+        model = m if gain == 1.0 else DiscreteModel(m.num * gain, m.den, m.ts, f"{m.name} x{gain:g}")
+        return PlantConfig(
+            kind="linear",
+            model=model,
+            deadband=values["deadband"],
+            noise_std=values["noise_std"],
+            quant=values["quant"],
+            seed=seed,
+        )
+    values.pop("seed", None)
+    return PlantConfig(kind="twin", overrides=values, seed=seed)
+
+
+_SPECS: dict = {}  # spec hash -> ControllerSpec, per worker process
+_CONTEXT: list = []  # the context a process pool's initializer set
+
+
+def _spec(key: str, d: dict):
+    spec = _SPECS.get(key)
+    if spec is None:
+        from ehatrack.spec.controller_spec import ControllerSpec
+
+        if len(_SPECS) > 256:
+            _SPECS.clear()
+        spec = _SPECS[key] = ControllerSpec.from_dict(d, "campaign spec")
+    return spec
+
+
+def _one(ctx: RunContext, spec, run) -> dict:
+    from ehatrack.campaign.metrics import compute_metrics
+    from ehatrack.experiment.plant_config import build_plant
+    from ehatrack.runtime.simulate import simulate
+
+    traj = ctx.trajectories[run.trajectory]
+    res = simulate(spec, build_plant(plant_config(ctx, run.plant, run.seed)), traj.r, y0=traj.r[0])
+    return compute_metrics(res, traj, ctx.metrics, ctx.rmse_window)
+
+
+def run_batch(ctx: RunContext, specs: dict, runs: list) -> list[dict]:
+    """Run every run of a batch; never raises for a failing run.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        Shared settings.
+    specs : dict
+        Controller name -> ``(spec hash, spec dict)``, or the design error (str).
+    runs : list of Run
+        The runs.
+
+    Returns
+    -------
+    list of dict
+        Per run: ``run_id``, the metrics, ``error`` (None if it ran),
+        ``wall_s`` (s) and ``worker`` (host:pid).
+    """
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    out = []
+    for run in runs:
+        t0 = time.perf_counter()
+        row: dict = {"run_id": run.run_id}
+        try:
+            entry = specs[run.controller]
+            if isinstance(entry, str):
+                raise RuntimeError(entry)
+            metrics = _one(ctx, _spec(*entry), run)
+            row.update(metrics, error=None)
+        except Exception as exc:  # a failing run is a result, not the end of the campaign
+            row.update({m: float("nan") for m in ctx.metrics})
+            row["error"] = str(exc) if isinstance(exc, (RuntimeError, ValueError)) else f"{type(exc).__name__}: {exc}"
+        row["wall_s"] = time.perf_counter() - t0
+        row["worker"] = worker
+        out.append(row)
+    return out
+
+
+def set_context(ctx: RunContext) -> None:
+    """Process-pool initializer: keep ``ctx`` for :func:`run_batch_with_context`."""
+    _CONTEXT[:] = [ctx]
+
+
+def run_batch_with_context(specs: dict, runs: list) -> list[dict]:
+    """:func:`run_batch` with the context :func:`set_context` stored in this process."""
+    return run_batch(_CONTEXT[0], specs, runs)

@@ -1,0 +1,96 @@
+"""The Dask executor against a real distributed.LocalCluster (scheduler and worker processes on loopback)."""
+
+import socket
+import time
+
+import pandas as pd
+import pytest
+
+from ehatrack.campaign import DaskExecutor, campaign_from_dict, load_runs, make_executor, run_campaign
+from ehatrack.cli import main
+from ehatrack.errors import EhatrackError
+
+distributed = pytest.importorskip("distributed")
+
+CAMPAIGN = {
+    "campaign": {"name": "dask", "seed": 3, "draws": 3},
+    "trajectory": {"points": [60.0, 110.0], "start": 60.0, "duration": 4.0, "transition": 1.0},
+    "controllers": {"DSMC": {"design": "dsmc"}, "LQR": {"design": "lqr"}},
+    "grid": {"supply_bar": {"values": [60.0, 100.0, 0.5]}},
+    "random": {"mass_kg": {"dist": "uniform", "low": 15.0, "high": 30.0}},
+}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One LocalCluster for the module: two worker processes, one thread each, on 127.0.0.1."""
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as c:
+        yield c
+
+
+def test_a_campaign_on_a_local_cluster_gives_the_serial_rows(cluster, tmp_path):
+    c = campaign_from_dict(CAMPAIGN)
+    serial = run_campaign(c, progress=False).frame
+    with DaskExecutor(cluster.scheduler_address) as ex:
+        assert ex.slots == 2 and "2 workers" in ex.description
+        res = run_campaign(c, ex, tmp_path, progress=False)
+    df = load_runs(tmp_path)
+    assert res.runs == len(df) == 2 * 3 * 3 and res.failed == 6
+    assert df["error"].dropna().str.contains("supply_bar").all()
+    # the runs ran in the cluster's worker processes, not here
+    assert df["worker"].nunique() >= 1 and not df["worker"].str.endswith(f":{__import__('os').getpid()}").any()
+    cols = ["run_id", "error", *c.metrics]
+    pd.testing.assert_frame_equal(serial[cols], res.frame[cols], check_dtype=False)
+    assert set(df["run_id"]) == set(serial["run_id"])
+
+
+def test_the_cli_with_a_scheduler_address_and_a_scheduler_file(cluster, tmp_path, capsys):
+    f = tmp_path / "c.toml"
+    f.write_text(
+        '[campaign]\nname = "cli"\n[trajectory]\npoints = [60.0, 90.0]\nstart = 60.0\nduration = 4.0\n'
+        'transition = 1.0\n[controllers]\nLQR = { design = "lqr" }\n[grid.supply_bar]\nvalues = [70.0, 90.0]\n'
+    )
+    args = ["campaign", str(f), "--out", str(tmp_path / "a"), "--scheduler", cluster.scheduler_address, "--json"]
+    assert main(args) == 0
+    import json
+
+    s = json.loads(capsys.readouterr().out)
+    assert (s["runs"], s["done"], s["failed"], s["skipped"]) == (2, 2, 0, 0) and s["executor"].startswith("dask")
+    sched = tmp_path / "scheduler.json"
+    sched.write_text(json.dumps({"type": "Scheduler", "address": cluster.scheduler_address}))
+    assert main(["campaign", str(f), "--out", str(tmp_path / "b"), "--scheduler", str(sched), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["done"] == 2
+
+
+def _closed_port() -> int:
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_an_unreachable_scheduler_is_a_clear_error_without_a_hang():
+    t0 = time.monotonic()
+    with pytest.raises(EhatrackError, match=r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1"):
+        DaskExecutor(f"tcp://127.0.0.1:{_closed_port()}", timeout=2.0)
+    assert time.monotonic() - t0 < 15
+    with pytest.raises(EhatrackError, match="no Dask scheduler file"):
+        make_executor("missing-scheduler.json")
+
+
+@pytest.mark.slow
+def test_an_unreachable_scheduler_at_the_cli(tmp_path, capsys):
+    f = tmp_path / "c.toml"
+    f.write_text('[controllers]\nLQR = { design = "lqr" }\n')
+    t0 = time.monotonic()
+    assert (
+        main(["campaign", str(f), "--out", str(tmp_path / "o"), "--scheduler", f"tcp://127.0.0.1:{_closed_port()}"])
+        == 2
+    )
+    assert time.monotonic() - t0 < 30
+    err = capsys.readouterr().err
+    assert "cannot reach the Dask scheduler" in err and "Traceback" not in err
+    assert not (tmp_path / "o" / "runs.parquet").exists()
