@@ -133,29 +133,6 @@ def batch_size(campaign: Campaign, n_runs: int, slots: int) -> int:
     return max(1, min(cap, math.ceil(n_runs / (4 * max(slots, 1)))))
 
 
-class _Bar:
-    """Progress with runs/s and time left, on :class:`~ehatrack.reporting.progress.Progress`."""
-
-    def __init__(self, total: int, label: str, enabled: bool):
-        self.total, self.enabled = total, enabled and total > 0
-        self.p = Progress(total, label, self.enabled)
-        self.t0 = time.perf_counter()
-        self.last = -math.inf
-        # a line a second on a terminal, every ten seconds into a log
-        self.every = 1.0 if getattr(self.p.stream, "isatty", lambda: False)() else 10.0
-
-    def update(self, done: int, failed: int, final: bool = False) -> None:
-        now = time.perf_counter()
-        if not self.enabled or (not final and now - self.last < self.every):
-            return
-        self.last = now
-        rate = done / max(now - self.t0, 1e-9)
-        left = (self.total - done) / rate if rate > 0 else math.inf
-        eta = "done" if done >= self.total else (f"{left:.0f} s left" if math.isfinite(left) else "")
-        self.p.done = done - 1
-        self.p.step(f"{rate:.1f} runs/s, {eta}, {failed} failed")
-
-
 def _context(plan: Plan) -> RunContext:
     c = plan.campaign
     return RunContext(
@@ -217,7 +194,7 @@ def run_plan(
     batches = [todo[i : i + size] for i in range(0, len(todo), size)]
     by_id = {r.run_id: r for r in todo}
     rows: list[dict] = []
-    bar = _Bar(len(todo), label, progress)
+    bar = Progress(len(todo), label, progress and bool(todo), unit="run", interval=10.0)
     done = failed = 0
     if batches:
         executor.start(_context(plan))
@@ -252,14 +229,16 @@ def run_plan(
                     rows.extend(new)
                 done += len(new)
                 failed += sum(r.get("error") is not None for r in new)
-                bar.update(done, failed)
+                rate = done / max(time.perf_counter() - t0, 1e-9)
+                bar.update(done, f"{rate:.1f} runs/s, {failed} failed")
             fill()
     except BaseException:
         executor.cancel(set(pending))
+        bar.close()
         if progress and store is not None:
             print(f"{label}: {done} runs stored; --resume continues", file=sys.stderr)
         raise
-    bar.update(done, failed, final=True)
+    bar.close()
     ids = {r.run_id for r in plan.runs}
     frame: pd.DataFrame
     if store is not None:

@@ -14,7 +14,6 @@ and how monotonically a parameter moves a metric; the swing says how much.
 
 from __future__ import annotations
 
-import html
 import math
 from pathlib import Path
 
@@ -117,32 +116,6 @@ def sensitivities(frame, metrics, factor_cols) -> list[dict]:
                     }
                 )
     return out
-
-
-def _fmt(v) -> str:
-    if isinstance(v, (float, np.floating)):
-        if not math.isfinite(v):
-            return "—"
-        return f"{v:.4g}"
-    return str(v)
-
-
-def _md_table(rows: list[dict]) -> str:
-    if not rows:
-        return "(none)\n"
-    cols = list(rows[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(_fmt(r.get(c)).replace("|", "\\|") for c in cols) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
-
-
-def _html_table(rows: list[dict]) -> str:
-    if not rows:
-        return "<p>(none)</p>"
-    cols = list(rows[0])
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(c)))}</td>" for c in cols) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def _figures(frame, metrics, sens, out: Path) -> list[Path]:
@@ -263,38 +236,44 @@ def write_report(result, out: Path) -> list[Path]:
         "seed": c.seed,
         "grid": c.combine,
     }
-    sections = [
-        ("Campaign", [head], None),
-        ("Factors", factors_desc, None),
-    ]
+    from ehatrack.reporting.html import HtmlReport
+
+    rep = HtmlReport(
+        f"Campaign {c.name}",
+        f"{result.runs} runs of {len(c.controllers)} controllers on the {c.plant.kind} plant, {result.failed} failed",
+    )
+    rep.settings(head, "Campaign")
+    _table(rep, factors_desc, "Factors", "factors")
+    rep.section("Distributions per controller")
     for m in metrics:
-        sections.append((f"{m} ({UNITS.get(m, '')})", tables[m], None))
-    sections.append((f"Worst cases by {key}, with their parameters", worst, None))
-    sections.append(("Which parameter moves which metric most", top, None))
-    sections.append(("Sensitivities (Spearman rho, swing of the median in the metric's unit)", sens, None))
-    sections.append(("Failed runs", err_rows, None))
-    figs = [f.name for f in files]
-
-    md = [f"# Campaign {c.name}\n"]
-    for title, rows, _ in sections:
-        md.append(f"## {title}\n\n{_md_table(rows)}")
-    for f in figs:
-        md.append(f"![{f}]({f})\n")
-    md_path = out / "report.md"
-    md_path.write_text("\n".join(md))
-
-    style = (
-        "body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
-        "table{border-collapse:collapse;margin:.5em 0 1.5em}td,th{border:1px solid #ccc;padding:.25em .6em;"
-        "text-align:right}th{background:#f3f3f3}img{max-width:100%}"
+        _table(rep, tables[m], f"{m} ({UNITS.get(m, '')}), failed runs excluded", f"dist-{m}")
+    if files:
+        rep.figure(files[0], "Each metric's spread per controller (and trajectory) over the campaign's plants")
+    rep.section("Worst cases")
+    _table(rep, worst, f"The {_WORST} runs of each controller with the largest {key}, with their parameters", "worst")
+    rep.section("Sensitivities")
+    rep.text(
+        "Spearman's rank correlation `rho` of each factor with each metric over the runs where the factor was set, "
+        "and the **swing**: the spread of the metric's median across the factor's values (or quintiles), in the "
+        "metric's unit."
     )
-    body = [f"<h1>Campaign {html.escape(c.name)}</h1>"]
-    for title, rows, _ in sections:
-        body.append(f"<h2>{html.escape(title)}</h2>{_html_table(rows)}")
-    body += [f'<p><img src="{html.escape(f)}" alt="{html.escape(f)}"></p>' for f in figs]
-    html_path = out / "report.html"
-    html_path.write_text(
-        f"<!doctype html><html><head><meta charset='utf-8'><title>Campaign {html.escape(c.name)}</title>"
-        f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n"
-    )
+    _table(rep, top, "Which parameter moves which metric most (largest swing)", "top")
+    _table(rep, sens, "Every factor and metric", "sensitivities")
+    if len(files) > 1:
+        rep.figure(files[1], "Rank correlation of each factor with each metric, per controller")
+    rep.section("Failed runs")
+    if err_rows:
+        rep.warning(f"{result.failed} runs failed; they are stored with their error and excluded above")
+        _table(rep, err_rows, "Errors", "errors")
+    else:
+        rep.text("None.")
+    html_path, md_path = rep.write(out, "report")
     return [md_path, html_path, *files]
+
+
+def _table(rep, rows: list[dict], caption: str, id: str) -> None:
+    if not rows:
+        rep.text(f"{caption}: none.")
+        return
+    header = list(rows[0])
+    rep.table(header, [[r.get(h) for h in header] for r in rows], caption=caption, id=id)
