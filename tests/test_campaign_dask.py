@@ -94,3 +94,40 @@ def test_an_unreachable_scheduler_at_the_cli(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "cannot reach the Dask scheduler" in err and "Traceback" not in err
     assert not (tmp_path / "o" / "runs.parquet").exists()
+
+
+def test_robustness_and_variants_are_campaigns_that_run_on_the_cluster(cluster):
+    from ehatrack.design.api import design_all
+    from ehatrack.experiment.plant_config import PlantConfig
+    from ehatrack.experiment.trajectory import point_to_point
+    from ehatrack.study.robustness import Variation, robustness_study
+    from ehatrack.study.variants import compare_variants
+
+    traj = point_to_point([60.0, 120.0], start=60.0, duration=6.0, transition=1.0, ts=0.005)
+    specs = design_all()
+    var = (
+        Variation("supply pressure", "bar", (60.0, 100.0), ("supply_bar",)),
+        Variation("friction", "x nominal", (1.0, 3.0), ("coulomb_n", "static_n", "viscous_n_s_m"), True),
+    )
+    serial = robustness_study(specs, traj, PlantConfig(kind="twin"), var, progress=False)
+    with DaskExecutor(cluster.scheduler_address) as ex:
+        remote = robustness_study(specs, traj, PlantConfig(kind="twin"), var, progress=False, executor=ex)
+        grid = {
+            "feedforward": ("zpetc", "zmetc"),
+            "switching": (("boundary", 2.0), ("boundary", 0.0)),
+            "disturbance_noise": (0.0,),
+        }
+        variants = compare_variants(traj, PlantConfig(kind="linear"), grid=grid, progress=False, executor=ex)
+    assert remote.rows == serial.rows and len(remote.rows) == 3 * 4
+    assert [(r["variation"], r["value"]) for r in remote.rows[::3]] == [
+        ("supply pressure", 60.0),
+        ("supply pressure", 100.0),
+        ("friction", 1.0),
+        ("friction", 3.0),
+    ]
+    assert "supply pressure" in remote.table()
+    # a variant whose design fails (no boundary width) is kept with its error, the others ran
+    failed = [r for r in variants.rows if "error" in r]
+    assert len(failed) == 2 and all("boundary" in r["error"] for r in failed)
+    assert all(r["rmse"] > 0 for r in variants.rows if "error" not in r)
+    assert variants.table().splitlines()[2].startswith("zpetc")

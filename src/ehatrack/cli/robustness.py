@@ -22,12 +22,17 @@ def register(sub) -> None:
     p.add_argument("--config", type=Path, help="experiment TOML file (design, trajectory, twin_params)")
     p.add_argument("--model", type=Path, help="design model file from `ehatrack identify`")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--workers", type=int, metavar="N", help="local worker processes (default: all cores; 0: this process)"
+    )
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster: tcp://HOST:PORT or a scheduler file")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from dataclasses import replace
 
+    from ehatrack.campaign.executors import make_executor
     from ehatrack.design.api import design_all
     from ehatrack.experiment.config import config_from_dict, load_config, load_model_file
     from ehatrack.experiment.trajectory import paper_trajectory
@@ -42,7 +47,8 @@ def run(args) -> int:
         from ehatrack.study.reproduce import extension_designs
 
         specs = {**design_all(cfg.model, cfg.params), **extension_designs(cfg.model, cfg.params)}
-    result = robustness_study(specs, cfg.trajectory, cfg.plant, progress=not args.quiet)
+    with make_executor(args.scheduler, args.workers) as executor:
+        result = robustness_study(specs, cfg.trajectory, cfg.plant, progress=not args.quiet, executor=executor)
     out = args.out if args.out is not None else (None if args.json else Path("out"))
     if out is not None:
         files = write_robustness(result, out)

@@ -22,12 +22,17 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="folder for variants.png/.md/.json")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--workers", type=int, metavar="N", help="local worker processes (default: all cores; 0: this process)"
+    )
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster: tcp://HOST:PORT or a scheduler file")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from dataclasses import replace
 
+    from ehatrack.campaign.executors import make_executor
     from ehatrack.errors import EhatrackError
     from ehatrack.experiment.config import config_from_dict, load_config
     from ehatrack.experiment.trajectory import paper_trajectory
@@ -39,7 +44,10 @@ def run(args) -> int:
         if args.config:
             raise EhatrackError("--transition changes the paper's trajectory; set it in the config instead")
         traj = paper_trajectory(cfg.model.ts, transition=args.transition)
-    res = compare_variants(traj, cfg.plant, cfg.model, replace(cfg.params), progress=not args.quiet)
+    with make_executor(args.scheduler, args.workers) as executor:
+        res = compare_variants(
+            traj, cfg.plant, cfg.model, replace(cfg.params), progress=not args.quiet, executor=executor
+        )
     if args.out:
         files = write_variants(res, args.out)
         (args.out / "variants.json").write_text(dumps({"rows": res.rows}) + "\n")

@@ -3,24 +3,33 @@
 Each controller, designed once on the nominal model, runs the same trajectory
 on twins whose supply pressure, moving mass, friction and bulk modulus are
 varied one at a time.  Reported per run: RMSE and the worst steady-state error.
+
+The study is a campaign (:mod:`ehatrack.campaign`): one grid factor per
+varied quantity, combined one at a time, so it runs on any executor (this
+process, local worker processes, a Dask cluster).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from ehatrack.campaign.definition import Campaign, ControllerEntry, Factor
+from ehatrack.campaign.engine import run_campaign
 from ehatrack.errors import EhatrackError
-from ehatrack.experiment.metrics import tracking_metrics
-from ehatrack.experiment.plant_config import PlantConfig, build_plant
+from ehatrack.experiment.plant_config import PlantConfig
 from ehatrack.experiment.trajectory import Trajectory
-from ehatrack.reporting.progress import Progress
-from ehatrack.runtime.simulate import simulate
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["Variation", "DEFAULT_VARIATIONS", "robustness_study", "RobustnessResult", "write_robustness"]
+__all__ = [
+    "Variation",
+    "DEFAULT_VARIATIONS",
+    "campaign_for",
+    "robustness_study",
+    "RobustnessResult",
+    "write_robustness",
+]
 
 
 @dataclass(frozen=True)
@@ -95,12 +104,42 @@ class RobustnessResult:
         return "\n".join(lines)
 
 
+def campaign_for(
+    specs: dict[str, ControllerSpec], traj: Trajectory, base: PlantConfig, variations=DEFAULT_VARIATIONS
+) -> Campaign:
+    """The study as a campaign: the specs, the trajectory, one grid factor per variation, one at a time.
+
+    Parameters
+    ----------
+    specs : dict
+        Controller name -> spec.
+    traj : Trajectory
+        Reference.
+    base : PlantConfig
+        Nominal twin.
+    variations : sequence of Variation
+        What to vary.
+    """
+    return Campaign(
+        name="robustness",
+        controllers=tuple(ControllerEntry(n, spec=s) for n, s in specs.items()),
+        trajectories={"study": traj},
+        plant=base,
+        grid=tuple(Factor(v.name, v.keys, values=v.values, relative=v.relative, unit=v.unit) for v in variations),
+        combine="one-at-a-time",
+        seed=base.seed,
+        metrics=("rmse", "worst_sse", "max_error", "control_tv"),
+        source="robustness study",
+    )
+
+
 def robustness_study(
     specs: dict[str, ControllerSpec],
     traj: Trajectory,
     base: PlantConfig | None = None,
     variations=DEFAULT_VARIATIONS,
     progress: bool = True,
+    executor=None,
 ) -> RobustnessResult:
     """Run every controller on twins varied one quantity at a time.
 
@@ -114,47 +153,35 @@ def robustness_study(
         Nominal twin (``kind`` must be ``"twin"``).
     variations : sequence of Variation
         What to vary.
+    progress : bool
+        Progress on stderr.
+    executor : ehatrack.campaign.executors.Executor, optional
+        Where the runs execute (this process if None).
     """
     base = base or PlantConfig(kind="twin")
     if base.kind != "twin":
         raise EhatrackError("the robustness study varies twin parameters: use the twin plant")
-    from ehatrack import twin
-
-    nominal = twin.load_params(base.twin_params) if base.twin_params else twin.default_params()
-    for v in variations:
-        for k in v.keys:
-            if not hasattr(nominal, k):
-                raise EhatrackError(f"unknown twin parameter {k!r} in variation {v.name!r}")
-    total = sum(len(v.values) for v in variations) * len(specs)
-    bar = Progress(total, "robustness", progress)
+    try:
+        campaign = campaign_for(specs, traj, base, variations)
+    except EhatrackError as exc:
+        if "no parameter of the twin" in str(exc):
+            raise EhatrackError(f"unknown twin parameter in a variation: {exc}") from None
+        raise
+    frame = run_campaign(campaign, executor, progress=progress).frame
     rows = []
-    for v in variations:
-        for val in v.values:
-            cfg = replace(base, overrides={**base.overrides, **v.overrides(val, nominal)})
-            for name, spec in specs.items():
-                row = {"variation": v.name, "value": float(val), "unit": v.unit, "controller": name}
-                try:
-                    res = simulate(spec, build_plant(cfg), traj.r, y0=traj.r[0])
-                    m = tracking_metrics(res, traj)
-                    sse = np.abs(np.asarray(m["sse"]))
-                    row.update(
-                        ok=True,
-                        rmse=m["rmse"],
-                        worst_sse=float(np.max(sse)) if sse.size else float("nan"),
-                        max_error=m["max_error"],
-                        control_tv=m["control_tv"],
-                    )
-                except EhatrackError as exc:
-                    row.update(
-                        ok=False,
-                        error=str(exc),
-                        rmse=float("nan"),
-                        worst_sse=float("nan"),
-                        max_error=float("nan"),
-                        control_tv=float("nan"),
-                    )
-                rows.append(row)
-                bar.step(f"{v.name} {val:g} {name}")
+    for _, r in frame.iterrows():
+        v = next(v for v in variations if not math.isnan(r[f"factor.{v.name}"]))
+        row = {
+            "variation": v.name,
+            "value": float(r[f"factor.{v.name}"]),
+            "unit": v.unit,
+            "controller": r["controller"],
+        }
+        if isinstance(r["error"], str):
+            row.update(ok=False, error=r["error"], **{m: float("nan") for m in campaign.metrics})
+        else:
+            row.update(ok=True, **{m: float(r[m]) for m in campaign.metrics})
+        rows.append(row)
     return RobustnessResult(rows, tuple(variations), tuple(specs))
 
 

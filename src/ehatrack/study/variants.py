@@ -1,23 +1,25 @@
 """Beyond the paper: DSMC variants side by side on the same plant and trajectory.
 
 Feedforward (ZPETC, ZMETC, NPZ-ignore) x switching (sign, boundary layer,
-power-rate reaching law) x observer (plain, disturbance-estimating).
+power-rate reaching law) x observer (plain, disturbance-estimating): one
+campaign (:mod:`ehatrack.campaign`) whose controllers are the variants.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ehatrack.design.api import DesignParams, design
-from ehatrack.experiment.metrics import tracking_metrics
-from ehatrack.experiment.plant_config import PlantConfig, build_plant
+from ehatrack.campaign.definition import Campaign, ControllerEntry
+from ehatrack.campaign.engine import run_campaign
+from ehatrack.design.api import DesignParams
+from ehatrack.experiment.plant_config import PlantConfig
 from ehatrack.experiment.trajectory import Trajectory
-from ehatrack.reporting.progress import Progress
-from ehatrack.runtime.simulate import simulate
+from ehatrack.model.discrete import paper_model
 
 __all__ = ["VARIANT_GRID", "compare_variants", "VariantsResult"]
 
@@ -42,12 +44,21 @@ class VariantsResult:
             f"{'|SSE|max mm':>11} {'control TV V':>13}"
         )
         lines = [head, "-" * len(head)]
-        for r in sorted(self.rows, key=lambda r: r["rmse"]):
+        for r in sorted(self.rows, key=_by_rmse):
             lines.append(
                 f"{r['feedforward']:<11} {r['switching']:<9} {r['observer']:<9} {r['rmse']:>9.4f} "
                 f"{r['max_error']:>10.4f} {r['worst_sse']:>11.4f} {r['control_tv']:>13.1f}"
             )
         return "\n".join(lines)
+
+
+def _by_rmse(row: dict) -> tuple:
+    """Sort key: by RMSE, failed variants (NaN) last."""
+    return (math.isnan(row["rmse"]), row["rmse"])
+
+
+def _label(ff: str, sw: str, par: float, dn: float) -> str:
+    return f"{ff}/{sw}:{par:g}/{'DOB' if dn > 0 else 'plain'}"
 
 
 def compare_variants(
@@ -57,12 +68,34 @@ def compare_variants(
     base: DesignParams | None = None,
     grid: dict = VARIANT_GRID,
     progress: bool = True,
+    executor=None,
 ) -> VariantsResult:
-    """Design and run every DSMC variant of ``grid`` on fresh plants."""
+    """Design and run every DSMC variant of ``grid`` on fresh plants.
+
+    The variants are the controllers of one campaign (:mod:`ehatrack.campaign`),
+    each designed through :func:`ehatrack.design.api.design`, so they run on
+    any executor; a variant whose design fails is kept with its ``error``.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        Reference.
+    plant_cfg : PlantConfig
+        The plant every variant runs on.
+    model : DiscreteModel, optional
+        Design model (eq. (10) if None).
+    base : DesignParams, optional
+        Design parameters the variants start from.
+    grid : dict
+        ``feedforward``, ``switching`` (with its parameter) and ``disturbance_noise`` values.
+    progress : bool
+        Progress on stderr.
+    executor : ehatrack.campaign.executors.Executor, optional
+        Where the runs execute (this process if None).
+    """
     base = base or DesignParams()
     combos = list(itertools.product(grid["feedforward"], grid["switching"], grid["disturbance_noise"]))
-    bar = Progress(len(combos), "variants", progress)
-    rows = []
+    entries, settings = [], {}
     for ff, (sw, par), dn in combos:
         params = replace(
             base,
@@ -72,24 +105,32 @@ def compare_variants(
             exponent=par if sw == "power" else base.exponent,
             disturbance_noise=dn,
         )
-        spec = design(model, "dsmc", params, "DSMC")
-        res = simulate(spec, build_plant(plant_cfg), traj.r, y0=traj.r[0])
-        m = tracking_metrics(res, traj)
-        sse = np.abs(np.asarray(m["sse"]))
-        rows.append(
-            {
-                "feedforward": ff,
-                "switching": sw,
-                "switching_param": par,
-                "observer": "DOB" if dn > 0 else "plain",
-                "disturbance_noise": dn,
-                "rmse": m["rmse"],
-                "max_error": m["max_error"],
-                "worst_sse": float(sse.max()) if sse.size else float("nan"),
-                "control_tv": m["control_tv"],
-            }
-        )
-        bar.step(f"{ff}/{sw}/{'DOB' if dn > 0 else 'plain'}")
+        name = _label(ff, sw, par, dn)
+        settings[name] = {
+            "feedforward": ff,
+            "switching": sw,
+            "switching_param": par,
+            "observer": "DOB" if dn > 0 else "plain",
+            "disturbance_noise": dn,
+        }
+        entries.append(ControllerEntry(name, design="dsmc", params=params, settings=dict(settings[name])))
+    campaign = Campaign(
+        name="variants",
+        controllers=tuple(entries),
+        trajectories={"study": traj},
+        plant=plant_cfg,
+        seed=plant_cfg.seed,
+        metrics=("rmse", "max_error", "worst_sse", "control_tv"),
+        model=model if model is not None else paper_model(),
+        source="variants",
+    )
+    frame = run_campaign(campaign, executor, progress=progress).frame
+    rows = []
+    for _, r in frame.iterrows():
+        row = {**settings[r["controller"]], **{m: float(r[m]) for m in campaign.metrics}}
+        if isinstance(r["error"], str):
+            row["error"] = r["error"]
+        rows.append(row)
     return VariantsResult(rows)
 
 
@@ -103,7 +144,7 @@ def write_variants(result: VariantsResult, out: Path) -> list[Path]:
     from ehatrack.reporting.figures import save_figure
 
     out.mkdir(parents=True, exist_ok=True)
-    rows = sorted(result.rows, key=lambda r: r["rmse"])
+    rows = sorted(result.rows, key=_by_rmse)
     labels = [f"{r['feedforward']}/{r['switching']}/{r['observer']}" for r in rows]
     fig, ax = plt.subplots(1, 2, figsize=(12, 0.35 * len(rows) + 1.5), sharey=True)
     y = np.arange(len(rows))
