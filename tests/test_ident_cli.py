@@ -140,3 +140,51 @@ def test_from_twin_end_to_end(tmp_path, capsys):
     model = load_model(out / "model.toml")
     # an integrator near z = 1, as the bench has
     assert np.min(np.abs(model.poles() - 1.0)) < 0.02
+
+
+def test_without_out_the_user_is_told_no_model_was_written(tmp_path, capsys):
+    p = _write(tmp_path / "d.csv")
+    assert main(["identify", str(p), "--method", "oe"]) == 0
+    captured = capsys.readouterr()
+    assert "no model written" in captured.err and "--out" in captured.err
+    assert "verdict:" in captured.out
+
+
+def test_box_jenkins_from_the_cli_with_its_verdict(tmp_path, capsys):
+    p = _write(tmp_path / "d.csv", n=6000)
+    out = tmp_path / "bj"
+    rc = main(["identify", str(p), "--method", "bj", "--orders", "3,1,1,3,1", "--validation", "0.3", "--out", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "BJ(3,1,1,3,1)" in text and "D(z^-1)" in text and "verdict: adequate for control design" in text
+    doc = json.loads((out / "identification.json").read_text())
+    assert doc["method"] == "bj" and doc["assessment"]["adequate_for_control_design"] is True
+    assert doc["frequency_response"]["method"] == "welch"
+    assert (out / "frequency_response.png").stat().st_size > 0
+    md = (out / "report.md").read_text()
+    assert "Box–Jenkins" in md and "## Adequacy for control design" in md and "D(z⁻¹)" in md
+
+
+@pytest.mark.parametrize(
+    "extra, msg",
+    [
+        (["--band", "30,0.5"], "--band is LOW,HIGH"),
+        (["--band", "x"], "--band must be comma-separated"),
+        (["--method", "bj", "--orders", "3,3,1"], "orders for BJ are nb,nc,nd,nf,nk"),
+    ],
+)
+def test_bad_options_exit_2(tmp_path, capsys, extra, msg):
+    p = _write(tmp_path / "d.csv", n=500)
+    assert main(["identify", str(p), *extra]) == 2
+    assert msg in capsys.readouterr().err
+
+
+def test_from_twin_multisine_reports_divergence_not_a_huge_number(capsys):
+    """The multisine experiment gives an ARMAX with a pole above 1: its open-loop simulation diverges."""
+    assert main(["identify", "--from-twin", "--samples", "20000", "--excitation", "multisine"]) == 0
+    text = capsys.readouterr().out
+    for line in text.splitlines():
+        if "fit" in line and "%" in line:
+            assert "e+" not in line, line
+    assert "diverges" in text or "drifts" in text
+    assert "verdict:" in text

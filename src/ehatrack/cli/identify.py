@@ -3,6 +3,7 @@
 Examples::
 
     ehatrack identify data.csv --method oe --orders 3,3,1 --out ident/
+    ehatrack identify data.csv --method bj --orders 3,2,2,3,1 --validation 0.3
     ehatrack identify data.csv --input valve --output pos --json
     ehatrack identify data.csv --method arx --select aic --na 1:5 --nb 1:5
     ehatrack identify --from-twin --out twin_ident/
@@ -14,17 +15,20 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import dumps
+from ehatrack.cli.common import dumps, parse_floats
 from ehatrack.errors import EhatrackError
+
+METHODS = ("armax", "arx", "oe", "bj")
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "identify",
-        help="identify a discrete model (ARX, OE, ARMAX) from data or the twin",
+        help="identify a discrete model (ARX, OE, ARMAX, BJ) from data or the twin",
         description="Estimate y = q^-nk B/A u from input/output data (CSV with a header row, or "
-        "MATLAB .mat) or from a closed-loop experiment on the digital twin, and write "
-        "the model (TOML/JSON, for `ehatrack reproduce --model`) and a report.",
+        "MATLAB .mat) or from a closed-loop experiment on the digital twin, judge it for control "
+        "design (held-out fit, frequency response against the data's, residual tests, a verdict), "
+        "and write the model (TOML/JSON, for `ehatrack reproduce --model`) and a report.",
     )
     p.add_argument("data", nargs="?", type=Path, help="CSV or .mat file (columns t,u,y by default)")
     p.add_argument(
@@ -34,12 +38,14 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("armax", "arx", "oe"),
+        choices=METHODS,
         default="armax",
         help="model structure (default armax: consistent in open and closed loop)",
     )
     p.add_argument(
-        "--orders", default="3,3,1", help="na,nb,nk (ARMAX also na,nb,nc,nk; nc = na otherwise); default 3,3,1"
+        "--orders",
+        default=None,
+        help="na,nb,nk (ARMAX also na,nb,nc,nk; OE nf,nb,nk; BJ nb,nc,nd,nf,nk); default 3,3,1 (BJ 3,3,3,3,1)",
     )
     p.add_argument("--select", choices=("aic", "fpe"), help="choose the orders by this criterion over --na/--nb/--nk")
     p.add_argument("--na", default="1:5", help="range of na for --select (default 1:5)")
@@ -59,7 +65,21 @@ def register(sub) -> None:
         "--validation", type=float, help="fraction kept at the end for validation (default 0; 0.3 with --from-twin)"
     )
     p.add_argument(
-        "--closed-loop", action="store_true", help="the data come from a closed loop (relaxes the input check)"
+        "--closed-loop",
+        action="store_true",
+        help="the data come from a closed loop (relaxes the input check; a column r is used as instrument "
+        "of the frequency response)",
+    )
+    p.add_argument(
+        "--frf",
+        choices=("welch", "spa", "none"),
+        default="welch",
+        help="non-parametric frequency response that judges the model (default welch; spa = Blackman-Tukey)",
+    )
+    p.add_argument(
+        "--band",
+        default=None,
+        help="control band of the verdict, Hz, as LOW,HIGH (default 0.5,30: the paper's loops cross over at 21-25 Hz)",
     )
     p.add_argument("--out", type=Path, help="directory for model, report and figures")
     p.add_argument("--format", choices=("toml", "json"), default="toml", help="model file format")
@@ -89,74 +109,60 @@ def _twin_experiment(args):
     )
 
 
+def _band(text):
+    if text is None:
+        return None
+    vals = parse_floats(text, "--band")
+    if len(vals) != 2 or not 0 < vals[0] < vals[1]:
+        raise EhatrackError(f"--band is LOW,HIGH in Hz with 0 < LOW < HIGH, got {text!r}")
+    return tuple(vals)
+
+
 def run(args) -> int:
-    from ehatrack.ident.closed_loop import identify_closed_loop
-    from ehatrack.ident.data import detrend, load_data, split
-    from ehatrack.ident.estimate import identify
-    from ehatrack.ident.orders import parse_orders
-    from ehatrack.ident.quality import evaluate
-    from ehatrack.ident.report import result_document, write_report
-    from ehatrack.ident.selection import select_orders
+    from ehatrack.ident.data import load_data
+    from ehatrack.ident.validation import CONTROL_BAND_HZ
+    from ehatrack.ident.workflow import identify_data, identify_experiment
     from ehatrack.model.discrete import paper_model
 
     if args.from_twin == (args.data is not None):
         raise EhatrackError("give either a data file or --from-twin (one of them)")
     if args.validation is not None and not 0.0 <= args.validation < 1.0:
         raise EhatrackError(f"--validation must be in [0, 1), got {args.validation}")
-    parse_orders(args.orders, args.method)  # validate early, clear message
-    extra, lines, reference = {}, [], None
+    orders = args.orders or ("3,3,3,3,1" if args.method == "bj" else "3,3,1")
+    band = _band(args.band) or CONTROL_BAND_HZ
+    reference = None
     if args.from_twin:
         if args.select:
             raise EhatrackError("--select is for data files; give --orders with --from-twin")
+        from ehatrack.ident.orders import parse_orders
+
+        parse_orders(orders, args.method)  # a clear error before the experiment runs
         exp = _twin_experiment(args)
         val = 0.3 if args.validation is None else args.validation
-        res, vq = identify_closed_loop(exp, args.orders, args.method, validation=val)
-        extra = {
-            "experiment": {
-                "kp": exp.kp,
-                "plant": exp.plant,
-                "excitation": exp.excitation,
-                "method_note": "direct prediction-error method, closed-loop data",
-            }
-        }
-        lines = [
-            f"Closed-loop experiment on the digital twin: u = {exp.kp:g} (r - y), reference "
-            f"{exp.excitation['r0_mm']:g} mm + {exp.excitation['kind']} of "
-            f"{exp.excitation['amplitude_mm']:g} mm, {exp.excitation['n']} samples; identified "
-            "by the direct method (ARMAX: consistent with closed-loop data).",
-            "",
-        ]
+        ident = identify_experiment(exp, args.method, orders, validation=val, frf=args.frf, band_hz=band)
         reference = paper_model()
     else:
         data = load_data(args.data, input=args.input, output=args.output, time=args.time, ts=args.ts)
-        data = detrend(data, args.detrend)
-        val = args.validation or 0.0
-        est, vdata = split(data, 1.0 - val) if val else (data, None)
-        kw = {"closed_loop": args.closed_loop}
-        if args.select:
-            sel = select_orders(est, args.method, args.na, args.nb, args.nk, criterion=args.select, **kw)
-            res = sel.best
-            extra = {"order_selection": {"criterion": sel.criterion, "candidates": sel.table}}
-            lines = [f"Orders chosen by {sel.criterion.upper()} among {len(sel.table)} candidates.", ""]
-        else:
-            res = identify(est, args.method, args.orders, **kw)
-        vq = evaluate(res, vdata, label="validation", closed_loop=args.closed_loop) if vdata else None
-        extra["data"] = {
-            "file": args.data.name,
-            "samples": data.n,
-            "input": args.input,
-            "output": args.output,
-            "detrend": args.detrend,
-            "validation_fraction": val,
-        }
-    if args.out:
-        paths = write_report(res, args.out, vq, fmt=args.format, reference=reference, extra=extra, extra_lines=lines)
+        ident = identify_data(
+            data,
+            args.method,
+            orders,
+            validation=args.validation or 0.0,
+            detrend_kind=args.detrend,
+            closed_loop=args.closed_loop,
+            select=args.select,
+            ranges={"na": args.na, "nb": args.nb, "nk": args.nk},
+            frf=args.frf,
+            band_hz=band,
+        )
+        ident.extra["data"]["file"] = args.data.name
+    paths = ident.write(args.out, fmt=args.format, reference=reference) if args.out else None
     if args.json:
-        print(dumps(result_document(res, vq, extra)))
+        print(dumps(ident.document()))
     else:
-        print(res.summary())
-        if vq is not None:
-            print(vq.summary())
-        if args.out:
-            print(f"wrote {paths['model']}, {paths['markdown']} and figures in {args.out}", file=sys.stderr)
+        print(ident.summary())
+    if paths:
+        print(f"wrote {paths['model']}, {paths['markdown']} and figures in {args.out}", file=sys.stderr)
+    else:
+        print("no model written: give --out DIR to write the model file, the report and the figures", file=sys.stderr)
     return 0

@@ -58,7 +58,10 @@ def impulse_basis(den: np.ndarray, m: int, n: int, rtol: float = 1e-14) -> np.nd
     """
     from scipy.signal import lfilter
 
-    imp = np.zeros(n)
+    # filter only as long as the slowest root needs to decay below rtol (plus slack)
+    r = max_root(den)
+    span = n if r >= 1.0 else int(np.log(rtol) / np.log(max(r, 1e-3)) * 1.5) + 4 * den.size + 16
+    imp = np.zeros(min(n, max(span, 1)))
     imp[0] = 1.0
     h = lfilter([1.0], den, imp)
     big = np.flatnonzero(np.abs(h) > rtol * np.max(np.abs(h)))
@@ -132,3 +135,66 @@ def oe_residuals(b: np.ndarray, f: np.ndarray, nk: int, u: np.ndarray, y: np.nda
     delta, *_ = np.linalg.lstsq(h[lo:], (y - yhat)[lo:rows], rcond=None)
     yhat[:rows] += h @ delta
     return y - yhat, yhat, h
+
+
+def noise_filter(x: np.ndarray, c: np.ndarray, d: np.ndarray, n0: int) -> np.ndarray:
+    """``(D/C) x`` from ``k = n0`` on: ``D x`` needs no sample before 0, ``1/C`` starts at rest at ``n0``.
+
+    ``x`` may be a signal or a matrix of signals in columns; the result is 0 before ``n0``.
+    """
+    from scipy.signal import lfilter
+
+    s = lfilter(d, [1.0], x, axis=0) if d.size > 1 else x * d[0]
+    s = np.array(s, dtype=float)
+    s[:n0] = 0.0
+    return lfilter([1.0], c, s, axis=0) if c.size > 1 else s / c[0]
+
+
+def bj_residuals(b, f, c, d, nk: int, u: np.ndarray, y: np.ndarray, n0: int):
+    """Box–Jenkins prediction errors ``ε = (D/C)(y - q^-nk B/F u)`` with every initial state estimated.
+
+    The plant part's unknown initial terms (the impulse responses ``H_f`` of
+    ``1/F`` at ``0 .. m-1``, as in :func:`oe_residuals`) and the ``nc``
+    initial values of the ``1/C`` filter (``H_c``, as in
+    :func:`noise_residuals`) enter ε linearly:
+    ``ε = (D/C)(v - H_f δ_f) + H_c δ_c``, ``v = y - B/F u``; the ``δ`` minimise ``Σ_{k>=n0} ε²``.
+
+    Returns
+    -------
+    e : ndarray
+        ε over all samples (0 before ``n0``).
+    w : ndarray
+        The plant part ``B/F u`` with its initial response (the simulated output).
+    basis : ndarray
+        Columns ``[(D/C) H_f, H_c]`` over ``k >= n0`` (what the initial terms
+        absorb), leading rows only: beyond them every column is below 1e-14
+        of its peak.
+    """
+    from scipy.signal import lfilter
+
+    b, f, c, d = (np.asarray(p, dtype=float) for p in (b, f, c, d))
+    n = u.size
+    m = max(f.size - 1, b.size + nk - 1)
+    w = lfilter(bfull(b, nk), f, u)
+    # The initial terms only reach as far as 1/F's and then 1/C's impulse responses last:
+    # the basis is non-zero in its leading rows only, and the projections use just those.
+    hf_lead = impulse_basis(f, m, n)
+    c_len = impulse_basis(c, 1, n).shape[0] if c.size > 1 else 1
+    rows = int(min(n, hf_lead.shape[0] + c_len + d.size))
+    hf = np.zeros((rows, m))
+    hf[: hf_lead.shape[0]] = hf_lead
+    cols = [noise_filter(hf, c, d, n0)[n0:]]
+    if c.size > 1:
+        hc_lead = impulse_basis(c, c.size - 1, n - n0)
+        hc = np.zeros((max(rows - n0, 0), c.size - 1))
+        k = min(hc.shape[0], hc_lead.shape[0])
+        hc[:k] = hc_lead[:k]
+        cols.append(hc)
+    basis = np.hstack(cols)
+    e = noise_filter(y - w, c, d, n0)
+    lead = basis.shape[0]
+    if lead:
+        delta, *_ = np.linalg.lstsq(basis, e[n0 : n0 + lead], rcond=None)
+        e[n0 : n0 + lead] -= basis @ delta
+        w[:rows] += hf @ delta[:m]
+    return e, w, basis

@@ -39,7 +39,7 @@ from ehatrack.errors import EhatrackError
 from ehatrack.ident.data import IOData, detrend, split
 from ehatrack.ident.estimate import identify
 from ehatrack.ident.excitation import multisine, prbs
-from ehatrack.ident.quality import Quality, evaluate, fit_percent, simulate
+from ehatrack.ident.quality import Quality, evaluate, simulate
 from ehatrack.ident.result import IdentResult
 
 __all__ = ["ClosedLoopExperiment", "identify_closed_loop", "closed_loop_simulation", "reference_signal"]
@@ -185,7 +185,7 @@ def identify_closed_loop(
         if q is None:
             q = vq = evaluate(res, part, label="validation", closed_loop=True)
         r_d = part.extra["r"] - part.y_offset
-        ycl = closed_loop_simulation(res, r_d, exp.kp, part.u_offset, part.y)
-        q.y_cl = ycl[q.n0 :]
-        q.fit_closed_loop = fit_percent(part.y[q.n0 :], q.y_cl)
+        with np.errstate(all="ignore"):
+            ycl = closed_loop_simulation(res, r_d, exp.kp, part.u_offset, part.y)
+        q.set_closed_loop(ycl[q.n0 :])
     return res, vq

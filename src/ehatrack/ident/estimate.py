@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ehatrack.ident.arx import arx
+from ehatrack.ident.bj import bj
 from ehatrack.ident.data import IOData
 from ehatrack.ident.orders import make_orders, parse_orders
 from ehatrack.ident.pem import armax, oe
@@ -18,11 +19,12 @@ def identify(data: IOData, method: str = "armax", orders=(3, 3, 1), **kw) -> Ide
     ----------
     data : IOData
         Estimation data (not modified), detrended.
-    method : {"armax", "arx", "oe"}, optional
+    method : {"armax", "arx", "oe", "bj"}, optional
         Model structure.
     orders : str, sequence or dict, optional
         ``"na,nb,nk"`` / ``(na, nb, nk)``, for ARMAX also ``(na, nb, nc, nk)``,
-        or a dict with keys ``na, nb, nk`` (and ``nc``).
+        for BJ ``(nb, nc, nd, nf, nk)`` (MATLAB's order), or a dict with keys
+        ``na, nb, nk`` (and ``nc``, ``nd``; ``na`` is ``nf`` for OE and BJ).
     **kw
         Passed to the estimator (``closed_loop``, ``maxiter``, ``evaluate_fit``).
 
@@ -34,10 +36,10 @@ def identify(data: IOData, method: str = "armax", orders=(3, 3, 1), **kw) -> Ide
     if isinstance(orders, str):
         o = parse_orders(orders, method)
     elif isinstance(orders, dict):
-        o = make_orders(method, orders["na"], orders["nb"], orders["nk"], nc=orders.get("nc"))
+        o = make_orders(method, orders["na"], orders["nb"], orders["nk"], nc=orders.get("nc"), nd=orders.get("nd"))
     else:
         given = list(orders)
-        if len(given) == 3:
+        if len(given) == 3 and method != "bj":
             o = make_orders(method, given[0], given[1], given[2])
         elif len(given) == 4 and method == "armax":
             o = make_orders(method, given[0], given[1], given[3], nc=given[2])
@@ -47,4 +49,6 @@ def identify(data: IOData, method: str = "armax", orders=(3, 3, 1), **kw) -> Ide
         return arx(data, o["na"], o["nb"], o["nk"], **kw)
     if method == "oe":
         return oe(data, o["na"], o["nb"], o["nk"], **kw)
+    if method == "bj":
+        return bj(data, o["nb"], o["nc"], o["nd"], o["na"], o["nk"], **kw)
     return armax(data, o["na"], o["nb"], o["nc"], o["nk"], **kw)

@@ -8,7 +8,7 @@
 * residual analysis (``resid``): auto-correlation of ε and cross-correlation
   of u and ε with 99 % confidence bounds, and the two portmanteau tests.
 
-Samples ``0 .. n0-1`` (``n0 = max(na, nb + nk - 1, nc)``) are the initial
+Samples ``0 .. n0-1`` (``n0 = max(na, nb + nk - 1, nc, nd)``) are the initial
 conditions of the predictor; fits, losses and correlations use ``k >= n0``.
 """
 
@@ -22,10 +22,13 @@ from scipy.signal import lfilter
 from scipy.stats import chi2, norm
 
 from ehatrack.errors import EhatrackError
-from ehatrack.ident._poly import bfull, noise_residuals, oe_residuals
+from ehatrack.ident._poly import bfull, bj_residuals, noise_residuals, oe_residuals
 
 __all__ = [
     "fit_percent",
+    "simulation_fit",
+    "format_fit",
+    "DIVERGENCE_RATIO",
     "loss",
     "fpe",
     "aic",
@@ -62,6 +65,43 @@ def fit_percent(y, yhat) -> float:
     return float(100.0 * (1.0 - num / den)) if np.isfinite(num) else -np.inf
 
 
+#: A simulation whose error norm exceeds this multiple of the output's spread
+#: ``‖y - mean y‖`` (a "fit" below -900 %) is reported as diverging, not as a fit.
+DIVERGENCE_RATIO = 10.0
+
+
+def simulation_fit(y, yhat) -> tuple[float, bool]:
+    """Fit % of a simulated output, or NaN and ``True`` when the simulation diverges.
+
+    A simulation diverges when it is not finite or its error is more than
+    :data:`DIVERGENCE_RATIO` times the output's spread: an unstable (or
+    integrating) model driven open loop runs away from the data, and the
+    number ``fit_percent`` would give (e.g. -1e137 %) says nothing.
+
+    Returns
+    -------
+    fit : float
+        Fit %, NaN if diverged.
+    diverged : bool
+    """
+    y = np.asarray(y, dtype=float)
+    yhat = np.asarray(yhat, dtype=float)
+    if not np.all(np.isfinite(yhat)):
+        return float("nan"), True
+    with np.errstate(over="ignore", invalid="ignore"):
+        fit = fit_percent(y, yhat)
+    if not np.isfinite(fit) or fit < 100.0 * (1.0 - DIVERGENCE_RATIO):
+        return float("nan"), True
+    return fit, False
+
+
+def format_fit(fit, diverged: bool = False) -> str:
+    """``"95.48 %"``, or ``"diverges"`` for a diverging simulation."""
+    if diverged or fit is None or not np.isfinite(fit):
+        return "diverges"
+    return f"{fit:.2f} %"
+
+
 def loss(e) -> float:
     """Loss function ``V = det(Σ e eᵀ / N)``; for one output the mean of ``e²``."""
     e = np.asarray(e, dtype=float)
@@ -93,7 +133,7 @@ def aic(e, d: int) -> float:
 def warmup(res) -> int:
     """The number n0 of leading samples used as predictor initial conditions."""
     o = res.orders
-    return int(max(o["na"], o["nb"] + o["nk"] - 1, o.get("nc", 0)))
+    return int(max(o["na"], o["nb"] + o["nk"] - 1, o.get("nc", 0), o.get("nd", 0)))
 
 
 def simulate(res, u, y=None, ic: str = "estimate") -> np.ndarray:
@@ -148,7 +188,8 @@ def prediction_errors(res, u, y) -> np.ndarray:
     For ARX/ARMAX ``ε = (A y - B u)/C`` with ``A y - B u`` taken from
     ``k = n0`` on (ε = 0 before) and the initial state of ``1/C`` estimated
     (as in the estimator); for OE ``ε = y - B/F u`` with the initial state
-    estimated.
+    estimated; for Box–Jenkins ``ε = (D/C)(y - B/F u)`` with both initial
+    states estimated.
     """
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -164,8 +205,8 @@ def prediction_errors(res, u, y) -> np.ndarray:
             / res.c[0]
             * res.d[0]
         )
-    v = y - lfilter(bfull(res.b, res.nk), res.a, u)
-    return lfilter(res.d, res.c, v)
+    # Box-Jenkins (and any other H = C/D): ε = (D/C)(y - B/F u), initial states estimated.
+    return bj_residuals(res.b, res.a, res.c, res.d, res.nk, u, y, warmup(res))[0]
 
 
 def predict(res, u, y) -> np.ndarray:
@@ -345,6 +386,9 @@ class Quality:
         closed loop ``r -> y`` (closed-loop data only).
     y_cl : ndarray or None
         That closed-loop simulation over the window.
+    sim_diverged, cl_diverged : bool
+        The open-loop (closed-loop) simulation diverges (:func:`simulation_fit`);
+        its fit is then NaN and reported as "diverges".
     """
 
     label: str
@@ -362,6 +406,24 @@ class Quality:
     u: np.ndarray = field(repr=False)
     fit_closed_loop: float | None = None
     y_cl: np.ndarray | None = field(default=None, repr=False)
+    sim_diverged: bool = False
+    cl_diverged: bool = False
+
+    def set_closed_loop(self, y_cl: np.ndarray) -> None:
+        """Store the closed-loop simulation over the window and its fit (or its divergence)."""
+        self.y_cl = y_cl
+        self.fit_closed_loop, self.cl_diverged = simulation_fit(self.y, y_cl)
+
+    @property
+    def fit_validated(self) -> tuple[float | None, str]:
+        """The fit that judges the plant model on these data, and what it is.
+
+        The closed-loop simulation for closed-loop data, else the open-loop
+        simulation; ``(None, ...)`` when that simulation diverges.
+        """
+        if self.fit_closed_loop is not None or self.cl_diverged:
+            return (None if self.cl_diverged else self.fit_closed_loop), "closed-loop simulation r -> y"
+        return (None if self.sim_diverged else self.fit_simulation), "simulation"
 
     def to_dict(self) -> dict:
         """Plain numbers, keys prefixed by nothing for estimation data, ``validation_`` otherwise."""
@@ -374,10 +436,12 @@ class Quality:
                 f"yhat = G u, initial state {self.ic}; fit_prediction: yhat = "
                 "one-step-ahead prediction"
             ),
+            "simulation_diverged": self.sim_diverged,
             "residual_test": self.resid.to_dict(),
         }
-        if self.fit_closed_loop is not None:
+        if self.fit_closed_loop is not None or self.cl_diverged:
             out["fit_closed_loop_simulation"] = self.fit_closed_loop
+            out["closed_loop_simulation_diverged"] = self.cl_diverged
         if self.label != "estimation":
             out = {f"{self.label}_{k}": v for k, v in out.items()}
         return out
@@ -385,17 +449,25 @@ class Quality:
     def summary(self) -> str:
         """Labelled fits and residual test verdicts."""
         r = self.resid
+        cl = self.fit_closed_loop is not None or self.cl_diverged
         s = (
-            f"  {self.label} data: fit {self.fit_simulation:.2f} % (simulation, ic {self.ic}), "
-            f"{self.fit_prediction:.2f} % (one-step prediction)"
+            f"  {self.label} data: fit {format_fit(self.fit_simulation, self.sim_diverged)} (simulation, "
+            f"ic {self.ic}), {self.fit_prediction:.2f} % (one-step prediction)"
         )
-        if self.fit_closed_loop is not None:
-            s += f", {self.fit_closed_loop:.2f} % (closed-loop simulation r -> y)"
-        if self.fit_simulation < 0:
+        if cl:
+            s += f", {format_fit(self.fit_closed_loop, self.cl_diverged)} (closed-loop simulation r -> y)"
+        if self.sim_diverged:
+            s += (
+                f"\n  note: the open-loop simulation diverges (its error exceeds {DIVERGENCE_RATIO:g} times the "
+                "output's spread): the model is integrating or unstable and the logged input drives it away; "
+                "judge it by the " + ("closed-loop simulation and the " if cl else "") + "frequency response"
+            )
+        elif self.fit_simulation < 0:
             s += (
                 "\n  note: the open-loop simulation drifts (an integrating or unstable model "
-                "driven by the logged input); judge it by the prediction"
-                + (" and closed-loop fits" if self.fit_closed_loop is not None else " fit")
+                "driven by the logged input); judge it by the "
+                + ("closed-loop simulation and the " if cl else "")
+                + "frequency response"
             )
         s += (
             f"\n  residuals ({self.label}): whiteness {'passed' if r.white else 'FAILED'} "
@@ -433,9 +505,11 @@ def evaluate(
         ysim = simulate(res, data.u, data.y, ic=ic)
     w = slice(n0, None)
     y = data.y[w]
+    fit_sim, diverged = simulation_fit(y, ysim[w])
     q = Quality(
         label=label,
-        fit_simulation=fit_percent(y, ysim[w]),
+        fit_simulation=fit_sim,
+        sim_diverged=diverged,
         fit_prediction=fit_percent(y, y - e[w]),
         mse_prediction=loss(e[w]),
         n0=n0,

@@ -10,7 +10,11 @@
 * ``residuals.png`` – residual auto-correlation and input–residual
   cross-correlation with 99 % bounds;
 * ``bode.png`` – magnitude and phase of the model (and a reference model);
-* ``compare.png`` – measured output against simulation and one-step prediction.
+* ``compare.png`` – measured output against simulation and one-step prediction;
+* ``frequency_response.png`` – the non-parametric estimate from the data with
+  its confidence band, the model(s) drawn over it and the control band
+  shaded (when an estimate is given), the figure that judges a model for
+  control design.
 """
 
 from __future__ import annotations
@@ -21,15 +25,16 @@ from pathlib import Path
 import numpy as np
 
 from ehatrack.ident.modelio import save_model
+from ehatrack.ident.quality import format_fit
 from ehatrack.jsonutil import to_plain
 
-__all__ = ["write_report", "result_document"]
+__all__ = ["write_report", "result_document", "plot_frequency_response"]
 
 #: Samples shown in the time-domain comparison.
 COMPARE_SAMPLES = 2000
 
 
-def result_document(res, val_quality=None, extra: dict | None = None) -> dict:
+def result_document(res, val_quality=None, extra: dict | None = None, frf=None, assessment=None) -> dict:
     """The JSON document of a result: model (b, a, nk, ts), fits, FPE, tests (non-finite -> null).
 
     Parameters
@@ -40,12 +45,20 @@ def result_document(res, val_quality=None, extra: dict | None = None) -> dict:
         Quality measures on validation data, merged into the document.
     extra : dict, optional
         Further top-level entries (e.g. the experiment settings).
+    frf : FrequencyResponse, optional
+        The non-parametric estimate (``frequency_response``).
+    assessment : Assessment, optional
+        The verdict (``assessment``).
     """
     doc = res.to_dict()
     doc["format"] = "ehatrack.model.discrete"
     doc["version"] = 1
     if val_quality is not None:
         doc.update(val_quality.to_dict())
+    if frf is not None:
+        doc["frequency_response"] = frf.to_dict()
+    if assessment is not None:
+        doc["assessment"] = assessment.to_dict()
     if extra:
         doc.update(extra)
     return to_plain(doc)
@@ -112,16 +125,17 @@ def _plot_compare(q, path: Path) -> None:
     t = q.time[:n]
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     ax[0].plot(t, q.y[:n], "k", lw=1, label="measured")
-    ax[0].plot(t, q.y_sim[:n], lw=1, label=f"simulation, fit {q.fit_simulation:.2f} %")
+    if not q.sim_diverged:
+        ax[0].plot(t, q.y_sim[:n], lw=1, label=f"simulation, fit {q.fit_simulation:.2f} %")
     ax[0].plot(t, q.y_pred[:n], lw=1, ls="--", label=f"one-step prediction, fit {q.fit_prediction:.2f} %")
-    if q.y_cl is not None:
+    if q.y_cl is not None and not q.cl_diverged:
         ax[0].plot(t, q.y_cl[:n], lw=1, ls=":", label=f"closed-loop simulation, fit {q.fit_closed_loop:.2f} %")
     lim = np.ptp(q.y[:n]) or 1.0
     ax[0].set_ylim(q.y[:n].min() - 0.5 * lim, q.y[:n].max() + 0.5 * lim)
-    ax[0].set(
-        ylabel="output (detrended)",
-        title=f"{q.label} data: measured and model outputs (first {n} samples of the window)",
-    )
+    title = f"{q.label} data: measured and model outputs (first {n} samples of the window)"
+    if q.sim_diverged:
+        title += "\n(the open-loop simulation diverges and is not drawn)"
+    ax[0].set(ylabel="output (detrended)", title=title)
     ax[0].legend(fontsize=8, loc="upper right")
     ax[1].plot(t, q.e[:n], lw=0.8)
     ax[1].set(xlabel="time (s)", ylabel="one-step error ε")
@@ -130,7 +144,75 @@ def _plot_compare(q, path: Path) -> None:
     plt.close(fig)
 
 
-def _md(res, val_quality, extra_lines) -> str:
+def plot_frequency_response(frf, models, path: Path, band_hz=None, title: str | None = None) -> Path:
+    """Non-parametric estimate with its band, models over it, control band shaded, coherence below.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+        The estimate from data.
+    models : sequence of (label, model)
+        Models to draw over it (anything :func:`~ehatrack.ident.freqresp.model_response` takes).
+    path : Path
+        PNG file.
+    band_hz : tuple of float, optional
+        Control band to shade.
+    title : str, optional
+        Figure title.
+    """
+    import matplotlib.pyplot as plt
+
+    from ehatrack.ident.freqresp import model_response
+    from ehatrack.reporting.figures import save_figure
+
+    f = frf.freq_hz
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True, gridspec_kw={"height_ratios": [3, 2, 1.2]})
+    lo, hi = frf.magnitude_band()
+    # where the estimate's standard deviation exceeds its magnitude the data say nothing: not drawn
+    lo, hi = (np.where(frf.relative_std <= 1.0, v, np.nan) for v in (lo, hi))
+    mag_db = np.where(frf.relative_std <= 1.0, 20 * np.log10(frf.magnitude), np.nan)
+    pct = f"{100 * frf.confidence:g} %"
+    ax[0].fill_between(f, 20 * np.log10(lo), 20 * np.log10(hi), color="0.8", label=f"{pct} confidence band")
+    ax[0].semilogx(f, mag_db, "k-", lw=1, label=f"data ({frf.method})")
+    ph = np.degrees(np.unwrap(np.angle(frf.response)))
+    ph_drawn = np.where(np.isfinite(mag_db), ph, np.nan)
+    half = frf.phase_band_deg()
+    ax[1].fill_between(f, ph_drawn - half, ph_drawn + half, color="0.8")
+    ax[1].semilogx(f, ph_drawn, "k-", lw=1)
+    styles = ["--", "-.", ":", (0, (5, 1))]
+    for i, (label, m) in enumerate(models):
+        g = model_response(m, f)
+        pm = np.degrees(np.unwrap(np.angle(g)))
+        pm += 360.0 * np.round((ph[0] - pm[0]) / 360.0)  # same branch as the data
+        ax[0].semilogx(f, 20 * np.log10(np.abs(g)), ls=styles[i % len(styles)], color=f"C{i}", lw=1.4, label=label)
+        ax[1].semilogx(f, pm, ls=styles[i % len(styles)], color=f"C{i}", lw=1.4)
+    ax[2].semilogx(f, frf.coherence, "k-", lw=0.8)
+    if band_hz is not None:
+        for a in ax:
+            a.axvspan(band_hz[0], band_hz[1], color="C2", alpha=0.07, lw=0)
+        ax[0].plot([], [], color="C2", alpha=0.3, lw=6, label=f"control band {band_hz[0]:g}-{band_hz[1]:g} Hz")
+    if np.any(np.isfinite(mag_db)):
+        span = max(float(np.nanmax(mag_db) - np.nanmin(mag_db)), 1.0)
+        ax[0].set_ylim(np.nanmin(mag_db) - 0.15 * span, np.nanmax(mag_db) + 0.15 * span)
+    ax[0].set(ylabel="gain (dB)", title=title or "Frequency response: data and models")
+    ax[0].legend(fontsize=8, loc="lower left")
+    ax[1].set(ylabel="phase (°)")
+    ax[2].set(ylabel="coherence", xlabel="frequency (Hz)", ylim=(0, 1.05))
+    for a in ax:
+        a.grid(True, which="both", alpha=0.3)
+    return save_figure(fig, path)
+
+
+def _structure(res) -> str:
+    return {
+        "arx": "ARX `A(q⁻¹) y(k) = q^-nk B(q⁻¹) u(k) + e(k)` with",
+        "armax": "ARMAX `A(q⁻¹) y(k) = q^-nk B(q⁻¹) u(k) + C(q⁻¹) e(k)` with",
+        "oe": "OE `y(k) = q^-nk B(q⁻¹)/F(q⁻¹) u(k) + e(k)` with",
+        "bj": "Box–Jenkins `y(k) = q^-nk B(q⁻¹)/F(q⁻¹) u(k) + C(q⁻¹)/D(q⁻¹) e(k)` with",
+    }.get(res.method, "`y(k) = q^-nk B(q⁻¹)/A(q⁻¹) u(k)` with")
+
+
+def _md(res, val_quality, extra_lines, frf=None, assessment=None) -> str:
     m = res.model
     lines = [
         f"# Identification report: {m.name}",
@@ -144,7 +226,7 @@ def _md(res, val_quality, extra_lines) -> str:
     lines += [
         "## Model",
         "",
-        "`y(k) = q^-nk B(q^-1)/A(q^-1) u(k)` with",
+        _structure(res),
         "",
         "| parameter | value | std. dev. |",
         "|---|---|---|",
@@ -154,10 +236,12 @@ def _md(res, val_quality, extra_lines) -> str:
     lines += [
         "",
         f"- B(z⁻¹) = {[round(float(v), 6) for v in res.b]}, nk = {res.nk}",
-        f"- A(z⁻¹) = {[round(float(v), 6) for v in res.a]}",
+        f"- {'F' if res.method in ('oe', 'bj') else 'A'}(z⁻¹) = {[round(float(v), 6) for v in res.a]}",
     ]
-    if res.method == "armax":
+    if res.c.size > 1 or res.method in ("armax", "bj"):
         lines.append(f"- C(z⁻¹) = {[round(float(v), 6) for v in res.c]}")
+    if res.method == "bj":
+        lines.append(f"- D(z⁻¹) = {[round(float(v), 6) for v in res.d]}")
     lines += [
         f"- poles: {', '.join(f'{p:.4f}' for p in m.poles())}",
         f"- zeros: {', '.join(f'{z:.4f}' for z in m.zeros()) or 'none'}",
@@ -174,8 +258,11 @@ def _md(res, val_quality, extra_lines) -> str:
     for q in (res.quality, val_quality):
         if q is None:
             continue
-        cl = f"{q.fit_closed_loop:.2f} %" if q.fit_closed_loop is not None else "–"
-        lines.append(f"| {q.label} | {q.fit_simulation:.2f} % | {q.fit_prediction:.2f} % | {cl} |")
+        has_cl = q.fit_closed_loop is not None or q.cl_diverged
+        cl = format_fit(q.fit_closed_loop, q.cl_diverged) if has_cl else "–"
+        lines.append(
+            f"| {q.label} | {format_fit(q.fit_simulation, q.sim_diverged)} | {q.fit_prediction:.2f} % | {cl} |"
+        )
     lines += [
         "",
         f"- loss function V = {res.loss:.6g}",
@@ -193,24 +280,37 @@ def _md(res, val_quality, extra_lines) -> str:
             f"{'passed' if r.independent else '**failed**'} (p = {r.p_indep:.3g}); "
             f"99 % bounds, {int(r.lags[-1])} lags"
         )
+    if any(q is not None and q.sim_diverged for q in (res.quality, val_quality)):
+        lines += [
+            "",
+            "*diverges*: the open-loop simulation's error exceeds ten times the output's spread "
+            "(an integrating or unstable model driven by the logged input); it is no fit.",
+        ]
+    if assessment is not None:
+        lines += ["", "## Adequacy for control design", "", f"**Verdict: {assessment.verdict}.**", ""]
+        lines += [f"- {r}" for r in assessment.reasons]
+    if frf is not None:
+        lines += ["", "## Frequency response", "", f"Non-parametric estimate: {frf.description}.", ""]
     if res.warnings:
         lines += ["", "## Warnings", ""] + [f"- {w}" for w in res.warnings]
-    lines += [
-        "",
-        "## Figures",
-        "",
-        "![residuals](residuals.png)",
-        "",
-        "![Bode](bode.png)",
-        "",
-        "![comparison](compare.png)",
-        "",
-    ]
+    lines += ["", "## Figures", ""]
+    if frf is not None:
+        lines += ["![frequency response](frequency_response.png)", ""]
+    lines += ["![residuals](residuals.png)", "", "![Bode](bode.png)", "", "![comparison](compare.png)", ""]
     return "\n".join(lines)
 
 
 def write_report(
-    res, out_dir, val_quality=None, fmt: str = "toml", reference=None, extra: dict | None = None, extra_lines=()
+    res,
+    out_dir,
+    val_quality=None,
+    fmt: str = "toml",
+    reference=None,
+    extra: dict | None = None,
+    extra_lines=(),
+    frf=None,
+    assessment=None,
+    models=(),
 ) -> dict:
     """Write model file, summaries and figures into ``out_dir``.
 
@@ -230,6 +330,12 @@ def write_report(
         Further entries of ``identification.json``.
     extra_lines : sequence of str, optional
         Further Markdown lines (e.g. the experiment description).
+    frf : FrequencyResponse, optional
+        Non-parametric estimate from the (validation) data.
+    assessment : Assessment, optional
+        The verdict on the model (:func:`~ehatrack.ident.validation.assess`).
+    models : sequence of (label, model), optional
+        Further models drawn over the frequency response.
 
     Returns
     -------
@@ -242,7 +348,7 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"model": save_model(res, out / f"model.{fmt}")}
-    doc = result_document(res, val_quality, extra)
+    doc = result_document(res, val_quality, extra, frf, assessment)
     paths["json"] = out / "identification.json"
     paths["json"].write_text(json.dumps(doc, indent=2) + "\n")
     q = val_quality or res.quality
@@ -250,6 +356,14 @@ def write_report(
     _plot_bode(res.model, out / "bode.png", reference)
     _plot_compare(q, out / "compare.png")
     paths.update(residuals=out / "residuals.png", bode=out / "bode.png", compare=out / "compare.png")
+    if frf is not None:
+        drawn = [(res.model.name, res), *models]
+        if reference is not None:
+            drawn.append((reference.name, reference))
+        band = assessment.band_hz if assessment is not None else None
+        paths["frequency_response"] = plot_frequency_response(
+            frf, drawn, out / "frequency_response.png", band, f"{q.label} data: frequency response, data and models"
+        )
     paths["markdown"] = out / "report.md"
-    paths["markdown"].write_text(_md(res, val_quality, list(extra_lines)))
+    paths["markdown"].write_text(_md(res, val_quality, list(extra_lines), frf, assessment))
     return paths

@@ -7,6 +7,7 @@ Model structure (MATLAB System Identification Toolbox conventions, z^-1):
 * ARX:   ``F = C = D = 1``      -> ``y = B/A u + 1/A e``
 * ARMAX: ``F = D = 1``          -> ``y = B/A u + C/A e``
 * OE:    ``A = C = D = 1``      -> ``y = B/F u + e``
+* BJ:    ``A = 1``              -> ``y = B/F u + C/D e``
 
 :class:`IdentResult` stores the plant part as ``b`` and ``a`` (``a`` is ``A``
 for ARX/ARMAX and ``F`` for OE, always ``a[0] = 1``) and the noise part as
@@ -93,7 +94,11 @@ class IdentResult:
     @property
     def model(self) -> DiscreteModel:
         """The plant ``z^-nk B/A`` as the project's :class:`~ehatrack.model.discrete.DiscreteModel`."""
-        name = f"{self.method.upper()}({self.orders['na']},{self.orders['nb']},{self.orders['nk']})"
+        o = self.orders
+        if self.method == "bj":
+            name = f"BJ({o['nb']},{o['nc']},{o['nd']},{o['na']},{o['nk']})"
+        else:
+            name = f"{self.method.upper()}({o['na']},{o['nb']},{o['nk']})"
         return DiscreteModel.from_zinv(self.b, self.a, self.nk, self.ts, name)
 
     def tf(self) -> control.TransferFunction:
@@ -184,7 +189,10 @@ class IdentResult:
             "  poles: " + ", ".join(f"{p:.4g}" for p in m.poles()),
             "  zeros: " + (", ".join(f"{z:.4g}" for z in m.zeros()) or "none"),
         ]
-        if self.method == "armax":
+        if self.method == "bj":
+            lines[2] = "  F(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.a)
+            lines.insert(3, "  D(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.d))
+        if self.method in ("armax", "bj"):
             lines.insert(3, "  C(z^-1) = " + " ".join(f"{v:+.6g}" for v in self.c))
         if self.quality is not None:
             lines.append(self.quality.summary())
