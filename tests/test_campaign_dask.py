@@ -131,3 +131,20 @@ def test_robustness_and_variants_are_campaigns_that_run_on_the_cluster(cluster):
     assert len(failed) == 2 and all("boundary" in r["error"] for r in failed)
     assert all(r["rmse"] > 0 for r in variants.rows if "error" not in r)
     assert variants.table().splitlines()[2].startswith("zpetc")
+
+
+def test_tuning_evaluates_on_the_cluster(cluster, tmp_path):
+    import os
+
+    from ehatrack.campaign.tune import tune, tune_settings
+
+    c = campaign_from_dict({**CAMPAIGN, "grid": {}})
+    settings = tune_settings(
+        {"controller": "LQR", "trials": 3, "params": {"lqr_r": {"low": 5.0, "high": 80.0, "log": True}}}, c
+    )
+    with DaskExecutor(cluster.scheduler_address) as ex:
+        res = tune(c, settings, ex, tmp_path, progress=False)
+    df = load_runs(tmp_path)
+    assert len(df) == res.runs == (3 + 2) * 3 and df["error"].isna().all()
+    assert not df["worker"].str.endswith(f":{os.getpid()}").any()
+    assert res.best["cost"] <= res.trials[0]["cost"]

@@ -20,7 +20,7 @@ from typing import Any
 
 from ehatrack.campaign.definition import Campaign
 from ehatrack.campaign.executors import Executor, SerialExecutor
-from ehatrack.campaign.plan import Plan, linear_model, make_plan
+from ehatrack.campaign.plan import Plan, digest, linear_model, make_plan, trajectory_hash
 from ehatrack.campaign.store import RunStore, load_runs
 from ehatrack.campaign.task import RunContext
 from ehatrack.reporting.progress import Progress
@@ -135,14 +135,18 @@ def batch_size(campaign: Campaign, n_runs: int, slots: int) -> int:
 
 def _context(plan: Plan) -> RunContext:
     c = plan.campaign
-    return RunContext(
-        kind=c.plant.kind,
-        nominal=plan.nominal,
-        linear_model=linear_model(c.plant) if c.plant.kind == "linear" else None,
-        trajectories=dict(c.trajectories),
-        metrics=tuple(c.metrics),
-        rmse_window=c.rmse_window,
+    model = linear_model(c.plant) if c.plant.kind == "linear" else None
+    key = digest(
+        {
+            "kind": c.plant.kind,
+            "nominal": plan.nominal,
+            "model": None if model is None else [model.num, model.den, model.ts],
+            "trajectories": {n: trajectory_hash(t) for n, t in c.trajectories.items()},
+            "metrics": list(c.metrics),
+            "window": c.rmse_window,
+        }
     )
+    return RunContext(c.plant.kind, plan.nominal, model, dict(c.trajectories), tuple(c.metrics), c.rmse_window, key)
 
 
 def _static_row(plan: Plan, run, version: str) -> dict:

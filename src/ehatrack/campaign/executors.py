@@ -127,11 +127,13 @@ class LocalExecutor(Executor):
         self.slots = n
         self.description = f"local, {n} worker process{'es' if n > 1 else ''}"
         self._pool: cf.ProcessPoolExecutor | None = None
-        self._ctx = None
+        self._ctx: Any = None
 
     def start(self, ctx) -> None:
         from ehatrack.campaign.task import set_context
 
+        if self._pool is not None and self._ctx is not None and ctx.key and ctx.key == self._ctx.key:
+            return  # the workers have this context already
         self.close()
         self._ctx = ctx
         self._pool = cf.ProcessPoolExecutor(
@@ -198,7 +200,8 @@ class DaskExecutor(Executor):
         workers = info.get("workers", {})
         self.slots = max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
         self.description = f"dask {info.get('address', address)}, {len(workers)} workers, {self.slots} threads"
-        self._ctx_future = None
+        self._ctx_future: Any = None
+        self._ctx_key = ""
         self._finished: queue.SimpleQueue = queue.SimpleQueue()
 
     def _check_versions(self, address: str) -> None:
@@ -221,7 +224,10 @@ class DaskExecutor(Executor):
             )
 
     def start(self, ctx) -> None:
+        if self._ctx_future is not None and ctx.key and ctx.key == self._ctx_key:
+            return
         self._ctx_future = self.client.scatter(ctx, broadcast=True, hash=False)
+        self._ctx_key = ctx.key
 
     def submit(self, specs, runs):
         from ehatrack.campaign.task import run_batch

@@ -30,7 +30,7 @@ from ehatrack.errors import EhatrackError
 from ehatrack.jsonutil import to_plain
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["Run", "Plan", "make_plan", "nominal_plant", "spec_hash", "trajectory_hash", "noise_seed"]
+__all__ = ["Run", "Plan", "make_plan", "digest", "nominal_plant", "spec_hash", "trajectory_hash", "noise_seed"]
 
 
 @dataclass(frozen=True)
@@ -115,12 +115,13 @@ def _text(v) -> str:
     return v if isinstance(v, str) else json.dumps(to_plain(v))
 
 
-def _digest(obj) -> str:
+def digest(obj) -> str:
+    """SHA-256 of the canonical JSON of ``obj`` (numpy values allowed), as hex digits."""
     return hashlib.sha256(json.dumps(to_plain(obj, "keep"), sort_keys=True).encode()).hexdigest()
 
 
 def _model_digest(m) -> str:
-    return _digest({"num": m.num, "den": m.den, "ts": m.ts})
+    return digest({"num": m.num, "den": m.den, "ts": m.ts})
 
 
 def spec_hash(spec: ControllerSpec) -> str:
@@ -128,7 +129,7 @@ def spec_hash(spec: ControllerSpec) -> str:
     d = spec.to_dict()
     d.pop("info", None)
     d["controller"] = {k: v for k, v in d["controller"].items() if k != "name"}
-    return _digest(d)[:16]
+    return digest(d)[:16]
 
 
 def trajectory_hash(traj) -> str:
@@ -221,7 +222,7 @@ def make_plan(campaign: Campaign, specs: dict | None = None) -> Plan:
     factors = {f.name: f for f in (*campaign.grid, *campaign.random)}
     common = {
         "kind": campaign.plant.kind,
-        "nominal": _digest(nominal)[:16],
+        "nominal": digest(nominal)[:16],
         "model": None if campaign.plant.kind == "twin" else _model_digest(linear_model(campaign.plant)),
         "metrics": list(campaign.metrics),
         "window": campaign.rmse_window,
@@ -246,5 +247,5 @@ def make_plan(campaign: Campaign, specs: dict | None = None) -> Plan:
                         "plant": plant,
                         "seed": seed,
                     }
-                    runs.append(Run(_digest(key)[:16], entry.name, tname, point, d, seed, values, plant))
+                    runs.append(Run(digest(key)[:16], entry.name, tname, point, d, seed, values, plant))
     return Plan(campaign, runs, nominal, specs, hashes)

@@ -40,6 +40,9 @@ class RunContext:
         Metric names.
     rmse_window : tuple or None
         RMSE window, s.
+    key : str
+        Digest of all the above: executors deliver a context once per key
+        (a tuning's rounds share one).
     """
 
     kind: str
@@ -48,6 +51,7 @@ class RunContext:
     trajectories: dict
     metrics: tuple
     rmse_window: tuple | None
+    key: str = ""
 
 
 def plant_config(ctx: RunContext, plant: dict, seed: int):

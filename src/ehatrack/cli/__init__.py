@@ -15,7 +15,18 @@ import sys
 from ehatrack.errors import EhatrackError
 
 #: Sub-command modules, in the order ``--help`` lists them.
-_COMMANDS = ("reproduce", "design", "export", "robustness", "variants", "campaign", "realtime", "twin", "identify")
+_COMMANDS = (
+    "reproduce",
+    "design",
+    "export",
+    "robustness",
+    "variants",
+    "campaign",
+    "tune",
+    "realtime",
+    "twin",
+    "identify",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,539 @@
+"""Tuning design parameters against a robust cost over a campaign's plants.
+
+``ehatrack tune FILE`` reads a campaign file with a ``[tune]`` table::
+
+    [tune]
+    controller = "DSMC"      # a designed controller of [controllers] (design = ...)
+    trials = 50              # evaluations; each runs every plant and trajectory of the campaign
+    seed = 0                 # the optimiser's seed (with the campaign's seed: a reproducible tuning)
+    metric = "rmse"          # the metric the cost aggregates
+    cost = "max"             # over the runs of a trial: "max" (worst case), "p95" or "mean"
+    tv_weight = 0.0          # cost += tv_weight * mean control total variation (metric unit per V)
+    parallel = 0             # trials evaluated at once (0: enough to keep every worker busy)
+
+    [tune.params]            # design parameters (DesignParams fields) and their ranges
+    dsmc_rho = { low = 20.0, high = 400.0, log = true }
+    switching = { choices = ["sign", "boundary"] }
+
+The optimiser is Optuna's TPE sampler (tree-structured Parzen estimator,
+multivariate, seeded): it is a well-kept library (monthly releases, wide use
+for expensive black-box tuning), its ask/tell interface lets a round of trials
+be asked at once and evaluated as one batch of campaign runs on the campaign's
+executor (``constant_liar`` keeps trials of a round apart), it works with the
+few tens of evaluations an expensive robust cost allows, and it takes float,
+log-scale and categorical parameters.  The first trial is the campaign's own
+design, so the best is never worse than where the tuning started.  The cost is
+non-smooth (a maximum over plants), which rules out gradient methods; CMA-ES
+needs more evaluations than 50 for this.
+
+Every trial's runs are stored in ``runs.parquet`` like a campaign's (with
+``design.*`` columns holding the trial's parameters); since run ids hash the
+controller's numbers, ``--resume`` re-asks the same trials from the seeded
+sampler and finds their runs stored.  The result: ``best_spec.toml``, the
+report (``tune.md``/``tune.html``) with the best design beside the baselines
+(the paper's design and the default extensions) on the same plants, and the
+convergence figure ``tune_history.png``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ehatrack.campaign.definition import Campaign, ControllerEntry
+from ehatrack.campaign.engine import run_plan
+from ehatrack.campaign.executors import Executor, SerialExecutor
+from ehatrack.campaign.plan import make_plan
+from ehatrack.campaign.store import RunStore
+from ehatrack.design.api import DesignParams, design
+from ehatrack.errors import EhatrackError
+from ehatrack.reporting.progress import Progress
+from ehatrack.spec.controller_spec import ControllerSpec
+
+__all__ = ["TuneSettings", "Param", "TuneResult", "tune_settings", "load_tune", "tune", "write_tune", "COSTS"]
+
+#: How a trial's runs aggregate into its cost.
+COSTS = {
+    "max": lambda v: float(np.max(v)),
+    "p95": lambda v: float(np.percentile(v, 95)),
+    "mean": lambda v: float(np.mean(v)),
+}
+#: Numeric design parameters that may be tuned (the float fields of DesignParams).
+_FLOAT_PARAMS = {f.name for f in dataclasses.fields(DesignParams) if f.type in ("float", float)}
+_CHOICE_PARAMS = {"switching", "feedforward", "observer", "dsmc_surface", "pid"}
+
+
+@dataclass(frozen=True)
+class Param:
+    """One tuned design parameter.
+
+    Attributes
+    ----------
+    name : str
+        A :class:`~ehatrack.design.api.DesignParams` field.
+    low, high : float
+        Range of a numeric parameter.
+    log : bool
+        Sample on a log scale (``0 < low``).
+    choices : tuple
+        Values of a categorical parameter (then ``low``/``high`` are unused).
+    """
+
+    name: str
+    low: float = math.nan
+    high: float = math.nan
+    log: bool = False
+    choices: tuple = ()
+
+    def distribution(self):
+        """The Optuna distribution."""
+        from optuna.distributions import CategoricalDistribution, FloatDistribution
+
+        if self.choices:
+            return CategoricalDistribution(list(self.choices))
+        return FloatDistribution(self.low, self.high, log=self.log)
+
+
+@dataclass(frozen=True)
+class TuneSettings:
+    """The ``[tune]`` table, checked.
+
+    Attributes
+    ----------
+    controller : str
+        Name of the designed controller whose parameters are tuned.
+    params : tuple of Param
+        What is tuned.
+    trials : int
+        Evaluations.
+    seed : int
+        Sampler seed.
+    metric : str
+        Metric the cost aggregates.
+    cost : {"max", "p95", "mean"}
+        Aggregate over the trial's runs.
+    tv_weight : float
+        Weight of the mean control total variation added to the cost.
+    parallel : int
+        Trials per round (0: automatic).
+    """
+
+    controller: str
+    params: tuple
+    trials: int = 50
+    seed: int = 0
+    metric: str = "rmse"
+    cost: str = "max"
+    tv_weight: float = 0.0
+    parallel: int = 0
+
+    def describe(self) -> str:
+        """``"max rmse + 0.001 x mean control_tv"``."""
+        tv = f" + {self.tv_weight:g} x mean control_tv" if self.tv_weight else ""
+        return f"{self.cost} {self.metric}{tv}"
+
+
+def _number(v, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise EhatrackError(f"{where} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _int(v, where: str, lo: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        raise EhatrackError(f"{where} must be an integer >= {lo}, got {v!r}")
+    return v
+
+
+def tune_settings(table: dict, campaign: Campaign, source: str = "campaign") -> TuneSettings:
+    """Check a ``[tune]`` table against its campaign.
+
+    Parameters
+    ----------
+    table : dict
+        The parsed table.
+    campaign : Campaign
+        The campaign it tunes over.
+    source : str
+        File name, for messages.
+
+    Raises
+    ------
+    EhatrackError
+        Naming the key, before any run.
+    """
+    where = f"{source} [tune]"
+    if not isinstance(table, dict) or not table:
+        raise EhatrackError(f"{source}: ehatrack tune needs a [tune] table (controller, trials, [tune.params])")
+    allowed = {f.name for f in dataclasses.fields(TuneSettings)}
+    unknown = set(table) - allowed
+    if unknown:
+        raise EhatrackError(
+            f"{where}: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(allowed))}"
+        )
+    designed = [c.name for c in campaign.controllers if c.design is not None]
+    name = table.get("controller", designed[0] if len(designed) == 1 else None)
+    if name not in designed:
+        raise EhatrackError(
+            f"{where}: controller must name a designed controller of [controllers] ({', '.join(designed) or 'none'})"
+        )
+    params_t = table.get("params")
+    if not isinstance(params_t, dict) or not params_t:
+        raise EhatrackError(f"{where}: [tune.params] must give at least one design parameter with its range")
+    params = []
+    for p, spec in params_t.items():
+        at = f"{where} params.{p}"
+        if not isinstance(spec, dict):
+            raise EhatrackError(f"{at}: give {{ low = ..., high = ... }} or {{ choices = [...] }}")
+        if p in _CHOICE_PARAMS:
+            choices = spec.get("choices")
+            if set(spec) != {"choices"} or not isinstance(choices, list) or not choices:
+                raise EhatrackError(f"{at}: a choice parameter takes choices = [...] only")
+            params.append(Param(p, choices=tuple(choices)))
+            continue
+        if p not in _FLOAT_PARAMS:
+            raise EhatrackError(
+                f"{at}: not a tunable design parameter; numbers: {', '.join(sorted(_FLOAT_PARAMS))}; "
+                f"choices: {', '.join(sorted(_CHOICE_PARAMS))}"
+            )
+        extra = set(spec) - {"low", "high", "log"}
+        if extra or "low" not in spec or "high" not in spec:
+            raise EhatrackError(f"{at}: give low, high and optionally log = true")
+        low, high = _number(spec["low"], f"{at}.low"), _number(spec["high"], f"{at}.high")
+        log = spec.get("log", False)
+        if not isinstance(log, bool):
+            raise EhatrackError(f"{at}.log must be true or false")
+        if not low < high or (log and low <= 0):
+            raise EhatrackError(f"{at}: needs low < high{' and low > 0 on a log scale' if log else ''}")
+        params.append(Param(p, low, high, log))
+    metric = table.get("metric", "rmse")
+    if metric not in campaign.metrics:
+        raise EhatrackError(
+            f"{where}: metric {metric!r} is not among the campaign's metrics ({', '.join(campaign.metrics)})"
+        )
+    cost = table.get("cost", "max")
+    if cost not in COSTS:
+        raise EhatrackError(f"{where}: cost must be one of {', '.join(COSTS)}, got {cost!r}")
+    tv = _number(table.get("tv_weight", 0.0), f"{where} tv_weight")
+    if tv < 0:
+        raise EhatrackError(f"{where}: tv_weight must be >= 0")
+    if tv and "control_tv" not in campaign.metrics:
+        raise EhatrackError(f"{where}: tv_weight needs control_tv among the campaign's metrics")
+    return TuneSettings(
+        str(name),
+        tuple(params),
+        _int(table.get("trials", 50), f"{where} trials", 1),
+        _int(table.get("seed", 0), f"{where} seed", 0),
+        metric,
+        cost,
+        tv,
+        _int(table.get("parallel", 0), f"{where} parallel", 0),
+    )
+
+
+def load_tune(path) -> tuple[Campaign, TuneSettings]:
+    """A campaign file with its ``[tune]`` table, both checked before any run.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    """
+    from ehatrack.campaign.files import campaign_from_dict, read_toml
+
+    d, base, name = read_toml(path)
+    campaign = campaign_from_dict(d, base, name)
+    return campaign, tune_settings(d.get("tune", {}), campaign, name)
+
+
+@dataclass
+class TuneResult:
+    """A finished tuning.
+
+    Attributes
+    ----------
+    settings : TuneSettings
+        What was tuned, how.
+    trials : list of dict
+        Per trial: ``number``, the parameters, ``cost`` (NaN for a failed one),
+        ``error``, the aggregates.
+    best : dict
+        The best trial.
+    best_spec : ControllerSpec
+        Its design.
+    comparison : list of dict
+        The best beside the baselines on the same plants: ``controller``, ``cost``,
+        the metric's max / p95 / mean, mean control TV.
+    wall_s : float
+        Time, s.
+    runs : int
+        Runs of every trial and baseline.
+    skipped : int
+        Of those, found stored (``resume``) and not rerun.
+    executor : str
+        Where they ran.
+    files : list of Path
+        Written files.
+    """
+
+    settings: TuneSettings
+    trials: list
+    best: dict
+    best_spec: ControllerSpec
+    comparison: list
+    wall_s: float
+    runs: int
+    skipped: int
+    executor: str
+    files: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        """Plain summary (``ehatrack tune --json``)."""
+        return {
+            "controller": self.settings.controller,
+            "cost": self.settings.describe(),
+            "trials": len(self.trials),
+            "failed_trials": sum(1 for t in self.trials if not math.isfinite(t["cost"])),
+            "best": self.best,
+            "comparison": self.comparison,
+            "runs": self.runs,
+            "skipped": self.skipped,
+            "wall_s": self.wall_s,
+            "executor": self.executor,
+            "files": [str(f) for f in self.files],
+        }
+
+
+def _aggregate(frame, names, s: TuneSettings) -> dict[str, dict]:
+    out = {}
+    for name in names:
+        g = frame[frame["controller"] == name]
+        ok = g[g["error"].isna()]
+        v = ok[s.metric].to_numpy(float)
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            out[name] = {"cost": math.nan, "failed_runs": len(g), "error": _first_error(g)}
+            continue
+        tv = float(ok["control_tv"].mean()) if "control_tv" in ok else math.nan
+        cost = COSTS[s.cost](v) + (s.tv_weight * tv if s.tv_weight else 0.0)
+        out[name] = {
+            "cost": cost,
+            f"max {s.metric}": float(v.max()),
+            f"p95 {s.metric}": float(np.percentile(v, 95)),
+            f"mean {s.metric}": float(v.mean()),
+            "mean control_tv": tv,
+            "failed_runs": int(len(g) - len(v)),
+        }
+    return out
+
+
+def _first_error(g) -> str:
+    e = g["error"].dropna()
+    return str(e.iloc[0]) if len(e) else "no finite metric"
+
+
+def _evaluate(campaign: Campaign, specs: dict, settings: dict, executor, store, label: str):
+    """Run the campaign's plants and trajectories for ``specs`` (name -> spec): the rows, runs done, runs skipped."""
+    entries = tuple(ControllerEntry(n, spec=s, settings=settings.get(n, {})) for n, s in specs.items())
+    c = replace(campaign, name=label, controllers=entries)
+    plan = make_plan(c, specs)
+    frame, done, skipped, _ = run_plan(plan, executor, store, progress=False, label=label)
+    return frame, done, skipped
+
+
+def tune(
+    campaign: Campaign,
+    settings: TuneSettings,
+    executor: Executor | None = None,
+    out=None,
+    resume: bool = False,
+    progress: bool = True,
+    baselines: dict[str, ControllerSpec] | None = None,
+) -> TuneResult:
+    """Tune a designed controller's parameters against the campaign's plants.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        Plants, trajectories, metrics, the controller to tune (its design is the start).
+    settings : TuneSettings
+        From :func:`tune_settings`.
+    executor : Executor, optional
+        Where the runs execute (this process if None).
+    out : str or Path, optional
+        Folder for ``runs.parquet``, ``best_spec.toml`` and the report.
+    resume : bool
+        Continue a tuning stored in ``out``.
+    progress : bool
+        Progress (trials) on stderr.
+    baselines : dict, optional
+        Name -> spec run on the same plants for the comparison (the paper's
+        design of the tuned controller if None).
+    """
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    t0 = time.perf_counter()
+    executor = executor or SerialExecutor()
+    store = RunStore(out, resume) if out is not None else None
+    entry = next(c for c in campaign.controllers if c.name == settings.controller)
+    assert entry.params is not None and entry.design is not None
+    start = entry.params
+    dists = {p.name: p.distribution() for p in settings.params}
+    sampler = optuna.samplers.TPESampler(
+        seed=settings.seed,
+        multivariate=True,
+        constant_liar=True,
+        n_startup_trials=max(3, min(10, settings.trials // 4)),
+    )
+    study = optuna.create_study(direction="minimize", sampler=sampler)
+    first = {p.name: getattr(start, p.name) for p in settings.params}
+    if all(
+        (p.choices and first[p.name] in p.choices) or (not p.choices and p.low <= first[p.name] <= p.high)
+        for p in settings.params
+    ):
+        study.enqueue_trial(first)
+    per_trial = len(make_plan(replace(campaign, controllers=(entry,))).runs)
+    parallel = settings.parallel or max(1, math.ceil(4 * executor.slots * 8 / per_trial))
+    bar = Progress(settings.trials, f"tune {settings.controller}", progress, unit="trial", interval=10.0)
+    trials: list[dict] = []
+    total_runs = skipped = 0
+    best_cost = math.inf
+    while len(trials) < settings.trials:
+        batch = [study.ask(dists) for _ in range(min(parallel, settings.trials - len(trials)))]
+        specs: dict = {}
+        values: dict = {}
+        for tr in batch:
+            name = f"{settings.controller}#{tr.number:03d}"
+            values[name] = dict(tr.params)
+            try:
+                params = replace(start, **tr.params)
+                specs[name] = design(campaign.model, entry.design, params, settings.controller)
+            except EhatrackError as exc:
+                specs[name] = f"design failed: {exc}"
+        ok_specs = {n: s for n, s in specs.items() if isinstance(s, ControllerSpec)}
+        agg: dict = {}
+        if ok_specs:
+            frame, n, k = _evaluate(campaign, ok_specs, values, executor, store, f"{campaign.name}-tune")
+            total_runs, skipped = total_runs + n + k, skipped + k
+            agg = _aggregate(frame, list(ok_specs), settings)
+        for tr in batch:
+            name = f"{settings.controller}#{tr.number:03d}"
+            a = agg.get(name) or {"cost": math.nan, "error": specs[name]}
+            if math.isfinite(a["cost"]):
+                study.tell(tr, a["cost"])
+                best_cost = min(best_cost, a["cost"])
+            else:
+                study.tell(tr, state=optuna.trial.TrialState.FAIL)
+            trials.append({"number": tr.number, **values[name], **a})
+        bar.update(len(trials), f"best {best_cost:.4g}")
+    bar.close()
+    done = [t for t in trials if math.isfinite(t["cost"])]
+    if not done:
+        raise EhatrackError(f"every trial failed; first error: {trials[0].get('error')}")
+    best = min(done, key=lambda t: t["cost"])
+    best_params = replace(start, **{p.name: best[p.name] for p in settings.params})
+    best_spec = design(campaign.model, entry.design, best_params, f"{settings.controller} (tuned)")
+    base = (
+        dict(baselines)
+        if baselines
+        else {f"{settings.controller} (start)": design(campaign.model, entry.design, start, settings.controller)}
+    )
+    base[best_spec.name] = best_spec
+    frame, n, k = _evaluate(campaign, base, {}, executor, store, f"{campaign.name}-compare")
+    total_runs, skipped = total_runs + n + k, skipped + k
+    cmp = _aggregate(frame, list(base), settings)
+    comparison = [{"controller": k, **v} for k, v in cmp.items()]
+    result = TuneResult(
+        settings,
+        trials,
+        best,
+        best_spec,
+        comparison,
+        time.perf_counter() - t0,
+        total_runs,
+        skipped,
+        executor.description,
+    )
+    if out is not None:
+        result.files = write_tune(result, campaign, Path(out))
+    return result
+
+
+def write_tune(result: TuneResult, campaign: Campaign, out: Path) -> list[Path]:
+    """``best_spec.toml``, ``tune.md``/``tune.html`` and ``tune_history.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ehatrack.reporting.figures import COLORS, save_figure
+    from ehatrack.reporting.html import HtmlReport
+    from ehatrack.spec.files import save_spec
+
+    s = result.settings
+    out.mkdir(parents=True, exist_ok=True)
+    spec_path = save_spec(result.best_spec, out / "best_spec.toml")
+    costs = np.array([t["cost"] for t in result.trials], dtype=float)
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    n = np.arange(len(costs))
+    ax.plot(n, costs, "o", color="tab:gray", ms=4, label="trial")
+    ax.plot(
+        n, np.fmin.accumulate(np.where(np.isfinite(costs), costs, np.inf)), "-", color="tab:red", label="best so far"
+    )
+    styles = ("--", ":", "-.")
+    for i, row in enumerate(r for r in result.comparison if "(tuned)" not in r["controller"]):
+        if math.isfinite(row["cost"]):
+            color = COLORS.get(row["controller"], f"C{(i + 2) % 10}")
+            ax.axhline(row["cost"], ls=styles[i % 3], lw=1.2, color=color, label=row["controller"])
+    ax.set_xlabel("trial")
+    ax.set_ylabel(f"cost: {s.describe()}")
+    if np.nanmax(costs) / max(np.nanmin(costs), 1e-300) > 20:
+        ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(f"Tuning {s.controller} (Optuna TPE, seed {s.seed})")
+    png = save_figure(fig, out / "tune_history.png")
+
+    rep = HtmlReport(f"Tuning {s.controller}", f"cost {s.describe()} over {campaign.name}'s plants and trajectories")
+    rep.settings(
+        {
+            "controller": s.controller,
+            "parameters": ", ".join(
+                f"{p.name} in {list(p.choices)}"
+                if p.choices
+                else f"{p.name} in [{p.low:g}, {p.high:g}]{' (log)' if p.log else ''}"
+                for p in s.params
+            ),
+            "trials": len(result.trials),
+            "optimiser": f"Optuna TPE (multivariate, constant liar), seed {s.seed}",
+            "runs": result.runs,
+            "executor": result.executor,
+            "wall time (s)": f"{result.wall_s:.1f}",
+            "best spec": spec_path.name,
+        },
+        "Tuning",
+    )
+    rep.section("Best design beside the baselines, on the same plants")
+    if result.comparison:
+        header = list(dict.fromkeys(k for r in result.comparison for k in r if k != "error"))
+        rep.table(
+            header,
+            [[r.get(h, math.nan) for h in header] for r in result.comparison],
+            caption="Comparison",
+            id="comparison",
+        )
+    rep.table(
+        ["parameter", "best"], [[p.name, result.best[p.name]] for p in s.params], caption="Best parameters", id="best"
+    )
+    rep.figure(png, "Cost per trial, the best so far, and the baselines")
+    rep.section("Trials")
+    header = ["number", *(p.name for p in s.params), "cost"]
+    rep.table(header, [[t.get(h, math.nan) for h in header] for t in result.trials], caption="Every trial", id="trials")
+    html_path, md_path = rep.write(out, "tune")
+    return [spec_path, md_path, html_path, png]
