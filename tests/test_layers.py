@@ -14,11 +14,12 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "src" / "ehatrack"
 
-_BASE = {"errors", "jsonutil"}
+_BASE = {"errors", "jsonutil", "schema"}
 #: stage -> the stages it may import (besides itself).
 ALLOWED = {
     "errors": set(),
     "jsonutil": {"errors"},
+    "schema": {"errors"},
     "reporting": _BASE,
     "model": _BASE,
     "ident": _BASE | {"model", "reporting"},

@@ -125,7 +125,7 @@ def test_observer_converges_from_a_wrong_start_and_deadbeat_in_n_steps():
 
 
 def test_saturation_and_dead_band_of_the_plant():
-    spec = pid_spec(PIDGains(50.0, 0.0, 0.0), M)
+    spec = pid_spec(PIDGains(1.8, 0.0, 0.0), M)  # stable on eq. (10), 180 V asked at the first step
     r = np.full(400, 100.0)
     res = simulate(spec, LinearPlant(M, deadband=0.5), r, y0=0.0)
     assert np.max(np.abs(res.u)) <= 10.0 and np.max(np.abs(res.u_raw)) > 10.0
@@ -159,14 +159,14 @@ def test_bad_run_inputs():
 
 
 def test_diverging_loop_is_reported():
-    # a destabilising PID on a plant without saturation limits diverges to inf
-    spec = pid_spec(PIDGains(-30.0, 0.0, 0.0), M)
-    big = LinearPlant(M, u_limits=(-1e300, 1e300))
-    from ehatrack.spec.controller_spec import Limits
+    # a spec stable on its own model (specs cannot be unstable there) on a plant far from it:
+    # a pole at z = 4 with the opposite gain runs away to inf within a few hundred samples
+    from ehatrack.model.discrete import DiscreteModel
 
-    spec = spec.with_limits(Limits(-1e300, 1e300))
+    spec = pid_spec(PIDGains(1.8, 0.0, 0.0), M)
+    wild = LinearPlant(DiscreteModel([0.0, -1.0], [1.0, -4.0], TS), u_limits=(-1e300, 1e300))
     with pytest.raises(EhatrackError, match="diverged"):
-        simulate(spec, big, np.full(200000, 10.0), y0=0.0)
+        simulate(spec, wild, np.full(2000, 10.0), y0=0.0)
 
 
 def test_disturbance_observer_keeps_the_identity_and_removes_offset():

@@ -1,15 +1,24 @@
 """The ``ehatrack`` command line.
 
 Each sub-command is a module of this package with ``register(subparsers)``
-(adds its parser and sets ``func``) and a ``run(args) -> int``.  Errors in the
-user's input (:class:`~ehatrack.errors.EhatrackError`, unreadable files) are
-printed as one line and give exit code 2, never a traceback.
+(adds its parser and sets ``func``) and a ``run(args) -> int``.  Whatever
+goes wrong ends in one line on stderr, never a traceback:
+
+* bad input (:class:`~ehatrack.errors.EhatrackError`, unreadable files): what
+  is wrong, exit code 2;
+* anything else is a bug: one line that names the exception and where to
+  report it, exit code 1.
+
+``--debug`` (anywhere on the command line) or ``EHATRACK_DEBUG=1`` adds the
+Python traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
 
 from ehatrack.errors import EhatrackError
@@ -26,7 +35,12 @@ _COMMANDS = (
     "realtime",
     "twin",
     "identify",
+    "schema",
 )
+#: Where unexpected errors should be reported.
+REPORT_TO = "the ehatrack issue tracker"
+#: Exit codes: bad input, and a bug.
+EXIT_BAD_INPUT, EXIT_BUG = 2, 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,30 +51,103 @@ def build_parser() -> argparse.ArgumentParser:
     from ehatrack import __version__
 
     parser.add_argument("--version", action="version", version=f"ehatrack {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="on an error, also print the Python traceback (anywhere on the line)"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
 
 
+def _take_debug(argv: list[str]) -> bool:
+    """Remove every ``--debug`` before a ``--`` from ``argv``; True if there was one."""
+    end = argv.index("--") if "--" in argv else len(argv)
+    found = "--debug" in argv[:end]
+    argv[:end] = [a for a in argv[:end] if a != "--debug"]
+    return found
+
+
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _os_message(exc: OSError) -> str:
+    if exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror.lower()}"
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: parse ``argv``, run the sub-command, map errors to exit 2."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help(sys.stderr)
-        return 2
+    """Entry point: parse ``argv``, run the sub-command; errors become one line and an exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (``sys.argv[1:]`` by default).
+
+    Returns
+    -------
+    int
+        0 on success, 2 for bad input, 1 for an unexpected error (a bug),
+        130 when interrupted.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = _take_debug(argv) or os.environ.get("EHATRACK_DEBUG", "") not in ("", "0")
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help(sys.stderr)
+            return EXIT_BAD_INPUT
         return int(args.func(args) or 0)
     except EhatrackError as exc:
-        print(f"ehatrack: error: {exc}", file=sys.stderr)
-        return 2
-    except (OSError, UnicodeDecodeError) as exc:
-        print(f"ehatrack: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(f"ehatrack: error: {_one_line(exc)}", EXIT_BAD_INPUT, debug)
+    except UnicodeError as exc:
+        return _fail(f"ehatrack: error: a file is not UTF-8 text ({_one_line(exc)})", EXIT_BAD_INPUT, debug)
+    except BrokenPipeError:
+        # the reader of our output went away (`ehatrack ... | head`): nothing left to say
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keeps the interpreter's final flush quiet
+        return EXIT_BUG
+    except OSError as exc:
+        return _fail(f"ehatrack: error: {_one_line(_os_message(exc))}", EXIT_BAD_INPUT, debug)
+    except MemoryError:
+        return _fail(
+            "ehatrack: error: out of memory (a size in the input is too large for this machine)", EXIT_BAD_INPUT, debug
+        )
     except KeyboardInterrupt:
         print("ehatrack: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        where = _where(exc)
+        return _fail(
+            f"ehatrack: internal error: {type(exc).__name__}: {_one_line(exc)[:300]}{where}. This is a bug: "
+            f"please report it to {REPORT_TO} with the command line"
+            + ("" if debug else " and the output of the same command with --debug"),
+            EXIT_BUG,
+            debug,
+        )
+
+
+def _where(exc: BaseException) -> str:
+    """`` (in module.function)`` of the innermost frame of ``exc`` inside ehatrack."""
+    tb, last = exc.__traceback__, None
+    while tb is not None:
+        name = tb.tb_frame.f_globals.get("__name__", "")
+        if name.startswith("ehatrack"):
+            last = f"{name}.{tb.tb_frame.f_code.co_name}"
+        tb = tb.tb_next
+    return f" (in {last})" if last else ""
+
+
+def _fail(message: str, code: int, debug: bool) -> int:
+    if debug:
+        import traceback
+
+        traceback.print_exc()
+    print(message, file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

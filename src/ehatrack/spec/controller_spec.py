@@ -23,7 +23,6 @@ File layout (TOML; JSON has the same nesting)::
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -32,19 +31,30 @@ from ehatrack.errors import EhatrackError
 from ehatrack.jsonutil import to_plain
 from ehatrack.model.discrete import DiscreteModel
 from ehatrack.spec import vocabulary
-from ehatrack.spec.vocabulary import SWITCHING_MODES
+from ehatrack.spec.dynamics import check_dynamics
+from ehatrack.spec.schema import LIMITS_TABLE, SPEC_SCHEMA, SPEC_TABLES_BY_KIND
 
 __all__ = ["ControllerSpec", "Limits"]
+
+
+def _check(table: str, key: str, value):
+    """``value`` checked against the file schema's declaration of ``table.key``."""
+    if isinstance(value, np.generic):
+        value = value.item()  # numpy scalars from design code count as the Python numbers they hold
+    return SPEC_SCHEMA.table(table).by_name[key].check(value, f"{table}.{key}")
 
 
 @dataclass(frozen=True)
 class Limits:
     """Command limits and stroke guard applied by the runtime's safety block.
 
+    The admissible ranges are those of the spec file's ``[limits]`` table
+    (:data:`ehatrack.spec.schema.LIMITS_TABLE`).
+
     Attributes
     ----------
     u_min, u_max : float
-        Command range, V.
+        Command range, V (within +-10 V, the valve command).
     du_max : float
         Largest command change per sample, V; 0 disables the rate limit.
     y_min, y_max : float or None
@@ -62,19 +72,47 @@ class Limits:
     u_fault: float = 0.0
 
     def __post_init__(self):
-        for name in ("u_min", "u_max", "du_max", "u_fault"):
-            if not math.isfinite(getattr(self, name)):
-                raise EhatrackError(f"limits.{name} must be finite")
+        for f in LIMITS_TABLE.fields:
+            object.__setattr__(self, f.name, _check("limits", f.name, getattr(self, f.name)))
         if not self.u_min < self.u_max:
-            raise EhatrackError(f"limits: u_min ({self.u_min}) must be below u_max ({self.u_max})")
-        if self.du_max < 0:
-            raise EhatrackError("limits.du_max must be >= 0 (0 disables the rate limit)")
+            raise EhatrackError(f"limits: u_min ({self.u_min:g} V) must be below u_max ({self.u_max:g} V)")
         if not self.u_min <= self.u_fault <= self.u_max:
-            raise EhatrackError("limits.u_fault must lie within [u_min, u_max]")
-        lo = -math.inf if self.y_min is None else self.y_min
-        hi = math.inf if self.y_max is None else self.y_max
-        if not lo < hi:
-            raise EhatrackError("limits: y_min must be below y_max")
+            raise EhatrackError(
+                f"limits.u_fault ({self.u_fault:g} V) must lie within [u_min, u_max] = "
+                f"[{self.u_min:g}, {self.u_max:g}] V"
+            )
+        if self.y_min is not None and self.y_max is not None and not self.y_min < self.y_max:
+            raise EhatrackError(f"limits: y_min ({self.y_min:g} mm) must be below y_max ({self.y_max:g} mm)")
+
+    def to_dict(self) -> dict:
+        """The ``[limits]`` table (sides of the stroke guard that are off are left out)."""
+        return {f.name: getattr(self, f.name) for f in LIMITS_TABLE.fields if getattr(self, f.name) is not None}
+
+
+#: ControllerSpec attribute -> (table, key) of the file.
+_FILE_KEYS = {
+    "name": ("controller", "name"),
+    "kind": ("controller", "kind"),
+    "ts": ("controller", "ts"),
+    "observer_kind": ("observer", "kind"),
+    "disturbance": ("observer", "disturbance"),
+    "k_sw": ("law", "k_sw"),
+    "switching": ("law", "switching"),
+    "boundary": ("law", "boundary"),
+    "ff_method": ("feedforward", "method"),
+    "preview": ("feedforward", "preview"),
+    "kp": ("pid", "kp"),
+    "ki": ("pid", "ki"),
+    "kd": ("pid", "kd"),
+    "alpha": ("pid", "alpha"),
+}
+_FILE_ARRAYS = {
+    "observer_gain": ("observer", "gain"),
+    "k": ("law", "k"),
+    "c": ("law", "c"),
+    "ff_b": ("feedforward", "b"),
+    "ff_a": ("feedforward", "a"),
+}
 
 
 @dataclass(frozen=True)
@@ -82,7 +120,12 @@ class ControllerSpec:
     """A complete controller in plain numbers.
 
     Build one with :func:`ehatrack.design.design`, :meth:`ControllerSpec.pid`,
-    or load one with :func:`ehatrack.spec.load_spec`.
+    or load one with :func:`ehatrack.spec.load_spec`.  Every construction is
+    checked against the file schema (types, units, ranges,
+    :data:`ehatrack.spec.schema.SPEC_SCHEMA`), for consistency (lengths,
+    orders within the runtime's limits) and for the dynamic rules of
+    :mod:`ehatrack.spec.dynamics` (stable loop on its own model, stable
+    observer and feedforward filter).
     """
 
     name: str
@@ -109,69 +152,93 @@ class ControllerSpec:
     info: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
-        for name in ("observer_gain", "k", "c", "ff_b", "ff_a"):
-            arr = np.array(getattr(self, name), dtype=float).ravel()
+        for name in _FILE_ARRAYS:
+            try:
+                arr = np.array(getattr(self, name), dtype=float).ravel()
+            except (TypeError, ValueError):
+                table, key = _FILE_ARRAYS[name]
+                raise EhatrackError(f"{table}.{key} must be a list of numbers") from None
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         self.validate()
 
     # --- checks -----------------------------------------------------------
     def validate(self) -> None:
-        """Raise :class:`EhatrackError` for an inconsistent spec."""
-        if self.kind not in ("state", "pid"):
-            raise EhatrackError(f"controller.kind must be 'state' or 'pid', got {self.kind!r}")
-        if not (math.isfinite(self.ts) and self.ts > 0):
-            raise EhatrackError(f"controller.ts must be a positive number of seconds, got {self.ts!r}")
-        if self.model is not None and abs(self.model.ts - self.ts) > 1e-12:
-            raise EhatrackError(f"the model's sample time {self.model.ts} differs from controller.ts {self.ts}")
-        arrays = {
-            "observer.gain": self.observer_gain,
-            "law.k": self.k,
-            "law.c": self.c,
-            "feedforward.b": self.ff_b,
-            "feedforward.a": self.ff_a,
-        }
-        for name, arr in arrays.items():
-            if not np.all(np.isfinite(arr)):
-                raise EhatrackError(f"{name} must contain finite numbers")
-        if not (1 <= self.ff_b.size <= vocabulary.MAX_FF_COEFS and 1 <= self.ff_a.size <= vocabulary.MAX_FF_COEFS):
-            raise EhatrackError(f"feedforward.b and .a need 1 to {vocabulary.MAX_FF_COEFS} coefficients")
+        """Raise :class:`EhatrackError` for a spec that breaks the schema, is inconsistent or unstable."""
+        for name, (table, key) in _FILE_KEYS.items():
+            if (self.kind != "pid" and table == "pid") or (self.kind == "pid" and table in ("observer", "law")):
+                continue
+            object.__setattr__(self, name, _check(table, key, getattr(self, name)))
+        if not isinstance(self.limits, Limits):
+            raise EhatrackError("limits must be a Limits")
+        if self.model is not None and not isinstance(self.model, DiscreteModel):
+            raise EhatrackError("model must be a DiscreteModel")
+        if self.model is not None and abs(self.model.ts - self.ts) > 1e-12 * max(1.0, self.ts):
+            raise EhatrackError(f"the model's sample time {self.model.ts} s differs from controller.ts {self.ts} s")
+        _check("feedforward", "b", self.ff_b.tolist())
+        _check("feedforward", "a", self.ff_a.tolist())
         if self.ff_a[0] == 0:
             raise EhatrackError("feedforward.a[0] must be non-zero")
         if abs(np.sum(self.ff_a)) < 1e-12 * abs(self.ff_a[0]):
-            raise EhatrackError("the feedforward has a pole at z = 1 (a(1) = 0)")
-        if int(self.preview) != self.preview or not 0 <= self.preview <= vocabulary.MAX_PREVIEW:
-            raise EhatrackError(f"feedforward.preview must be an integer in 0..{vocabulary.MAX_PREVIEW}")
-        for name in ("k_sw", "boundary", "kp", "ki", "kd", "alpha"):
-            if not math.isfinite(getattr(self, name)):
-                raise EhatrackError(f"{name} must be finite")
-        if self.kind == "state":
-            if self.model is None:
-                raise EhatrackError("a state-feedback controller needs its design [model]")
-            n = self.model.order
-            if n > vocabulary.MAX_ORDER:
-                raise EhatrackError(f"model order {n} exceeds the runtime's limit {vocabulary.MAX_ORDER}")
-            if self.disturbance and n + 1 > vocabulary.MAX_ORDER:
-                raise EhatrackError(f"model order {n} plus a disturbance state exceeds the runtime's limit")
-            no = n + 1 if self.disturbance else n
-            if self.observer_gain.size != no:
+            raise EhatrackError("feedforward.a: the filter has a pole at z = 1 (a(1) = 0): it has no steady state")
+        if self.model is not None:
+            if self.model.order > vocabulary.MAX_ORDER:
                 raise EhatrackError(
-                    f"observer.gain has {self.observer_gain.size} entries; it needs {no} "
-                    f"(model order {n}{' + disturbance state' if self.disturbance else ''})"
+                    f"model: order {self.model.order} exceeds the runtime's limit {vocabulary.MAX_ORDER}"
                 )
-            for name, arr in (("law.k", self.k), ("law.c", self.c)):
-                if arr.size != n:
-                    raise EhatrackError(f"{name} has {arr.size} entries; the model order is {n}")
-            if self.switching not in SWITCHING_MODES:
-                raise EhatrackError(f"law.switching must be one of {sorted(SWITCHING_MODES)}, got {self.switching!r}")
-            if self.k_sw < 0:
-                raise EhatrackError("law.k_sw must be >= 0")
-            if self.switching == "boundary" and not self.boundary > 0:
-                raise EhatrackError("law.boundary must be > 0 for switching = 'boundary'")
-            if self.switching == "power" and not 0 < self.boundary < 1:
-                raise EhatrackError("law.boundary (the power-rate exponent) must lie in (0, 1) for switching = 'power'")
-        elif not 0.0 <= self.alpha < 1.0:
-            raise EhatrackError("pid.alpha must be in [0, 1)")
+            try:
+                self.model.equilibrium()
+            except EhatrackError as exc:
+                raise EhatrackError(f"model: {exc}") from None
+        if self.kind == "state":
+            self._validate_state()
+            if self.kp or self.ki or self.kd or self.alpha:
+                raise EhatrackError("PID gains are for kind = 'pid'; a state-feedback spec has none")
+        else:
+            for name in ("observer_gain", "k", "c"):
+                if getattr(self, name).size:
+                    table, key = _FILE_ARRAYS[name]
+                    raise EhatrackError(f"{table}.{key} is for kind = 'state'; a PID spec has none")
+            if self.disturbance or self.k_sw or self.switching != "none" or self.boundary:
+                raise EhatrackError("a PID spec has no observer or switching law (kind = 'state' has)")
+        check_dynamics(self)
+
+    def _validate_state(self) -> None:
+        if self.model is None:
+            raise EhatrackError("a state-feedback controller needs its design [model]")
+        n = self.model.order
+        if self.disturbance and n + 1 > vocabulary.MAX_ORDER:
+            raise EhatrackError(
+                f"model order {n} plus a disturbance state exceeds the runtime's limit {vocabulary.MAX_ORDER}"
+            )
+        for name in ("observer_gain", "k", "c"):
+            table, key = _FILE_ARRAYS[name]
+            _check(table, key, getattr(self, name).tolist())
+        no = n + 1 if self.disturbance else n
+        if self.observer_gain.size != no:
+            raise EhatrackError(
+                f"observer.gain has {self.observer_gain.size} entries; it needs {no} "
+                f"(model order {n}{' + disturbance state' if self.disturbance else ''})"
+            )
+        for name, arr in (("law.k", self.k), ("law.c", self.c)):
+            if arr.size != n:
+                raise EhatrackError(f"{name} has {arr.size} entries; the model order is {n}")
+        if self.switching == "none" and self.k_sw != 0:
+            raise EhatrackError(f"law.k_sw = {self.k_sw:g} V has no effect with switching = 'none'")
+        if self.switching in ("sign", "boundary", "power") and not np.any(self.c):
+            raise EhatrackError(f"law.c is zero: switching = '{self.switching}' needs a sliding surface")
+        if self.switching == "boundary" and not self.boundary > 0:
+            raise EhatrackError("law.boundary (the layer width) must be > 0 for switching = 'boundary'")
+        if self.switching == "power" and not 0 < self.boundary < 1:
+            raise EhatrackError(
+                f"law.boundary (the power-rate exponent) must lie in (0, 1) for switching = 'power', "
+                f"got {self.boundary:g}"
+            )
+        if self.switching in ("none", "sign") and self.boundary != 0:
+            raise EhatrackError(
+                f"law.boundary = {self.boundary:g} has no effect with switching = '{self.switching}' "
+                "(it is the layer width for 'boundary' and the exponent for 'power')"
+            )
 
     # --- constructors -------------------------------------------------------
     @classmethod
@@ -207,7 +274,7 @@ class ControllerSpec:
 
     # --- serialisation --------------------------------------------------------
     def to_dict(self) -> dict:
-        """Nested plain-Python dictionary (the file layout)."""
+        """Nested plain-Python dictionary (the file layout of :data:`~ehatrack.spec.schema.SPEC_SCHEMA`)."""
         d: dict = {"controller": {"name": self.name, "kind": self.kind, "ts": self.ts}}
         if self.model is not None:
             d["model"] = {"num": self.model.num.tolist(), "den": self.model.den.tolist()}
@@ -232,104 +299,71 @@ class ControllerSpec:
         }
         if self.kind == "pid":
             d["pid"] = {"kp": self.kp, "ki": self.ki, "kd": self.kd, "alpha": self.alpha}
-        lim = {k: v for k, v in vars(self.limits).items() if v is not None}
-        d["limits"] = lim
+        d["limits"] = self.limits.to_dict()
         if self.info:
             d["info"] = to_plain(self.info, nonfinite="keep")
         return d
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "spec") -> ControllerSpec:
-        """Inverse of :meth:`to_dict`, with checks that name the offending key."""
-        r = _Reader(d, source)
-        kind = r.get("controller", "kind", str)
-        ts = r.get("controller", "ts", float)
-        model = None
-        if "model" in d:
-            model = DiscreteModel(r.get("model", "num", list), r.get("model", "den", list), ts)
-        kw: dict = dict(name=r.get("controller", "name", str, "controller"), kind=kind, ts=ts, model=model)
-        if kind == "state":
-            if model is None:
-                raise EhatrackError(f"{source}: a state-feedback controller needs its design [model] (num, den)")
-            kw.update(
-                observer_kind=r.get("observer", "kind", str, "custom"),
-                disturbance=r.get("observer", "disturbance", bool, False),
-                observer_gain=r.get("observer", "gain", list),
-                k=r.get("law", "k", list),
-                c=r.get("law", "c", list, None) or [0.0] * len(r.get("law", "k", list)),
-                k_sw=r.get("law", "k_sw", float, 0.0),
-                switching=r.get("law", "switching", str, "none"),
-                boundary=r.get("law", "boundary", float, 0.0),
+        """Inverse of :meth:`to_dict`, checked against the file schema.
+
+        Unknown tables and keys, tables the controller kind does not use,
+        wrong types, values out of range and unstable dynamics are errors
+        that name the key (``"<source>: law.switching must be one of ..."``).
+        """
+        v = SPEC_SCHEMA.read(d, source)
+        kind = v["controller"]["kind"]
+        extra = [t for t in v if t not in SPEC_TABLES_BY_KIND[kind]]
+        if extra:
+            other = "pid" if kind == "state" else "state"
+            raise EhatrackError(
+                f"{source}: [{extra[0]}] is not used by a controller of kind = '{kind}' "
+                f"(it belongs to kind = '{other}'); remove it or fix controller.kind"
             )
-        elif kind == "pid":
-            kw.update(
-                kp=r.get("pid", "kp", float),
-                ki=r.get("pid", "ki", float, 0.0),
-                kd=r.get("pid", "kd", float, 0.0),
-                alpha=r.get("pid", "alpha", float, 0.0),
-            )
-        if "feedforward" in d:
-            kw.update(
-                ff_method=r.get("feedforward", "method", str, "custom"),
-                ff_b=r.get("feedforward", "b", list),
-                ff_a=r.get("feedforward", "a", list),
-                preview=r.get("feedforward", "preview", int, 0),
-            )
-        if "limits" in d:
-            lim = d["limits"]
-            if not isinstance(lim, dict):
-                raise EhatrackError(f"{source}: [limits] must be a table")
-            unknown = set(lim) - set(vars(Limits()))
-            if unknown:
-                raise EhatrackError(f"{source}: unknown key(s) in [limits]: {', '.join(sorted(unknown))}")
-            try:
-                kw["limits"] = Limits(**{k: float(v) for k, v in lim.items()})
-            except (TypeError, ValueError) as exc:
-                if isinstance(exc, EhatrackError):
-                    raise EhatrackError(f"{source}: {exc}") from None
-                raise EhatrackError(f"{source}: [limits] values must be numbers") from None
-        kw["info"] = d.get("info", {}) if isinstance(d.get("info", {}), dict) else {}
+
+        def get(table, key):
+            return SPEC_SCHEMA.table(table).value(v.get(table, {}), key)
+
+        ts = v["controller"]["ts"]
         try:
+            model = None
+            if "model" in v:
+                model = DiscreteModel(v["model"]["num"], v["model"]["den"], ts)
+            kw: dict = dict(name=get("controller", "name"), kind=kind, ts=ts, model=model)
+            if kind == "state":
+                if model is None:
+                    raise EhatrackError("a state-feedback controller needs its design [model] (num, den)")
+                for table in ("observer", "law"):
+                    if table not in v:
+                        raise EhatrackError(f"a state-feedback controller needs its [{table}] table")
+                k = v["law"]["k"]
+                kw.update(
+                    observer_kind=get("observer", "kind"),
+                    disturbance=get("observer", "disturbance"),
+                    observer_gain=v["observer"]["gain"],
+                    k=k,
+                    c=get("law", "c") if "c" in v["law"] else [0.0] * len(k),
+                    k_sw=get("law", "k_sw"),
+                    switching=get("law", "switching"),
+                    boundary=get("law", "boundary"),
+                )
+            else:
+                if "pid" not in v:
+                    raise EhatrackError(
+                        "missing key pid.kp (kind = 'pid' needs a [pid] table: kp; ki, kd, alpha optional)"
+                    )
+                kw.update(kp=get("pid", "kp"), ki=get("pid", "ki"), kd=get("pid", "kd"), alpha=get("pid", "alpha"))
+            if "feedforward" in v:
+                kw.update(
+                    ff_method=get("feedforward", "method"),
+                    ff_b=v["feedforward"]["b"],
+                    ff_a=v["feedforward"]["a"],
+                    preview=get("feedforward", "preview"),
+                )
+            if "limits" in v:
+                kw["limits"] = Limits(**v["limits"])
+            kw["info"] = v.get("info", {})
             return cls(**kw)
         except EhatrackError as exc:
             raise EhatrackError(f"{source}: {exc}") from None
-
-
-class _Reader:
-    """Typed access to a nested dict with messages that name the key."""
-
-    def __init__(self, d, source):
-        if not isinstance(d, dict):
-            raise EhatrackError(f"{source}: a controller spec must be a table/object")
-        self.d, self.source = d, source
-
-    _MISSING = object()
-
-    def get(self, table, key, typ, default=_MISSING):
-        tab = self.d.get(table)
-        if tab is None or key not in tab:
-            if default is not _Reader._MISSING:
-                return default
-            raise EhatrackError(f"{self.source}: missing key {table}.{key}")
-        if not isinstance(tab, dict):
-            raise EhatrackError(f"{self.source}: [{table}] must be a table")
-        val = tab[key]
-        if typ is float:
-            if isinstance(val, bool) or not isinstance(val, (int, float)):
-                raise EhatrackError(f"{self.source}: {table}.{key} must be a number, got {val!r}")
-            return float(val)
-        if typ is int:
-            if isinstance(val, bool) or not isinstance(val, int):
-                raise EhatrackError(f"{self.source}: {table}.{key} must be an integer, got {val!r}")
-            return val
-        if typ is list:
-            if (
-                not isinstance(val, list)
-                or not val
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in val)
-            ):
-                raise EhatrackError(f"{self.source}: {table}.{key} must be a non-empty list of numbers")
-            return [float(x) for x in val]
-        if not isinstance(val, typ):
-            raise EhatrackError(f"{self.source}: {table}.{key} must be a {typ.__name__}, got {val!r}")
-        return val

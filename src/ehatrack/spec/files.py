@@ -1,4 +1,9 @@
-"""Spec files: a ControllerSpec as TOML or JSON (by file extension), and back."""
+"""Spec files: a ControllerSpec as TOML or JSON (by file extension), and back.
+
+Both directions go through :data:`ehatrack.spec.schema.SPEC_SCHEMA`: a file
+is checked key by key on load, and what :func:`save_spec` writes is checked
+(and ordered) the same way, so a saved spec always loads.
+"""
 
 from __future__ import annotations
 
@@ -9,37 +14,114 @@ from pathlib import Path
 import tomli_w
 
 from ehatrack.errors import EhatrackError
+from ehatrack.jsonutil import to_plain
 from ehatrack.spec.controller_spec import ControllerSpec
+from ehatrack.spec.schema import SPEC_SCHEMA
 
-__all__ = ["load_spec", "save_spec"]
+__all__ = ["load_spec", "save_spec", "read_document", "SPEC_SUFFIXES", "MAX_FILE_BYTES"]
+
+#: Spec file extensions and their formats.
+SPEC_SUFFIXES = {".toml": "TOML", ".json": "JSON"}
+#: Largest spec file read, bytes: a spec is a few kB; a bigger file is not one.
+MAX_FILE_BYTES = 1 << 20
+
+
+def _suffix(path: Path, what: str) -> str:
+    ext = path.suffix.lower()
+    if ext not in SPEC_SUFFIXES:
+        got = f"'{path.suffix}'" if path.suffix else "no extension"
+        raise EhatrackError(f"{path}: {what} files end in .toml or .json, got {got}")
+    return ext
+
+
+def read_document(path, what: str = "spec", max_bytes: int = MAX_FILE_BYTES) -> dict:
+    """Parse a TOML or JSON file (by extension) into a dict, with one-line errors.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What the file is, for messages ("spec", "model", ...).
+    max_bytes : int
+        Larger files are refused before they are read.
+
+    Raises
+    ------
+    EhatrackError
+        If the file is missing, a folder, too large, not UTF-8 text, not valid
+        TOML/JSON, or its top level is not a table.
+    """
+    path = Path(path)
+    ext = _suffix(path, what)
+    if path.is_dir():
+        raise EhatrackError(f"{path}: is a folder, not a {what} file")
+    if not path.is_file():
+        raise EhatrackError(f"no such {what} file: {path}")
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise EhatrackError(f"{path}: {size} bytes is too large for a {what} file (at most {max_bytes})")
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")  # a byte-order mark from Windows editors is not part of the text
+    except UnicodeDecodeError as exc:
+        raise EhatrackError(f"{path}: not a UTF-8 text file (byte {exc.start} is 0x{raw[exc.start]:02x})") from None
+    try:
+        if ext == ".toml":
+            doc = tomllib.loads(text)
+        else:
+            doc = json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise EhatrackError(f"{path.name}: not valid {SPEC_SUFFIXES[ext]}: {exc}") from None
+    except RecursionError:
+        raise EhatrackError(f"{path.name}: nested too deeply to be a {what} file") from None
+    if not isinstance(doc, dict):
+        raise EhatrackError(f"{path.name}: a {what} file holds tables (a JSON object), got {type(doc).__name__}")
+    return doc
 
 
 def save_spec(spec: ControllerSpec, path) -> Path:
-    """Write ``spec`` as TOML (``.toml``) or JSON (``.json``)."""
+    """Write ``spec`` as TOML (``.toml``) or JSON (``.json``).
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        The controller.
+    path : str or Path
+        Destination; the extension chooses the format.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(path)
-    d = spec.to_dict()
-    if path.suffix == ".toml":
-        path.write_text(tomli_w.dumps(d))
-    elif path.suffix == ".json":
-        path.write_text(json.dumps(d, indent=2) + "\n")
+    ext = _suffix(path, "spec")
+    if path.is_dir():
+        raise EhatrackError(f"{path}: is a folder; give a file name ending in .toml or .json")
+    d = SPEC_SCHEMA.dump(spec.to_dict(), f"spec {spec.name!r}")
+    if ext == ".toml":
+        path.write_text(tomli_w.dumps(d), encoding="utf-8")
     else:
-        raise EhatrackError(f"spec files are .toml or .json, got {path.name!r}")
+        if "info" in d:
+            d["info"] = to_plain(d["info"], nonfinite="null")  # strict JSON: NaN notes become null
+        path.write_text(json.dumps(d, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     return path
 
 
 def load_spec(path) -> ControllerSpec:
-    """Read and validate a spec written by :func:`save_spec` (or by hand)."""
+    """Read and check a spec written by :func:`save_spec` (or by hand).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.toml`` or ``.json`` spec file.
+
+    Raises
+    ------
+    EhatrackError
+        Naming the file and the key for the first problem (see
+        :meth:`ControllerSpec.from_dict`).
+    """
     path = Path(path)
-    if not path.is_file():
-        raise EhatrackError(f"no such spec file: {path}")
-    text = path.read_text()
-    try:
-        if path.suffix == ".toml":
-            d = tomllib.loads(text)
-        elif path.suffix == ".json":
-            d = json.loads(text)
-        else:
-            raise EhatrackError(f"spec files are .toml or .json, got {path.name!r}")
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise EhatrackError(f"{path.name}: not valid {path.suffix[1:].upper()}: {exc}") from None
-    return ControllerSpec.from_dict(d, path.name)
+    return ControllerSpec.from_dict(read_document(path, "spec"), path.name)
