@@ -1,10 +1,19 @@
-"""Shared pytest set-up: the ``slow`` marker runs only with ``--runslow``."""
+"""Shared pytest set-up: the ``slow`` marker runs only with ``--runslow``, which also lengthens Hypothesis runs."""
 
 import pytest
 
 
 def pytest_addoption(parser):
     parser.addoption("--runslow", action="store_true", default=False, help="also run checks marked slow")
+
+
+def pytest_configure(config):
+    # Property-based tests: a small budget in `make test`, ten times more in CI (--runslow).
+    from hypothesis import settings
+
+    settings.register_profile("fast", max_examples=100, deadline=None)
+    settings.register_profile("ci", max_examples=1000, deadline=None)
+    settings.load_profile("ci" if config.getoption("--runslow") else "fast")
 
 
 def pytest_collection_modifyitems(config, items):

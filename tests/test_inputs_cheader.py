@@ -18,6 +18,12 @@ from ehatrack.errors import EhatrackError
 from ehatrack.spec.cheader import C_KEYWORDS, check_symbol, spec_to_c_header
 from ehatrack.spec.files import save_spec
 
+
+def _budget(share: float) -> int:
+    """Examples for a test: ``share`` of the profile's budget (100 in `make test`, 1000 in CI)."""
+    return max(5, int(settings.default.max_examples * share))
+
+
 ROOT = Path(__file__).resolve().parents[1]
 INCLUDE = ROOT / "csrc" / "include"
 SPECS = design_all()
@@ -51,7 +57,7 @@ def test_a_name_that_closes_the_comment_stays_inside_it(tmp_path):
 
 
 @needs_gcc
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=_budget(0.2), deadline=None)
 @given(st.text(min_size=1, max_size=64).filter(lambda s: s.isprintable()))
 def test_any_spec_name_gives_a_header_that_compiles(tmp_path_factory, name):
     spec = replace(SPECS["LQR"], name=name)

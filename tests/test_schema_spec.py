@@ -23,6 +23,12 @@ from ehatrack.spec.dynamics import observer_error_poles, state_loop_poles
 from ehatrack.spec.files import load_spec, save_spec
 from ehatrack.spec.schema import SPEC_SCHEMA
 
+
+def _budget(share: float) -> int:
+    """Examples for a test: ``share`` of the profile's budget (100 in `make test`, 1000 in CI)."""
+    return max(5, int(settings.default.max_examples * share))
+
+
 SPECS = {
     **design_all(),
     "DOB": design(None, "dsmc", DesignParams(disturbance_noise=0.01), "DSMC+DOB"),
@@ -220,7 +226,7 @@ def _mutations(draw):
             parent[draw(st.text(min_size=1, max_size=10))] = parent.pop(path[-1])
         elif action == "add":
             parent[draw(st.text(min_size=1, max_size=10))] = draw(_LEAF)
-        elif isinstance(parent[path[-1]], (int, float)) and not isinstance(parent[path[-1]], bool):
+        elif isinstance(parent[path[-1]], float) or (type(parent[path[-1]]) is int and abs(parent[path[-1]]) < 1e300):
             parent[path[-1]] = parent[path[-1]] * draw(st.sampled_from([-1.0, 0.0, 1e-6, 2.0, 1e6]))
         elif isinstance(parent[path[-1]], list) and parent[path[-1]]:
             lst = parent[path[-1]]
@@ -229,7 +235,7 @@ def _mutations(draw):
     return d
 
 
-@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=_budget(2.5), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_mutations())
 def test_mutated_specs_load_or_fail_with_a_message(d):
     try:
@@ -254,7 +260,7 @@ _JSONISH = st.recursive(
 )
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=_budget(2), deadline=None)
 @given(st.one_of(_JSONISH, st.dictionaries(st.sampled_from(SPEC_SCHEMA.table_names), _JSONISH, max_size=5)))
 def test_arbitrary_documents_are_refused_with_a_message(doc):
     with pytest.raises(EhatrackError) as err:
@@ -262,7 +268,7 @@ def test_arbitrary_documents_are_refused_with_a_message(doc):
     assert str(err.value).startswith("s.toml: ")
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=_budget(0.6), deadline=None)
 @given(
     st.floats(min_value=-2.0, max_value=2.0),
     st.floats(min_value=-2.0, max_value=2.0),

@@ -26,13 +26,15 @@ Pure Python: no numpy, so the CLI can use it before anything heavy loads.
 from __future__ import annotations
 
 import difflib
+import json
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
 from ehatrack.errors import EhatrackError
 
-__all__ = ["REQUIRED", "Field", "Table", "Schema", "nearest", "show"]
+__all__ = ["REQUIRED", "Field", "Table", "Schema", "nearest", "show", "key_text"]
 
 
 class _Required:
@@ -65,6 +67,15 @@ def show(value: Any, limit: int = 40) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+_BARE = re.compile(r"[A-Za-z0-9_-]+\Z")
+
+
+def key_text(key: Any) -> str:
+    """A key as TOML writes it: bare if it can be, else quoted with escapes (never a raw newline)."""
+    key = str(key)
+    return key if _BARE.match(key) else json.dumps(key[:40])
+
+
 def nearest(word: str, candidates) -> str | None:
     """The candidate closest to ``word`` (a likely typo), or None."""
     cands = [str(c) for c in candidates]
@@ -77,6 +88,8 @@ def nearest(word: str, candidates) -> str | None:
 
 
 def _fmt(x: float) -> str:
+    if isinstance(x, int) and abs(x) >= 10**18:
+        return show(x)
     return f"{x:g}"
 
 
@@ -344,7 +357,7 @@ class Table:
         return out
 
     def _unknown(self, key: str, others: dict, where: str | None) -> str:
-        label = self.where(key) if where is None else f"{where}.{key}"
+        label = self.where(key_text(key)) if where is None else f"{where}.{key_text(key)}"
         home = others.get(key)
         if home is not None and home != self.name:
             return (
@@ -444,9 +457,9 @@ class Schema:
             if isinstance(value, dict) or not self.top.fields:
                 hint = f" (did you mean [{near}]?)" if near in names else ""
                 valid = ", ".join(f"[{n}]" for n in names)
-                raise EhatrackError(f"unknown table [{key}]{hint or f' (valid tables: {valid})'}")
+                raise EhatrackError(f"unknown table [{key_text(key)}]{hint or f' (valid tables: {valid})'}")
             hint = f" (did you mean {near}?)" if near else ""
-            raise EhatrackError(f"unknown key {key}{hint}")
+            raise EhatrackError(f"unknown key {key_text(key)}{hint}")
         if self.top.fields:
             out.update(self.top.read(top_given))
         for t in self.tables:
