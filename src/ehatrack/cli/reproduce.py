@@ -7,6 +7,8 @@ from pathlib import Path
 
 from ehatrack.cli.common import dumps
 
+FIGURE_CHOICES = ("all", "paper", "none")  # ehatrack.study.report.FIGURE_SETS, without importing it
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -14,56 +16,103 @@ def register(sub) -> None:
         help="design the paper's controllers, run the 200 s experiment, report",
         description="Design DSMC-2DOF, LQR-2DOF and PID on eq. (10) (or --model), run the "
         "point-to-point experiment on the plant, print Tables I-III beside the "
-        "paper's and write figures and a markdown report.",
+        "paper's and write figures, report.html, report.md and results.json.",
     )
     p.add_argument(
         "--out",
         type=Path,
         default=None,
-        help="folder for report.md, figures and results.json (default: out; with --json only if given)",
+        help="folder for report.html, report.md, figures and results.json (default: out; with --json only if given)",
     )
     p.add_argument("--json", action="store_true", help="print every number as one JSON document on stdout")
     p.add_argument("--config", type=Path, help="experiment TOML file (see examples/experiment.toml)")
     p.add_argument("--plant", choices=("linear", "twin"), help="plant to run on (overrides the config)")
     p.add_argument("--model", type=Path, help="design model file from `ehatrack identify` (TOML/JSON)")
     p.add_argument("--seed", type=int, help="sensor-noise seed")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--figures",
+        choices=FIGURE_CHOICES,
+        default="all",
+        help="figures to draw: all (default), paper (Figs. 4-6 only) or none",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
 
+def _warm_pyplot() -> None:
+    """Import matplotlib while the C simulations run (they release the GIL)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+
 def run(args) -> int:
+    out = args.out if args.out is not None else (None if args.json else Path("out"))
+    if not args.quiet:
+        plant = args.plant or ("the config's plant" if args.config else "twin")
+        print(
+            f"ehatrack reproduce: designing DSMC-2DOF, LQR-2DOF and PID, then the 200 s experiment on {plant}"
+            + (f"; report in {out}/" if out is not None else ""),
+            file=sys.stderr,
+            flush=True,
+        )
+    import threading
     from dataclasses import replace
 
     from ehatrack.errors import EhatrackError
     from ehatrack.experiment.config import ExperimentConfig, config_from_dict, load_config, load_model_file
     from ehatrack.experiment.trajectory import paper_trajectory
-    from ehatrack.study.report import format_tables, write_figures, write_report
     from ehatrack.study.reproduce import reproduce
 
+    if args.seed is not None and args.seed < 0:
+        raise EhatrackError("--seed must be a non-negative integer")
     cfg: ExperimentConfig = (
         load_config(args.config, args.plant) if args.config else config_from_dict({}, plant_kind=args.plant)
     )
+    sources = {"config file": str(args.config) if args.config else "none (the paper's settings)"}
     if args.model:
         model = load_model_file(args.model)
         traj = cfg.trajectory if args.config else paper_trajectory(model.ts)
         cfg = replace(cfg, model=model, trajectory=traj)
+        sources["model file"] = str(args.model)
     if args.seed is not None:
-        if args.seed < 0:
-            raise EhatrackError("--seed must be a non-negative integer")
         cfg = replace(cfg, plant=replace(cfg.plant, seed=args.seed))
+    warm = None
+    if out is not None and args.figures != "none":
+        warm = threading.Thread(target=_warm_pyplot, daemon=True)
+        warm.start()
     rep = reproduce(
-        cfg.model, cfg.params, cfg.plant, cfg.trajectory, cfg.specs, cfg.rmse_window, progress=not args.quiet
+        cfg.model,
+        cfg.params,
+        cfg.plant,
+        cfg.trajectory,
+        cfg.specs,
+        cfg.rmse_window,
+        progress=not args.quiet,
+        sources=sources,
     )
     doc = rep.to_json()
-    out = args.out if args.out is not None else (None if args.json else Path("out"))
+    pending = None
     if out is not None:
-        figures = write_figures(rep, out)
-        report = write_report(rep, out, figures)
+        from ehatrack.study.report import start_figures, write_report
+
+        if warm is not None:
+            warm.join()
+        pending = start_figures(rep, out, args.figures)  # drawn in worker processes meanwhile
         (out / "results.json").write_text(dumps(doc) + "\n")
-        if not args.quiet:
-            print(f"wrote {report} and {len(figures)} figures", file=sys.stderr)
     if args.json:
         print(dumps(doc))
     else:
-        print(format_tables(rep))
+        from ehatrack.study.report import format_tables
+
+        print(format_tables(rep), flush=True)
+    if out is not None and pending is not None:
+        figures = pending.wait()
+        html, md = write_report(rep, out, figures)
+        if not args.quiet:
+            print(
+                f"wrote {html} (open it in a browser), {md.name}, results.json and {len(figures)} figures",
+                file=sys.stderr,
+            )
     return 0

@@ -57,6 +57,16 @@ class PIDGains:
         if not (0.0 <= self.alpha < 1.0):
             raise EhatrackError(f"the derivative filter pole must be in [0, 1), got {self.alpha}")
 
+    def polynomials(self) -> tuple[np.ndarray, np.ndarray]:
+        """Numerator and denominator of C(z) (descending powers of z; the form of :meth:`tf`)."""
+        a = self.alpha
+        num = (
+            self.kp * np.polymul([1, -1], [1, -a])
+            + self.ki * np.polymul([1, 0], [1, -a])
+            + self.kd * (1 - a) * np.polymul([1, -1], [1, -1])
+        )
+        return num, np.polymul([1.0, -1.0], [1.0, -a])
+
     def tf(self, ts: float) -> control.TransferFunction:
         """The controller C(z) = Kp + Ki z/(z-1) + Kd (1-alpha)(z-1)/(z-alpha), ``dt = ts``."""
         import control
@@ -83,17 +93,19 @@ PAPER_PID = PIDGains(1.8, 0.03, 0.16, 0.0)
 def ultimate_gain(model) -> tuple[float, float]:
     """Ultimate gain Ku (V/mm) and period Tu (s) of proportional feedback on the model.
 
-    Ku is the gain margin at the phase crossover (python-control ``margin``).
+    Ku is the gain margin at the phase crossover
+    (:func:`ehatrack.design.margins.loop_margins`, python-control's method).
 
     Raises
     ------
     EhatrackError
         If the loop has no finite phase crossover (no ultimate gain).
     """
-    import control
+    from ehatrack.design.margins import loop_margins
 
     model = as_model(model)
-    gm, _, wcg, _ = control.margin(model.tf())
+    m = loop_margins(model.num, model.den, model.ts)
+    gm, wcg = m.gain_margin, m.phase_crossover_rad_s
     if not (np.isfinite(gm) and np.isfinite(wcg) and wcg > 0 and gm > 0):
         raise EhatrackError(
             "proportional feedback never reaches the stability limit: "

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from ehatrack.experiment.metrics import tracking_metrics
@@ -45,6 +47,7 @@ def run_experiment(
     rmse_window: tuple[float, float] | None = None,
     extra_windows: dict[str, tuple[float, float]] | None = None,
     progress: bool = True,
+    workers: int | None = None,
 ) -> ExperimentResult:
     """Run each controller on a fresh plant built from ``plant_cfg``.
 
@@ -62,18 +65,32 @@ def run_experiment(
         RMSE window (s); the whole run by default.
     extra_windows : dict, optional
         Further named RMSE windows, e.g. ``{"first_100s": (0, 100)}``.
+    progress : bool
+        Show progress on stderr.
+    workers : int, optional
+        Runs at once, in threads (the C runner releases the GIL, and each run has
+        its own controller and plant instances); default: the number of cores.
+        Results do not depend on it.
     """
-    runs, metrics = {}, {}
-    bar = Progress(len(specs), "simulating", progress)
-    plant_desc = {}
-    for name, spec in specs.items():
-        plant = build_plant(plant_cfg)
-        plant_desc = describe_plant(plant_cfg, plant)
-        res = simulate(spec, plant, traj.r, y0=traj.r[0] if y0 is None else y0)
-        runs[name] = res
+    bar = Progress(len(specs), "simulating", progress, unit="run")
+    plants = {name: build_plant(plant_cfg) for name in specs}
+    plant_desc = describe_plant(plant_cfg, next(iter(plants.values()))) if plants else {}
+
+    def one(name: str) -> tuple[SimulationResult, dict]:
+        res = simulate(specs[name], plants[name], traj.r, y0=traj.r[0] if y0 is None else y0)
         m = tracking_metrics(res, traj, rmse_window)
         for label, win in (extra_windows or {}).items():
             m[f"rmse_{label}"] = tracking_metrics(res, traj, win)["rmse"]
-        metrics[name] = m
-        bar.step(name)
+        return res, m
+
+    n = max(1, min(len(specs), workers if workers is not None else (os.cpu_count() or 1)))
+    done: dict[str, tuple[SimulationResult, dict]] = {}
+    with ThreadPoolExecutor(n) as pool:
+        futures = {name: pool.submit(one, name) for name in specs}
+        for name, fut in futures.items():
+            done[name] = fut.result()
+            bar.step(name)
+    bar.close()
+    runs = {name: done[name][0] for name in specs}
+    metrics = {name: done[name][1] for name in specs}
     return ExperimentResult(runs, metrics, plant_desc, traj, dict(extra_windows or {}))

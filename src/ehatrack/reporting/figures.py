@@ -39,19 +39,23 @@ COLORS = {"DSMC": "tab:red", "LQR": "tab:blue", "PID": "tab:green", "DSMC+DOB": 
 UNITS = {"us": "µs", "ms": "ms", "mm": "mm", "V": "V", "s": "s", "deg": "°", "Hz": "Hz"}
 
 
-def save_figure(fig, path: Path, dpi: int = 110) -> Path:
+def save_figure(fig, path: Path, dpi: int = 110, tight: bool = True) -> Path:
     """Lay out, write as PNG and close a matplotlib figure.
 
     Parameters
     ----------
     fig : matplotlib Figure
-        The figure; laid out with ``tight_layout`` unless it has a layout engine.
+        The figure.
     path : Path
         Where to write the PNG.
     dpi : int
         Resolution (110: about 1100 px across a 10 inch figure).
+    tight : bool
+        Lay out with ``tight_layout`` first (unless the figure has a layout
+        engine).  Figures with fixed margins (``subplots_adjust``) pass False:
+        measuring every label costs about as much as drawing the figure.
     """
-    if fig.get_layout_engine() is None:
+    if tight and fig.get_layout_engine() is None:
         fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     import matplotlib.pyplot as plt

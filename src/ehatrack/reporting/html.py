@@ -85,7 +85,10 @@ figcaption { color: var(--muted); font-size: .92rem; margin-top: .35rem; }
 .notes li { margin: .25rem 0; }
 footer { color: var(--muted); font-size: .85rem; margin-top: 2rem; border-top: 1px solid var(--line);
   padding-top: .5rem; }
-@media (max-width: 40rem) { body { padding: .6rem .6rem 2rem; font-size: 15px; } h1 { font-size: 1.35rem; } }
+@media (max-width: 40rem) {
+  body { padding: .6rem .6rem 2rem; font-size: 15px; } h1 { font-size: 1.35rem; }
+  table { font-size: .8rem; } th, td { padding: .25rem .45rem; }
+}
 @media print {
   :root { --fg: #000; --muted: #333; --bg: #fff; --line: #999; --head: #eee; --warn: #fff; --code: #f3f3f3; }
   body { max-width: none; padding: 0; font-size: 10pt; }
@@ -181,7 +184,7 @@ class HtmlReport:
 
     def settings(self, values: Mapping[str, object], caption: str = "Settings of this run") -> None:
         """What the run used, as a two-column table (name, value)."""
-        rows = [[str(k), cell_text(v, 6)] for k, v in values.items()]
+        rows = [[str(k), f"{v:g}" if isinstance(v, float) else cell_text(v)] for k, v in values.items()]
         self.blocks.append(_Block("settings", caption, id=self._unique("settings"), rows=rows))
 
     def table(

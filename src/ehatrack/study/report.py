@@ -1,16 +1,45 @@
-"""Tables, figures and the markdown report of a reproduction."""
+"""Tables, figures and the report (HTML and markdown) of a reproduction.
+
+One set of rows per table (:func:`table1`, :func:`table2`, :func:`table3`)
+feeds the console (:func:`format_tables`), ``report.md`` and ``report.html``
+(:func:`write_report`).  The "paper" columns hold the paper's printed values
+and nothing else; everything ehatrack computes is in its own columns, for the
+model and plant actually used.
+
+Figures are drawn by :mod:`ehatrack.study.paper_figures`;
+:func:`start_figures` renders them in worker processes while the caller prints
+tables and writes the JSON, and :meth:`PendingFigures.wait` collects them.
+"""
 
 from __future__ import annotations
 
+import os
+import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from ehatrack.model import paper
-from ehatrack.reporting.figures import COLORS, save_figure
+from ehatrack.reporting.html import HtmlReport
+from ehatrack.reporting.tables import format_table
+from ehatrack.study.paper_figures import FigureJob, figure_jobs, render
 from ehatrack.study.reproduce import Reproduction
 
-__all__ = ["format_tables", "write_figures", "write_report"]
+__all__ = [
+    "table1",
+    "table2",
+    "table3",
+    "paper_trajectory_used",
+    "format_tables",
+    "build_report",
+    "write_report",
+    "write_figures",
+    "start_figures",
+    "PendingFigures",
+    "FIGURE_SETS",
+]
+
+#: ``--figures`` choices: which figures to draw.
+FIGURE_SETS = ("all", "paper", "none")
 
 
 def _fmt_vec(v, p=4) -> str:
@@ -24,221 +53,135 @@ def _fmt_poles(poles, p=4) -> str:
     return ", ".join(out)
 
 
-def _rows_table1(rep: Reproduction) -> list[tuple[str, str, str, str]]:
+def table1(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
+    """Table I: the paper's printed parameters beside ehatrack's designs on the model used."""
     t = rep.table1
     d, dt, lq, pid, zp = t["dsmc"], t["dsmc_table"], t["lqr"], t["pid"], t["zpetc"]
-    ts = rep.model.ts
     zn = pid["ziegler_nichols"]
-    return [
-        ("DSMC", "q (1/s)", f"{paper.DSMC_Q:.4f}", f"{d['q']:.4f}"),
-        ("DSMC", "rho_sw", f"{paper.DSMC_RHO:g}", f"{d['rho']:g}"),
-        ("DSMC", "c1, c2, c3", _fmt_vec(paper.DSMC_C), _fmt_vec(d["C"])),
-        ("DSMC", "1 - q Ts", f"{1 - paper.DSMC_Q * ts:.4f}", f"{d['reaching_pole']:.4f}"),
-        ("DSMC", "K_smc (eq. 19)", f"{_fmt_vec(dt['K'])} (from Table I C, q)", _fmt_vec(d["K"])),
-        ("DSMC", "K_sw (V)", f"{dt['K_sw']:.4f} (from Table I)", f"{d['K_sw']:.4f}"),
-        ("DSMC", "closed-loop poles", _fmt_poles(dt["closed_loop_poles"]), _fmt_poles(d["closed_loop_poles"])),
-        ("DSMC", "quasi-sliding band |s| <=", "-", f"{d['quasi_sliding_band']:.4f}"),
-        ("DSMC", "largest L_d meeting eq. (18)", "-", f"{d['max_disturbance_bound']:.2f}"),
-        ("LQR", "k1, k2, k3", _fmt_vec(paper.LQR_K), f"{_fmt_vec(lq['K'])} (Q = I, R = {lq['R']:g})"),
-        ("LQR", "closed-loop poles", "-", _fmt_poles(lq["closed_loop_poles"])),
-        (
+    m = rep.model.name
+    margins = (
+        f"gain {pid['gain_margin_db']:.2f} dB, phase {pid['phase_margin_deg']:.1f}°"
+        if pid.get("gain_margin_db") is not None
+        else "-"
+    )
+    rows = [
+        ["DSMC", "q (1/s)", f"{paper.DSMC_Q:.4f}", f"{d['q']:.4f}"],
+        ["DSMC", "ρ_sw", f"{paper.DSMC_RHO:g}", f"{d['rho']:g}"],
+        ["DSMC", "c1, c2, c3", _fmt_vec(paper.DSMC_C), _fmt_vec(d["C"])],
+        ["DSMC", "1 - q Ts (Ts = 5 ms)", f"{1 - paper.DSMC_Q * paper.BENCH['ts']:.4f}", f"{d['reaching_pole']:.4f}"],
+        ["DSMC", "K_smc (eq. 19)", "-", _fmt_vec(d["K"])],
+        ["DSMC", "K_sw (V)", "-", f"{d['K_sw']:.4f}"],
+        ["DSMC", "closed-loop poles", "-", _fmt_poles(d["closed_loop_poles"])],
+        ["DSMC", "quasi-sliding band |s| ≤ ρTs", "-", f"{d['quasi_sliding_band']:.4f}"],
+        ["DSMC", "largest L_d meeting eq. (18)", "-", f"{d['max_disturbance_bound']:.2f}"],
+        ["DSMC", f"K_smc of Table I's C, q on {m}", "-", _fmt_vec(dt["K"])],
+        ["DSMC", f"poles of Table I's C, q on {m}", "-", _fmt_poles(dt["closed_loop_poles"])],
+        ["LQR", "k1, k2, k3", _fmt_vec(paper.LQR_K), f"{_fmt_vec(lq['K'])} (Q = I, R = {lq['R']:g})"],
+        ["LQR", "closed-loop poles", "-", _fmt_poles(lq["closed_loop_poles"])],
+        [
             "PID",
             "Kp, Ki, Kd",
             f"{paper.PID_KP:g}, {paper.PID_KI:g}, {paper.PID_KD:g}",
             f"{pid['kp']:g}, {pid['ki']:g}, {pid['kd']:g} ({pid['tuning']})",
-        ),
-        (
+        ],
+        ["PID", f"margins on {m}", "-", margins],
+        [
             "PID",
-            "margins on the model",
-            "-",
-            f"gain {pid['gain_margin_db']:.2f} dB, phase {pid['phase_margin_deg']:.1f} deg"
-            if pid.get("gain_margin_db") is not None
-            else "-",
-        ),
-        (
-            "PID",
-            "Ziegler-Nichols on the model",
+            f"Ziegler-Nichols on {m}",
             "-",
             f"Ku {zn['Ku']:.3f} V/mm, Tu {zn['Tu'] * 1e3:.1f} ms -> {zn['kp']:.3f}, {zn['ki']:.3f}, {zn['kd']:.3f}",
-        ),
-        ("ZPETC", "unacceptable zero", "11.654", _fmt_poles(zp["unacceptable_zeros"])),
-        ("ZPETC", "gain compensation", f"{paper.EQ27_GAIN:.5f}", f"{zp['gain_compensation']:.6f}"),
-        ("ZPETC", "preview d + s (samples)", "2", f"{zp['preview']}"),
-        ("Observer", f"{t['observer']['kind']} error poles", "-", _fmt_poles(t["observer"]["poles"])),
+        ],
+        ["ZPETC", "unacceptable zero", f"{paper.EQ24_ZEROS[1]:g}", _fmt_poles(zp["unacceptable_zeros"])],
+        ["ZPETC", "gain compensation", f"{paper.EQ27_GAIN:g}", f"{zp['gain_compensation']:.6f}"],
+        ["ZPETC", "preview d + s (samples)", "-", f"{zp['preview']}"],
+        ["Observer", f"{t['observer']['kind']} error poles", "-", _fmt_poles(t["observer"]["poles"])],
     ]
+    return ["Controller", "Parameter", "Paper (printed)", f"ehatrack (on {m})"], rows
 
 
-def _markdown_table(header, rows) -> str:
-    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in rows]
-    return "\n".join(lines)
+def paper_trajectory_used(rep: Reproduction) -> bool:
+    """Whether the run followed the paper's trajectory, so that its Tables II-III compare point by point."""
+    traj = rep.experiment.trajectory
+    return tuple(traj.points) == tuple(float(p) for p in paper.TABLE2_POINTS) and abs(traj.duration - 200.0) < 1e-6
 
 
-def _table2_rows(rep: Reproduction):
+def table2(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
+    """Table II: steady-state error per point, ours beside the paper's for its three controllers."""
     names = list(rep.experiment.metrics)
+    same = paper_trajectory_used(rep)
+    header = ["Point (mm)"]
+    for n in names:
+        header += [n, f"{n} paper"] if n in paper.TABLE2 and same else [n if n in paper.TABLE2 else f"{n} (ext.)"]
     rows = []
     for i, p in enumerate(rep.experiment.trajectory.points):
-        row = [f"{p:g} mm"]
-        for name in names:
-            ours = rep.experiment.metrics[name]["sse"][i]
-            ref = paper.TABLE2.get(name)
-            pv = f"{ref[i]:+.4f}" if ref is not None and i < len(ref) else "-"
-            row.append(f"{ours:+.4f} ({pv})" if ref is not None else f"{ours:+.4f}")
+        row = [f"{p:g}"]
+        for n in names:
+            row.append(f"{rep.experiment.metrics[n]['sse'][i]:+.4f}")
+            if n in paper.TABLE2 and same:
+                row.append(f"{paper.TABLE2[n][i]:+.4f}")
         rows.append(row)
-    return ["Point"] + [f"{n} ours (paper)" if n in paper.TABLE2 else f"{n} (ext.)" for n in names], rows
+    return header, rows
 
 
-def _table3_rows(rep: Reproduction):
+def table3(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
+    """Table III: RMSE over the run and over 0-100 s beside the paper's, with max error and run status."""
     rows = []
-    for name, m in rep.experiment.metrics.items():
+    exp = rep.experiment
+    end = exp.trajectory.duration
+    for n, m in exp.metrics.items():
         rows.append(
             [
-                name,
+                n,
                 f"{m['rmse']:.4f}",
-                f"{m.get('rmse_first_100s', float('nan')):.4f}",
-                f"{paper.TABLE3[name]:.4f}" if name in paper.TABLE3 else "-",
+                f"{m['rmse_first_100s']:.4f}" if m.get("rmse_first_100s") is not None else "-",
+                f"{paper.TABLE3[n]:.4f}" if n in paper.TABLE3 and paper_trajectory_used(rep) else "-",
                 f"{m['max_error']:.4f}",
                 f"{m['control_tv']:.1f}",
+                rep.status.get(n, "ok"),
             ]
         )
-    return ["Controller", "RMSE 0-end (mm)", "RMSE 0-100 s (mm)", "paper (mm)", "max |e| (mm)", "control TV (V)"], rows
+    header = [
+        "Controller",
+        f"RMSE 0-{end:g} s (mm)",
+        "RMSE 0-100 s (mm)",
+        "paper RMSE (mm)",
+        "max |e| (mm)",
+        "control TV (V)",
+        "run",
+    ]
+    return header, rows
+
+
+def _plant_line(rep: Reproduction) -> str:
+    plant = rep.experiment.plant
+    return str(plant.get("kind")) + (f" ({plant['description']})" if plant.get("description") else "")
 
 
 def format_tables(rep: Reproduction) -> str:
-    """Tables I-III as plain text (what the console shows)."""
+    """Tables I-III as aligned console text."""
     out = [
-        f"Plant: {rep.experiment.plant.get('kind')}   design model: {rep.model.name}   Ts = {rep.model.ts * 1e3:g} ms",
+        f"Plant: {_plant_line(rep)}",
+        f"Design model: {rep.model.name}, Ts = {rep.model.ts * 1e3:g} ms",
         "",
-        "Table I - controller parameters (paper | ehatrack)",
+        format_table(*table1(rep), title="Table I - controller parameters"),
+        "",
+        format_table(*table2(rep), title="Table II - steady-state error per point (mm)"),
+        "",
+        format_table(*table3(rep), title="Table III - RMSE of the tracking error r - y"),
+        "",
+        _ranking(rep),
     ]
-    w = max(len(r[1]) for r in _rows_table1(rep))
-    for ctl, par, pv, ov in _rows_table1(rep):
-        out.append(f"  {ctl:<8} {par:<{w}}  {pv:<38} {ov}")
-    out += ["", "Table II - steady-state error per point, mm: ours (paper)"]
-    header, rows = _table2_rows(rep)
-    out.append("  " + "".join(f"{h:<24}" for h in header))
-    out += ["  " + "".join(f"{c:<24}" for c in row) for row in rows]
-    out += ["", "Table III - RMSE of the tracking error"]
-    header, rows = _table3_rows(rep)
-    out.append("  " + "".join(f"{h:<19}" for h in header))
-    out += ["  " + "".join(f"{c:<19}" for c in row) for row in rows]
-    out += ["", f"Where the paper contradicts itself: {len(rep.inconsistencies)} items, see the report."]
+    out += [f"warning: {w}" for w in rep.warnings]
+    out.append(
+        f"The paper contradicts itself in {len(rep.inconsistencies)} places; the report lists them with the numbers."
+    )
     return "\n".join(out)
 
 
-def write_figures(rep: Reproduction, out: Path) -> list[Path]:
-    """Figures 4-6 (trajectory, tracking error, control signal) and the sliding variable, as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    runs = rep.experiment.runs
-    first = next(iter(runs.values()))
-    t = first.time
-    files = []
-
-    fig, ax = plt.subplots(figsize=(10, 4.5))
-    ax.plot(t, first.r, "k--", lw=1.2, label="reference")
-    for name, res in runs.items():
-        ax.plot(t, res.y, lw=0.9, color=COLORS.get(name), label=name)
-    ax.set(xlabel="time (s)", ylabel="position (mm)", title="Fig. 4 - point-to-point trajectory")
-    ax.legend(loc="upper right")
-    ax.grid(alpha=0.3)
-    files.append(save_figure(fig, out / "fig4_trajectory.png"))
-
-    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 1.9 * len(runs) + 0.8), sharex=True)
-    for ax, (name, res) in zip(np.atleast_1d(axes), runs.items(), strict=True):
-        ax.plot(t, res.error, lw=0.6, color=COLORS.get(name))
-        m = rep.experiment.metrics[name]
-        ax.set_ylabel(f"{name} error (mm)")
-        ax.set_title(f"{name}: RMSE {m['rmse']:.4f} mm, max {m['max_error']:.3f} mm", fontsize=9)
-        ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[-1].set_xlabel("time (s)")
-    fig.suptitle("Fig. 5 - trajectory tracking error r - y")
-    files.append(save_figure(fig, out / "fig5_error.png"))
-
-    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 1.9 * len(runs) + 0.8), sharex=True)
-    for ax, (name, res) in zip(np.atleast_1d(axes), runs.items(), strict=True):
-        ax.plot(t, res.u, lw=0.5, color=COLORS.get(name))
-        ax.set_ylabel(f"{name} u (V)")
-        ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[-1].set_xlabel("time (s)")
-    fig.suptitle("Fig. 6 - control signal")
-    files.append(save_figure(fig, out / "fig6_control.png"))
-
-    if "DSMC" in runs:
-        res = runs["DSMC"]
-        band = rep.table1["dsmc"]["quasi_sliding_band"]
-        fig, ax = plt.subplots(figsize=(10, 3))
-        sel = (t >= 20.0) & (t < 26.0) if t[-1] > 26 else slice(None)
-        ax.plot(t[sel], res.s[sel], lw=0.7, color=COLORS["DSMC"], label="s(k)")
-        ax.axhline(band, color="k", ls=":", lw=0.8, label=f"+-rho Ts = {band:g}")
-        ax.axhline(-band, color="k", ls=":", lw=0.8)
-        ax.set(xlabel="time (s)", ylabel="s", title="DSMC sliding variable (zoom)")
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-        files.append(save_figure(fig, out / "dsmc_sliding_variable.png"))
-    return files
-
-
-def write_report(rep: Reproduction, out: Path, figures: list[Path]) -> Path:
-    """``report.md``: tables beside the paper, figures, and the paper's contradictions."""
-    out.mkdir(parents=True, exist_ok=True)
-    exp = rep.experiment
-    plant = exp.plant
-    lines = [
-        "# ehatrack reproduction of Ghazali et al., 2-DOF DSMC for a non-minimum-phase EHA",
-        "",
-        f"- Plant that produced these numbers: **{plant.get('kind')}**"
-        + (f" ({plant.get('description')})" if plant.get("description") else ""),
-        f"- Design model: {rep.model.name}, `num = {_fmt_vec(rep.model.num, 5)}`, "
-        f"`den = {_fmt_vec(rep.model.den, 5)}`, Ts = {rep.model.ts * 1e3:g} ms.",
-        f"- Trajectory: {', '.join(f'{p:g}' for p in exp.trajectory.points)} mm over "
-        f"{exp.trajectory.duration:g} s; steady-state error = mean of r - y over the last "
-        f"{exp.trajectory.meta.get('sse_window', 1.0):g} s of each hold.",
-        "",
-    ]
-    lines += [
-        "## Table I - controller parameters",
-        "",
-        _markdown_table(["Controller", "Parameter", "Paper", "ehatrack"], _rows_table1(rep)),
-        "",
-    ]
-    h, rows = _table2_rows(rep)
-    lines += ["## Table II - steady-state error (mm)", "", _markdown_table(h, rows), ""]
-    h, rows = _table3_rows(rep)
-    lines += [
-        "## Table III - RMSE",
-        "",
-        _markdown_table(h, rows),
-        "",
-        "Ranking by RMSE on this plant: "
-        + " < ".join(
-            f"{n} ({m['rmse']:.4f})" for n, m in sorted(rep.experiment.metrics.items(), key=lambda kv: kv[1]["rmse"])
-        )
-        + "; the paper's: DSMC < LQR < PID.",
-        "",
-        "The paper's numbers come from its physical bench; ours from the plant named above.",
-        "",
-    ]
-    lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
-    lines += ["## Where the paper contradicts itself", ""]
-    for item in rep.inconsistencies:
-        lines += [
-            f"### {item['what']}",
-            "",
-            f"- paper: `{_short(item['paper'])}`",
-            f"- computed: `{_short(item['computed'])}`",
-            f"- {item['note']}",
-            "",
-        ]
-    if rep.notes:
-        lines += ["## Notes", ""] + [f"- {n}" for n in rep.notes] + [""]
-    path = out / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+def _ranking(rep: Reproduction) -> str:
+    ok = {n: m for n, m in rep.experiment.metrics.items() if rep.status.get(n, "ok") == "ok"}
+    order = " < ".join(f"{n} ({m['rmse']:.4f} mm)" for n, m in sorted(ok.items(), key=lambda kv: kv[1]["rmse"]))
+    return f"Ranking by RMSE on the {rep.experiment.plant.get('kind')} plant: {order}; the paper's: DSMC < LQR < PID."
 
 
 def _short(v) -> str:
@@ -252,3 +195,181 @@ def _short(v) -> str:
             for k, d in v.items()
         )
     return str(v)
+
+
+def build_report(rep: Reproduction, figures: list[tuple[Path, str]]) -> HtmlReport:
+    """The report's content: settings, Tables I-III, figures, contradictions, findings, notes.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        The run.
+    figures : list of (Path, str)
+        PNG files and their captions, in order.
+    """
+    from ehatrack import __version__
+
+    exp = rep.experiment
+    doc = HtmlReport(
+        "ehatrack reproduction of Ghazali et al.: 2-DOF DSMC for a non-minimum-phase EHA",
+        f"Plant: {_plant_line(rep)}. Design model: {rep.model.name}, Ts = {rep.model.ts * 1e3:g} ms.",
+        footer=f"Written by ehatrack {__version__} (`ehatrack reproduce`). The numbers are in results.json beside it.",
+    )
+    for w in rep.warnings:
+        doc.warning(w)
+    doc.section("Settings of this run", id="settings-section")
+    doc.settings(rep.settings, caption="What this run used")
+    sse_window = exp.trajectory.meta.get("sse_window", 1.0)
+    doc.text(
+        f"Errors are r - y on the measured position, mm; the steady-state error of a point is the mean error over "
+        f"the last {sse_window:g} s of its hold. The paper's values come from its physical bench; ours from the "
+        f"{exp.plant.get('kind')} plant above."
+    )
+    doc.section("Table I - controller parameters", id="table-i")
+    doc.table(*table1(rep), id="table1")
+    if not paper_trajectory_used(rep):
+        doc.warning("this run did not follow the paper's trajectory: its Tables II-III are not set beside the paper's")
+    doc.section("Table II - steady-state error (mm)", id="table-ii")
+    doc.table(*table2(rep), id="table2")
+    doc.section("Table III - RMSE", id="table-iii")
+    doc.table(*table3(rep), id="table3")
+    doc.text(_ranking(rep))
+    if figures:
+        doc.section("Figures")
+        for path, caption in figures:
+            doc.figure(path, caption)
+    doc.section("Where the paper contradicts itself", id="contradictions")
+    doc.text("Each item is computed from the paper's stated inputs (eq. (10), Table I), whatever model this run used.")
+    for item in rep.inconsistencies:
+        doc.section(item["what"], level=3)
+        doc.bullets([f"paper: `{_short(item['paper'])}`", f"computed: `{_short(item['computed'])}`", item["note"]])
+    if rep.findings:
+        doc.section("What the paper does not say", id="findings")
+        for item in rep.findings:
+            doc.section(item["what"], level=3)
+            doc.bullets([f"paper: `{_short(item['paper'])}`", f"computed: `{_short(item['computed'])}`", item["note"]])
+    if rep.notes:
+        doc.section("Notes")
+        for n in rep.notes:
+            doc.note(n)
+    return doc
+
+
+def write_report(rep: Reproduction, out: Path, figures: list[tuple[Path, str]]) -> tuple[Path, Path]:
+    """Write ``report.html`` (self-contained) and ``report.md`` into ``out``; return both paths.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        The run.
+    out : Path
+        Folder (created if needed).
+    figures : list of (Path, str)
+        Figure files and captions (from :func:`write_figures` or :meth:`PendingFigures.wait`).
+    """
+    return build_report(rep, figures).write(out, "report")
+
+
+def _jobs(rep: Reproduction, which: str) -> list[FigureJob]:
+    if which not in FIGURE_SETS:
+        raise ValueError(f"figures must be one of {FIGURE_SETS}, got {which!r}")
+    if which == "none":
+        return []
+    jobs = figure_jobs(rep)
+    return [j for j in jobs if j.kind in ("fig4", "fig5", "fig6")] if which == "paper" else jobs
+
+
+# The reproduction a forked worker draws from (inherited, never pickled).
+_FORKED: Reproduction | None = None
+
+
+def _render_forked(job: FigureJob, out: str) -> str:
+    assert _FORKED is not None
+    return str(render(_FORKED, job, Path(out)))
+
+
+@dataclass
+class PendingFigures:
+    """Figures being drawn; :meth:`wait` returns ``[(path, caption), ...]`` in the report's order."""
+
+    jobs: list[FigureJob]
+    out: Path
+    futures: list = field(default_factory=list)
+    pool: object = None
+    rep: Reproduction | None = None
+
+    def wait(self) -> list[tuple[Path, str]]:
+        """Block until every figure is written (drawing here those no worker took)."""
+        global _FORKED
+        paths = []
+        try:
+            if self.futures:
+                paths = [Path(f.result()) for f in self.futures]
+            else:
+                assert self.rep is not None or not self.jobs
+                paths = [render(self.rep, j, self.out) for j in self.jobs]
+        finally:
+            if self.pool is not None:
+                self.pool.shutdown()  # type: ignore[attr-defined]
+                self.pool = None
+            _FORKED = None
+        return [(p, j.caption) for p, j in zip(paths, self.jobs, strict=True)]
+
+
+def start_figures(rep: Reproduction, out: Path, which: str = "all", workers: int | None = None) -> PendingFigures:
+    """Start drawing the figures of ``rep`` into ``out``; return at once.
+
+    On Linux the figures are drawn by forked worker processes (one per core, at
+    most one per figure), which inherit the reproduction instead of receiving a
+    copy; elsewhere, or with ``workers=1``, they are drawn by :meth:`PendingFigures.wait`.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        The run.
+    out : Path
+        Folder for the PNG files (created if needed).
+    which : {"all", "paper", "none"}
+        All figures, Figs. 4-6 only, or none.
+    workers : int, optional
+        Worker processes; default: the number of cores, at most the number of figures.
+    """
+    global _FORKED
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = _jobs(rep, which)
+    n = min(len(jobs), workers if workers is not None else (os.cpu_count() or 1))
+    if n <= 1 or not sys.platform.startswith("linux"):
+        return PendingFigures(jobs, out, rep=rep)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+    _FORKED = rep
+    pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))
+    # the slowest figures first, so that the last one to start is a short one
+    futures = [pool.submit(_render_forked, j, str(out)) for j in jobs]
+    return PendingFigures(jobs, out, futures, pool)
+
+
+def write_figures(
+    rep: Reproduction, out: Path, which: str = "all", workers: int | None = None
+) -> list[tuple[Path, str]]:
+    """Draw the figures of ``rep`` into ``out`` and return ``[(path, caption), ...]``.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        The run.
+    out : Path
+        Folder (created if needed).
+    which : {"all", "paper", "none"}
+        All figures, Figs. 4-6 only, or none.
+    workers : int, optional
+        Worker processes (see :func:`start_figures`).
+    """
+    return start_figures(rep, out, which, workers).wait()

@@ -13,6 +13,7 @@ import numpy as np
 
 from ehatrack import __version__
 from ehatrack.design.api import DesignParams, design, design_all
+from ehatrack.design.margins import loop_margins
 from ehatrack.design.pid import PIDGains, ultimate_gain, ziegler_nichols
 from ehatrack.design.statefeedback import design_dsmc, design_lqr
 from ehatrack.experiment.plant_config import PlantConfig
@@ -23,7 +24,16 @@ from ehatrack.model import paper
 from ehatrack.model.discrete import DiscreteModel, as_model, paper_model
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["Reproduction", "reproduce", "table1", "inconsistencies", "extension_designs"]
+__all__ = [
+    "Reproduction",
+    "reproduce",
+    "table1",
+    "inconsistencies",
+    "findings",
+    "run_status",
+    "run_settings",
+    "extension_designs",
+]
 
 
 def _poles(p) -> list:
@@ -43,9 +53,9 @@ def table1(model: DiscreteModel, specs: dict[str, ControllerSpec], params: Desig
     lqr_fb = design_lqr(model, params.lqr_q, params.lqr_r)
     ku, tu = ultimate_gain(model)
     zn = ziegler_nichols(model, "classic")
-    import control
-
-    gm, pm, _, _ = control.margin(PIDGains(pid.kp, pid.ki, pid.kd, pid.alpha).tf(ts) * model.tf())
+    c_num, c_den = PIDGains(pid.kp, pid.ki, pid.kd, pid.alpha).polynomials()
+    margins = loop_margins(np.polymul(c_num, model.num), np.polymul(c_den, model.den), ts)
+    gm, pm = margins.gain_margin, margins.phase_margin_deg
     return {
         "dsmc": {
             "C": dsmc.c.tolist(),
@@ -165,17 +175,6 @@ def inconsistencies(model: DiscreteModel, t1: dict, metrics: dict | None = None)
             f"{1.0 / (1.0 - 11.654) ** 2:.6f}); eq. (10)'s zero is {z_exact:.4f}.",
         }
     )
-    out.append(
-        {
-            "what": "Table I DSMC gain vs Table I LQR gain",
-            "paper": list(paper.LQR_K),
-            "computed": printed.k.tolist(),
-            "note": "not a contradiction but undocumented: K_smc from C, q agrees with the LQR K within "
-            f"{t1['dsmc_table']['max_abs_diff_to_paper_lqr_K']:.1e}, i.e. the DSMC poles were placed where "
-            f"the LQR put them; an LQR with Q = I, R = {t1['lqr']['R']:g} reproduces K to "
-            f"{t1['lqr']['max_abs_diff_to_paper']:.1e}.",
-        }
-    )
     rm = {}
     if metrics:
         rm = {name: {"0-100 s": m.get("rmse_first_100s"), "0-200 s": m["rmse"]} for name, m in metrics.items()}
@@ -198,6 +197,119 @@ def inconsistencies(model: DiscreteModel, t1: dict, metrics: dict | None = None)
     return out
 
 
+def findings(model: DiscreteModel, t1: dict) -> list[dict]:
+    """What the paper does not say but its numbers show (not contradictions), computed on ``model``.
+
+    Parameters
+    ----------
+    model : DiscreteModel
+        The model the statement is about (eq. (10) for the paper's own numbers).
+    t1 : dict
+        :func:`table1` evaluated on ``model``.
+
+    Returns
+    -------
+    list of dict
+        Items with ``what``, ``paper``, ``computed`` and ``note``, like
+        :func:`inconsistencies`.
+    """
+    printed = design_dsmc(model, paper.DSMC_C, paper.DSMC_Q, paper.DSMC_RHO)
+    return [
+        {
+            "what": "Table I's DSMC gain is its LQR gain",
+            "paper": list(paper.LQR_K),
+            "computed": printed.k.tolist(),
+            "note": f"on {model.name}, K_smc from Table I's C and q agrees with Table I's LQR K within "
+            f"{t1['dsmc_table']['max_abs_diff_to_paper_lqr_K']:.1e}: the DSMC poles were placed where the LQR "
+            f"put them (the paper says so only in words); an LQR with Q = I, R = {t1['lqr']['R']:g} reproduces "
+            f"K to {t1['lqr']['max_abs_diff_to_paper']:.1e}.",
+        }
+    ]
+
+
+def run_status(metrics: dict, res, traj: Trajectory) -> str:
+    """``"ok"``, or what went wrong in a run, in words: a diverging run is no fit.
+
+    Parameters
+    ----------
+    metrics : dict
+        :func:`~ehatrack.experiment.metrics.tracking_metrics` of the run.
+    res : SimulationResult
+        The run.
+    traj : Trajectory
+        Its reference.
+    """
+    if not (np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.u))):
+        return "diverged: non-finite position or command"
+    span = max(float(np.ptp(traj.r)), 1.0)
+    if metrics["max_error"] > 0.5 * span:
+        return f"diverged: error reached {metrics['max_error']:.3g} mm, over half the trajectory's {span:g} mm span"
+    if metrics["saturated_fraction"] > 0.5:
+        return f"saturated {100 * metrics['saturated_fraction']:.0f} % of the time"
+    return "ok"
+
+
+def run_settings(model: DiscreteModel, params: DesignParams, plant_cfg: PlantConfig, traj: Trajectory, rmse_window,
+                 run_names, sources: dict | None = None) -> dict:  # fmt: skip
+    """What a run used, name -> value, for the report (config and model files, plant, laws, windows).
+
+    Parameters
+    ----------
+    model, params, plant_cfg, traj, rmse_window
+        The inputs of :func:`reproduce`.
+    run_names : iterable of str
+        Controllers run.
+    sources : dict, optional
+        Where inputs came from (e.g. ``{"config file": "exp.toml"}``); listed first.
+    """
+    out: dict = dict(sources or {})
+    out["plant"] = plant_cfg.kind
+    if plant_cfg.kind == "twin":
+        out["twin parameters"] = plant_cfg.twin_params or "the shipped bench (`ehatrack twin params`)"
+        if plant_cfg.overrides:
+            out["twin overrides"] = ", ".join(f"{k} = {v:g}" for k, v in plant_cfg.overrides.items())
+    else:
+        out["dead band (V)"] = plant_cfg.deadband
+        out["sensor noise (mm rms)"] = plant_cfg.noise_std
+        out["quantisation (mm)"] = plant_cfg.quant
+    out["sensor-noise seed"] = plant_cfg.seed
+    out["design model"] = f"{model.name}: num {_vec(model.num)}, den {_vec(model.den)}, Ts {model.ts * 1e3:g} ms"
+    law = params.switching
+    if law == "boundary":
+        law += f" (boundary layer {params.boundary:g})"
+    elif law == "power":
+        law += f" (exponent {params.exponent:g})"
+    out["DSMC switching law"] = law
+    out["DSMC surface"] = (
+        "from the LQR's closed-loop poles" if params.dsmc_surface == "lqr" else f"as given: C = {_vec(params.dsmc_c)}"
+    )
+    out["DSMC rho_sw"] = params.dsmc_rho
+    out["LQR weights"] = f"Q = {'I' if params.lqr_q is None else params.lqr_q}, R = {params.lqr_r:g}"
+    out["feedforward"] = f"{params.feedforward}, zeros with |z| >= {params.zero_radius:g} inverted approximately"
+    out["observer"] = (
+        f"{params.observer}, input noise {params.input_noise:g} V, sensor noise {params.sensor_noise:g} mm"
+        + (f", disturbance random walk {params.disturbance_noise:g} V/sample" if params.disturbance_noise else "")
+    )
+    out["PID"] = {"paper": "Table I gains", "given": "given gains"}.get(params.pid, f"Ziegler-Nichols ({params.pid})")
+    lim = params.limits
+    out["command limits (V)"] = f"[{lim.u_min:g}, {lim.u_max:g}]"
+    out["trajectory"] = (
+        f"{', '.join(f'{p:g}' for p in traj.points)} mm over {traj.duration:g} s"
+        if traj.points
+        else f"{traj.meta.get('source', 'custom')}, {traj.duration:g} s"
+    )
+    if "transition" in traj.meta:
+        out["transition (s)"] = traj.meta["transition"]
+    out["RMSE window (s)"] = f"[{rmse_window[0]:g}, {rmse_window[1]:g}]" if rmse_window else "the whole run"
+    out["controllers run"] = ", ".join(run_names)
+    out["ehatrack"] = __version__
+    return out
+
+
+def _vec(v) -> str:
+    return "[" + ", ".join(f"{float(x):.5g}" for x in v) + "]"
+
+
 @dataclass
 class Reproduction:
     """Everything ``ehatrack reproduce`` computes."""
@@ -210,6 +322,10 @@ class Reproduction:
     inconsistencies: list[dict]
     plant_cfg: PlantConfig
     notes: list[str] = field(default_factory=list)
+    findings: list[dict] = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+    status: dict[str, str] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
         """The JSON document (README.md documents the schema)."""
@@ -232,6 +348,7 @@ class Reproduction:
             for k, v in m.items():
                 if k.startswith("rmse_") and k not in results[name]:
                     results[name][k] = v
+            results[name]["status"] = self.status.get(name, "ok")
         traj = exp.trajectory
         return {
             "ehatrack_version": __version__,
@@ -255,6 +372,9 @@ class Reproduction:
                 "fpe": paper.FPE,
             },
             "inconsistencies": self.inconsistencies,
+            "findings": self.findings,
+            "settings": self.settings,
+            "warnings": self.warnings,
             "notes": self.notes,
         }
 
@@ -285,6 +405,7 @@ def reproduce(
     rmse_window: tuple[float, float] | None = None,
     progress: bool = True,
     extensions: bool = True,
+    sources: dict | None = None,
 ) -> Reproduction:
     """Design (unless ``specs`` are given), run the experiment, collect every number.
 
@@ -305,6 +426,9 @@ def reproduce(
     extensions : bool
         Also run ``DSMC+DOB`` and ``LQR+DOB``: the same designs with an
         observer that estimates and cancels a constant input disturbance.
+    sources : dict, optional
+        Where the inputs came from (``{"config file": ..., "model file": ...}``),
+        recorded in the settings.
     """
     model = paper_model() if model is None else as_model(model)
     params = params or DesignParams()
@@ -333,7 +457,24 @@ def reproduce(
     same = model.order == eq10.order and np.allclose(model.num, eq10.num) and np.allclose(model.den, eq10.den)
     t1_paper = t1 if same else table1(eq10, design_all(eq10, params), params)
     if not same:
-        notes.append(f"designs use the model {model.name!r}; the paper's contradictions are evaluated on eq. (10)")
+        notes.append(
+            f"designs, Table I's ehatrack column and the runs use the model {model.name!r}; the paper's "
+            "contradictions and findings are about its own numbers and are evaluated on eq. (10)"
+        )
+    status = {n: run_status(exp.metrics[n], exp.runs[n], traj) for n in exp.runs}
+    warnings = [f"{n}: {st}; its RMSE and errors describe a failed run, not tracking" for n, st in status.items()
+                if st != "ok"]  # fmt: skip
     return Reproduction(
-        model, params, run_specs, t1, exp, inconsistencies(eq10, t1_paper, exp.metrics), plant_cfg, notes
+        model,
+        params,
+        run_specs,
+        t1,
+        exp,
+        inconsistencies(eq10, t1_paper, exp.metrics),
+        plant_cfg,
+        notes,
+        findings(eq10, t1_paper),
+        run_settings(model, params, plant_cfg, traj, rmse_window, list(run_specs), sources),
+        status,
+        warnings,
     )
