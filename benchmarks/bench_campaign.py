@@ -114,7 +114,7 @@ def main():
             rows.append(one(f"local {n} worker{'s' if n > 1 else ''}", c, ex, n))
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
         ) as cluster,
         DaskExecutor(cluster.scheduler_address) as ex,
     ):

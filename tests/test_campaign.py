@@ -353,3 +353,29 @@ def test_workers_option_is_checked():
         make_executor(workers=-1)
     with pytest.raises(EhatrackError, match="drop --workers"):
         make_executor("tcp://127.0.0.1:1", 2)
+
+
+@pytest.mark.slow
+def test_a_killed_worker_process_costs_no_run(tmp_path):
+    import threading
+
+    from ehatrack.campaign.executors import LocalExecutor
+
+    c = campaign_from_dict({**small(), "campaign": {"name": "t", "seed": 5, "draws": 4, "batch": 1}})
+    ex = LocalExecutor(1)
+    out: dict = {}
+    t = threading.Thread(target=lambda: out.update(res=run_campaign(c, ex, tmp_path, progress=False)))
+    t.start()
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list((tmp_path / "runs.parquet").glob("part-*.parquet"))) < 2:
+            time.sleep(0.02)
+        pool = ex._pool  # the pool's worker processes: kill one as the OOM killer would
+        assert pool is not None
+        os.kill(next(iter(pool._processes)), signal.SIGKILL)
+    finally:
+        t.join(180)
+        ex.close()
+    res = out["res"]
+    assert res.failed == 0 and res.done == res.runs == 24
+    assert len(load_runs(tmp_path)) == 24

@@ -25,7 +25,7 @@ CAMPAIGN = {
 def cluster():
     """One LocalCluster for the module: two worker processes, one thread each, on 127.0.0.1."""
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
     ) as c:
         yield c
 

@@ -168,6 +168,13 @@ def _static_row(plan: Plan, run, version: str) -> dict:
     return row
 
 
+def _lost_worker(exc: BaseException) -> bool:
+    """A batch lost with its worker process (killed, crashed), not failed by its runs."""
+    import concurrent.futures.process as cfp
+
+    return isinstance(exc, cfp.BrokenProcessPool) or type(exc).__name__ in ("KilledWorker", "CommClosedError")
+
+
 def run_plan(
     plan: Plan,
     executor: Executor | None = None,
@@ -203,6 +210,7 @@ def run_plan(
     if batches:
         executor.start(_context(plan))
     pending: dict = {}
+    retried: set[int] = set()
     queue = iter(batches)
     in_flight = 2 * max(executor.slots, 1)
 
@@ -220,7 +228,13 @@ def run_plan(
                 batch = pending.pop(fut)
                 try:
                     results = fut.result()
-                except Exception as exc:  # the batch itself was lost (a worker died): its runs fail
+                except Exception as exc:  # the batch itself was lost (a worker died)
+                    if _lost_worker(exc) and id(batch) not in retried:
+                        # once more on a fresh worker: the run is not to blame for a killed process
+                        retried.add(id(batch))
+                        used = {r.controller for r in batch}
+                        pending[executor.submit({n: specs[n] for n in used}, batch)] = batch
+                        continue
                     msg = f"worker lost: {type(exc).__name__}: {exc}"
                     results = [
                         {"run_id": r.run_id, "error": msg, **{m: float("nan") for m in plan.campaign.metrics}}

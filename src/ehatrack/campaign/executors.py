@@ -148,7 +148,9 @@ class LocalExecutor(Executor):
             return self._pool.submit(run_batch_with_context, specs, runs)
         except cf.process.BrokenProcessPool:
             # a worker died (killed, or a crash in C): a fresh pool for the batches to come
-            self.start(self._ctx)
+            ctx, self._ctx = self._ctx, None
+            self.start(ctx)
+            assert self._pool is not None
             return self._pool.submit(run_batch_with_context, specs, runs)
 
     def close(self) -> None:

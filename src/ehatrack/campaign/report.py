@@ -33,19 +33,28 @@ def _ok(frame):
 
 
 def summary_tables(frame, metrics) -> dict:
-    """Metric -> rows of ``controller, runs, median, p05, p95, max`` (failed runs excluded)."""
+    """Metric -> rows of ``controller, [trajectory,] runs, median, p05, p95, max`` (failed runs excluded).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The campaign's rows.
+    metrics : sequence of str
+        Metric columns.
+    """
     ok = _ok(frame)
+    by = ["controller", "trajectory"] if ok["trajectory"].nunique() > 1 else ["controller"]
     out = {}
     for m in metrics:
         rows = []
-        for ctl, g in ok.groupby("controller", sort=False):
+        for key, g in ok.groupby(by, sort=False):
             v = g[m].to_numpy(dtype=float)
             v = v[np.isfinite(v)]
             if v.size == 0:
                 continue
             rows.append(
                 {
-                    "controller": ctl,
+                    **dict(zip(by, key, strict=True)),
                     "runs": int(v.size),
                     "median": float(np.median(v)),
                     "p05": float(np.percentile(v, 5)),
