@@ -85,6 +85,7 @@ def small(**extra) -> dict:
         ({"metrics": {"names": ["rmse", "itae"]}}, "unknown metric"),
         ({"trajectory": {"points": [400.0]}}, "outside the stroke"),
         ({"campaign": {"draws": 2, "combine": "latin"}}, "combine must be one of"),
+        ({"campaign": {"draws": 2, "name": 3}}, "name must be a non-empty string"),
     ],
 )
 def test_malformed_file_is_refused_before_any_run(tmp_path, change, message):

@@ -189,6 +189,8 @@ class Campaign:
 
     def __post_init__(self):
         where = self.source
+        if not isinstance(self.name, str) or not self.name:
+            raise EhatrackError(f"{where}: the campaign name must be a non-empty string, got {self.name!r}")
         if not self.controllers:
             raise EhatrackError(f"{where}: the campaign has no controllers")
         names = [c.name for c in self.controllers]
