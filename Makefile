@@ -9,16 +9,26 @@ BUILD := build/csrc
 BUILD_SAN := build/csrc-sanitize
 OUT ?= out
 
-.PHONY: demo test test-python test-c test-c-sanitize lint bench clean
+.PHONY: demo readme test test-python test-c test-c-sanitize lint bench clean
 
+# pip's own output is the install feedback: each package as it is collected, a bar per download
+# (on a terminal), the C runtime's build; the steps around it say what is happening and for how long.
 $(STAMP): pyproject.toml setup.py $(shell find csrc/src csrc/include -name "*.[ch]")
+	@echo "==> [1/3] creating $(VENV) (the first run takes about 2 minutes; later runs start at once)"
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	@echo "==> [2/3] updating pip"
+	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
+	@echo "==> [3/3] installing ehatrack's dependencies from PyPI and building its C runtime"
+	$(PY) -m pip install --disable-pip-version-check --progress-bar on -e '.[test]'
+	@touch $(STAMP)
+	@echo "==> $(VENV) is ready"
 
 demo: $(STAMP)
 	$(VENV)/bin/ehatrack reproduce --out $(OUT)
+
+# regenerate README.md's command-line reference from the argument parser (tests/test_readme.py checks it)
+readme: $(STAMP)
+	$(PY) -m ehatrack.cli.reference README.md
 
 test: test-c test-c-sanitize test-python
 

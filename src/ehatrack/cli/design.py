@@ -26,7 +26,12 @@ def register(sub) -> None:
         q.add_argument("--u-limit", type=float, default=10.0, help="command limit +-V (default 10)")
 
     def state(q):
-        q.add_argument("--observer", choices=("kalman", "deadbeat"), default="kalman")
+        q.add_argument(
+            "--observer",
+            choices=("kalman", "deadbeat"),
+            default="kalman",
+            help="state estimator: steady-state Kalman (default) or deadbeat",
+        )
         q.add_argument("--input-noise", type=float, default=0.05, help="Kalman input noise, V")
         q.add_argument("--sensor-noise", type=float, default=0.05, help="Kalman sensor noise, mm")
         q.add_argument(
@@ -64,7 +69,7 @@ def register(sub) -> None:
 
     pi = kinds.add_parser("pid", help="PID (paper's gains, given gains, or Ziegler-Nichols)")
     common(pi)
-    pi.add_argument("--kp", type=float)
+    pi.add_argument("--kp", type=float, help="proportional gain, V/mm (with --ki, --kd: given gains)")
     pi.add_argument("--ki", type=float, default=0.0, help="per-sample integral gain")
     pi.add_argument("--kd", type=float, default=0.0, help="per-sample derivative gain")
     pi.add_argument("--alpha", type=float, default=0.0, help="derivative filter pole [0, 1)")

@@ -87,7 +87,9 @@ def register(sub) -> None:
     t = p.add_argument_group("twin experiment (--from-twin)")
     t.add_argument("--kp", type=float, default=1.0, help="P gain, V/mm (default 1.0)")
     t.add_argument("--samples", type=int, default=40000, help="samples (default 40000 = 200 s)")
-    t.add_argument("--excitation", choices=("prbs", "multisine"), default="prbs")
+    t.add_argument(
+        "--excitation", choices=("prbs", "multisine"), default="prbs", help="reference excitation signal (default prbs)"
+    )
     t.add_argument("--amplitude", type=float, default=2.0, help="reference excitation, mm (default 2)")
     t.add_argument("--r0", type=float, default=150.0, help="operating point, mm (default 150)")
     t.add_argument("--seed", type=int, default=0, help="excitation and noise seed")

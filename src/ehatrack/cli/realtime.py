@@ -15,9 +15,9 @@ def register(sub) -> None:
         description="Serve a plant on UDP for `ehatrack realtime --hil`: each request "
         "(k, u) holds u over one sample and answers (k, y).  Ctrl-C stops.",
     )
-    h.add_argument("--plant", choices=("twin", "linear"), default="twin")
+    h.add_argument("--plant", choices=("twin", "linear"), default="twin", help="plant to serve (default twin)")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback)")
-    h.add_argument("--port", type=int, default=5555)
+    h.add_argument("--port", type=int, default=5555, help="UDP port (0 picks a free one)")
     h.add_argument("--seed", type=int, default=1, help="sensor-noise seed")
     h.add_argument("--twin-params", type=Path, help="twin parameter file")
     h.set_defaults(func=run_hil)

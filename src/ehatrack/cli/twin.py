@@ -38,6 +38,35 @@ def register(sub) -> None:
     k.add_argument("--json", action="store_true", help="print JSON")
     k.set_defaults(func=run)
 
+    d = cmds.add_parser(
+        "params",
+        help="print the shipped twin parameter file, or write it (-o FILE) to edit",
+        description="The twin's default parameter file (the paper's 63/30/300 mm bench at 80 bar, calibrated "
+        "against eq. (10); SI units, one commented key per line). Edit a copy and pass it to "
+        "`twin calibrate --params`, `hil --twin-params` or an experiment's [plant] twin_params.",
+    )
+    d.add_argument("-o", "--output", type=Path, help="write the file here instead of printing it")
+    d.add_argument("--force", action="store_true", help="overwrite --output if it exists")
+    d.set_defaults(func=run_params)
+
+
+def run_params(args) -> int:
+    """Print or write the shipped parameter file, byte for byte."""
+    import sys
+    from importlib import resources
+
+    from ehatrack.errors import EhatrackError
+
+    text = (resources.files("ehatrack") / "data" / "twin_default.toml").read_text()
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    if args.output.exists() and not args.force:
+        raise EhatrackError(f"{args.output} exists: pass --force to overwrite it")
+    args.output.write_text(text)
+    print(f"wrote {args.output} (the shipped twin parameters); check an edited copy with `ehatrack twin check`")
+    return 0
+
 
 def run(args) -> int:
     from ehatrack.twin import default_params, load_params

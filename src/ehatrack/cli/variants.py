@@ -16,7 +16,7 @@ def register(sub) -> None:
         "layer / power-rate switching, with and without the disturbance "
         "estimate, on one plant and trajectory; table and figure sorted by RMSE.",
     )
-    p.add_argument("--plant", choices=("twin", "linear"), default="twin")
+    p.add_argument("--plant", choices=("twin", "linear"), default="twin", help="plant to run on (default twin)")
     p.add_argument("--config", type=Path, help="experiment TOML (model, design, trajectory, plant)")
     p.add_argument("--transition", type=float, help="quintic transition time of the paper's trajectory, s")
     p.add_argument("--out", type=Path, help="folder for variants.png/.md/.json")
