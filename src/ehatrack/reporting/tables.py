@@ -15,10 +15,10 @@ Example
 >>> from ehatrack.reporting.tables import format_table, markdown_table
 >>> print(format_table(["Controller", "RMSE (mm)"], [["DSMC", 0.2224], ["LQR", 0.4495]], title="Table III"))
 Table III
- Controller   RMSE (mm)
-────────────────────────
- DSMC            0.2224
- LQR             0.4495
+Controller   RMSE (mm)
+──────────────────────
+DSMC            0.2224
+LQR             0.4495
 >>> print(markdown_table(["a", "b|c"], [[1, "x"]]))
 | a | b\\|c |
 |---|---|
@@ -101,7 +101,7 @@ def format_table(
     from rich.table import Table
 
     text_rows = [[cell_text(c, digits) for c in row] for row in rows]
-    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=True, title_justify="left")
+    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, title_justify="left")
     for h, a in zip(header, column_alignments(header, text_rows, align), strict=True):
         justify: Any = a  # one of rich's justify words
         table.add_column(str(h), justify=justify, overflow="fold")

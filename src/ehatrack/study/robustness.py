@@ -88,20 +88,28 @@ class RobustnessResult:
             ],
         }
 
-    def table(self) -> str:
-        """Plain-text table: RMSE / worst |SSE| per controller."""
-        head = f"{'variation':<16} {'value':>8}  " + "  ".join(f"{c + ' RMSE/|SSE|max':>22}" for c in self.controllers)
-        lines = [head, "-" * len(head)]
+    def table_rows(self) -> tuple[list[str], list[list]]:
+        """Header and rows: per variation and value, RMSE and worst |steady-state error| of each controller."""
+        header = ["variation", "value"]
+        for c in self.controllers:
+            header += [f"{c} RMSE (mm)", f"{c} worst |SSE| (mm)"]
+        rows = []
         for v in self.variations:
             for val in v.values:
-                cells = []
+                row: list = [v.name, f"{val:g} {v.unit}"]
                 for c in self.controllers:
                     r = next(
                         r for r in self.rows if r["variation"] == v.name and r["value"] == val and r["controller"] == c
                     )
-                    cells.append(f"{r['rmse']:>10.4f} / {r['worst_sse']:<9.4f}" if r["ok"] else f"{'failed':>22}")
-                lines.append(f"{v.name:<16} {val:>8g}  " + "  ".join(f"{x:>22}" for x in cells))
-        return "\n".join(lines)
+                    row += [f"{r['rmse']:.4f}", f"{r['worst_sse']:.4f}"] if r["ok"] else ["failed", "-"]
+                rows.append(row)
+        return header, rows
+
+    def table(self) -> str:
+        """Aligned console table: RMSE and worst |SSE| per controller."""
+        from ehatrack.reporting.tables import format_table
+
+        return format_table(*self.table_rows())
 
 
 def campaign_for(
@@ -186,7 +194,7 @@ def robustness_study(
 
 
 def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
-    """``robustness.png`` (RMSE and worst steady-state error vs each quantity) and ``robustness.md``."""
+    """``robustness.png`` (RMSE and worst steady-state error vs each quantity), ``robustness.html`` and ``.md``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -204,7 +212,7 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
             axes[0, j].plot(x, [r["rmse"] for r in rows], "o-", color=COLORS.get(c), label=c)
             axes[1, j].plot(x, [r["worst_sse"] for r in rows], "s--", color=COLORS.get(c), label=c)
         axes[0, j].set_title(v.name)
-        axes[1, j].set_xlabel(f"{v.name} ({v.unit})")
+        axes[1, j].set_xlabel(f"{v.name} ({v.unit.replace('x ', '× ')})")
         for ax in axes[:, j]:
             ax.set_yscale("log")
             ax.grid(alpha=0.3, which="both")
@@ -213,10 +221,16 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     axes[0, 0].legend()
     fig.suptitle("Robustness on the twin: controllers designed on eq. (10), one quantity varied at a time")
     png = save_figure(fig, out / "robustness.png")
-    md = out / "robustness.md"
-    md.write_text(
-        "# Robustness study on the twin\n\nRMSE (mm) / worst |steady-state error| (mm)\n\n```\n"
-        + result.table()
-        + "\n```\n\n![robustness](robustness.png)\n"
+    from ehatrack.reporting.html import HtmlReport
+
+    rep = HtmlReport(
+        "Robustness study on the twin",
+        "Controllers designed on the design model, run on twins with one quantity varied at a time.",
     )
-    return [png, md]
+    rep.table(*result.table_rows(), caption="RMSE and worst |steady-state error| per controller", id="robustness")
+    rep.figure(png, "RMSE and worst |steady-state error| against each varied quantity (log scale).")
+    for r in result.rows:
+        if not r["ok"]:
+            rep.warning(f"{r['controller']} at {r['variation']} = {r['value']:g}: {r.get('error', 'failed')}")
+    html, md = rep.write(out, "robustness")
+    return [png, md, html]

@@ -37,19 +37,33 @@ class VariantsResult:
 
     rows: list[dict]
 
-    def table(self) -> str:
-        """Plain-text table sorted by RMSE."""
-        head = (
-            f"{'feedforward':<11} {'switching':<9} {'observer':<9} {'RMSE mm':>9} {'max|e| mm':>10} "
-            f"{'|SSE|max mm':>11} {'control TV V':>13}"
-        )
-        lines = [head, "-" * len(head)]
+    def table_rows(self) -> tuple[list[str], list[list]]:
+        """Header and rows sorted by RMSE (failed variants last, with their error)."""
+        header = ["feedforward", "switching", "observer", "RMSE (mm)", "max |e| (mm)", "worst |SSE| (mm)",
+                  "control TV (V)"]  # fmt: skip
+        rows = []
         for r in sorted(self.rows, key=_by_rmse):
-            lines.append(
-                f"{r['feedforward']:<11} {r['switching']:<9} {r['observer']:<9} {r['rmse']:>9.4f} "
-                f"{r['max_error']:>10.4f} {r['worst_sse']:>11.4f} {r['control_tv']:>13.1f}"
-            )
-        return "\n".join(lines)
+            if math.isnan(r["rmse"]):
+                rows.append([r["feedforward"], r["switching"], r["observer"], "failed", "-", "-", r.get("error", "-")])
+            else:
+                rows.append(
+                    [
+                        r["feedforward"],
+                        r["switching"],
+                        r["observer"],
+                        f"{r['rmse']:.4f}",
+                        f"{r['max_error']:.4f}",
+                        f"{r['worst_sse']:.4f}",
+                        f"{r['control_tv']:.1f}",
+                    ]
+                )
+        return header, rows
+
+    def table(self) -> str:
+        """Aligned console table sorted by RMSE."""
+        from ehatrack.reporting.tables import format_table
+
+        return format_table(*self.table_rows())
 
 
 def _by_rmse(row: dict) -> tuple:
@@ -134,33 +148,76 @@ def compare_variants(
     return VariantsResult(rows)
 
 
+def _figure(rows: list[dict]):
+    """RMSE and control activity per variant as dots on linear axes (sorted as given); values beyond the
+    axis are drawn as arrows at its edge with their number, failed designs are named."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    ok = [r for r in rows if not math.isnan(r["rmse"])]
+    shown = ok + [r for r in rows if math.isnan(r["rmse"])]
+    labels = [f"{r['feedforward']} · {r['switching']} · {r['observer']}" for r in shown]
+    height = 0.3 * len(shown) + 1.7
+    fig, axes = plt.subplots(
+        1, 2, figsize=(10, height), sharey=True,
+        gridspec_kw={"left": 0.24, "right": 0.97, "top": 1 - 0.55 / height, "bottom": 0.95 / height, "wspace": 0.08},
+    )  # fmt: skip
+    colour = {"DOB": "tab:purple"}
+    for ax, key, scale, xlabel in (
+        (axes[0], "rmse", 1.0, "RMSE (mm)"),
+        (axes[1], "control_tv", 1e-3, "control total variation Σ|Δu| (10³ V)"),
+    ):
+        vals = np.array([r[key] * scale for r in ok], dtype=float)
+        # a linear axis a little beyond the typical values; outliers become arrows at its edge
+        cap = max(1.6 * float(np.quantile(vals, 0.8)), 1.05 * float(np.min(vals))) if vals.size else 1.0
+        for i, r in enumerate(ok):
+            v, c = r[key] * scale, colour.get(r["observer"], "tab:red")
+            ax.plot([0, min(v, cap)], [i, i], color="0.85", lw=1, zorder=1)
+            if v <= cap:
+                ax.plot(v, i, "o", color=c, ms=6, zorder=3)
+            else:
+                ax.annotate("", (cap, i), xytext=(0.9 * cap, i), arrowprops={"arrowstyle": "->", "color": c})
+                ax.text(0.89 * cap, i, f"{v:.3g} ", ha="right", va="center", fontsize=8, color=c)
+        for i in range(len(ok), len(shown)):
+            ax.text(0.02 * cap, i, "design failed", va="center", fontsize=8, color="0.3")
+        ax.set_xlim(0, 1.02 * cap)
+        ax.xaxis.set_major_locator(MaxNLocator(5))
+        ax.set_xlabel(xlabel)
+        ax.grid(alpha=0.3, axis="x")
+    axes[0].set_yticks(np.arange(len(shown)), labels, fontsize=8.5)
+    axes[0].set_ylim(len(shown) - 0.5, -0.5)
+    handles = [
+        Line2D([], [], ls="", marker="o", color="tab:red", label="plain observer"),
+        Line2D([], [], ls="", marker="o", color="tab:purple", label="disturbance-estimating observer (DOB)"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8.5, frameon=False)
+    fig.suptitle("DSMC variants (feedforward · switching · observer), best RMSE first", fontsize=11)
+    return fig
+
+
 def write_variants(result: VariantsResult, out: Path) -> list[Path]:
-    """``variants.png`` (RMSE and control activity per variant) and ``variants.md``."""
+    """``variants.png`` (RMSE and control activity per variant), ``variants.html`` and ``variants.md``."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     from ehatrack.reporting.figures import save_figure
+    from ehatrack.reporting.html import HtmlReport
 
     out.mkdir(parents=True, exist_ok=True)
-    rows = sorted(result.rows, key=_by_rmse)
-    labels = [f"{r['feedforward']}/{r['switching']}/{r['observer']}" for r in rows]
-    fig, ax = plt.subplots(1, 2, figsize=(12, 0.35 * len(rows) + 1.5), sharey=True)
-    y = np.arange(len(rows))
-    ax[0].barh(
-        y, [r["rmse"] for r in rows], color=["tab:purple" if r["observer"] == "DOB" else "tab:red" for r in rows]
+    png = save_figure(_figure(sorted(result.rows, key=_by_rmse)), out / "variants.png", tight=False)
+    rep = HtmlReport(
+        "DSMC variants",
+        "Feedforward (ZPETC, ZMETC, NPZ-ignore) x switching (sign, boundary layer, power rate) x observer "
+        "(plain, disturbance-estimating), each designed through ehatrack.design.api.design and run on the same "
+        "plant and trajectory.",
     )
-    ax[0].set_xscale("log")
-    ax[0].set_xlabel("RMSE (mm)")
-    ax[0].set_yticks(y, labels)
-    ax[1].barh(y, [r["control_tv"] for r in rows], color="tab:gray")
-    ax[1].set_xscale("log")
-    ax[1].set_xlabel("control total variation (V)")
-    for a in ax:
-        a.grid(alpha=0.3, axis="x", which="both")
-    fig.suptitle("DSMC variants: feedforward / switching / observer")
-    png = save_figure(fig, out / "variants.png")
-    md = out / "variants.md"
-    md.write_text("# DSMC variants\n\n```\n" + result.table() + "\n```\n\n![variants](variants.png)\n")
-    return [png, md]
+    rep.table(*result.table_rows(), caption="Variants, best RMSE first", id="variants")
+    rep.figure(png, "RMSE and control total variation per variant (linear axes; values beyond an axis are "
+               "arrows with their number).")  # fmt: skip
+    failed = [r for r in result.rows if math.isnan(r["rmse"])]
+    for r in failed:
+        rep.warning(f"{r['feedforward']} / {r['switching']} / {r['observer']}: {r.get('error', 'failed')}")
+    html, md = rep.write(out, "variants")
+    return [png, md, html]
