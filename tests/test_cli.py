@@ -93,7 +93,7 @@ def test_design_then_run_the_spec(tmp_path, capsys):
         (["design", "dsmc", "--q", "250", "--c", "1,-1,0.3"], "outside (0, 1)"),
         (["design", "dsmc", "--q", "147", "--c", "1,x"], "comma-separated"),
         (["design", "dsmc", "--ts", "0.01"], "does not match"),
-        (["design", "lqr", "--r", "-1"], "R must be"),
+        (["design", "lqr", "--r", "-1"], "--r = -1 is outside the admissible range"),
         (["reproduce", "--config", "missing.toml"], "no such config file"),
         (["export", "missing.toml", "-o", "x.h"], "no such spec file"),
         (["reproduce", "--seed", "-3", "--plant", "linear"], "--seed"),

@@ -213,7 +213,7 @@ def test_one_entry_point_serves_the_paper_set_and_the_cli(tmp_path):
         (dict(feedforward="inverse"), r"direct inverse is unstable"),
         (dict(dsmc_surface="table", dsmc_c=(1.0, -1.0)), r"needs 3 coefficients"),
         (dict(switching="sign_"), r"switching must be one of"),
-        (dict(lqr_r="big"), r"lqr_r must be a finite number"),
+        (dict(lqr_r="big"), r"lqr_r must be a number"),
         (dict(dsmc_c=5), r"dsmc_c must be a list of numbers"),
     ],
 )

@@ -34,7 +34,26 @@ from typing import Any
 
 from ehatrack.errors import EhatrackError
 
-__all__ = ["REQUIRED", "Field", "Table", "Schema", "nearest", "show", "key_text"]
+__all__ = [
+    "REQUIRED",
+    "Field",
+    "Table",
+    "Schema",
+    "nearest",
+    "show",
+    "key_text",
+    "MAX_SAMPLES",
+    "MAX_DURATION_S",
+    "MAX_POINTS",
+]
+
+# Resource limits every file kind and option shares: checked before anything is allocated.
+#: Longest run, samples (about 14 h at 5 ms; its logs take about 0.6 GB).
+MAX_SAMPLES = 10_000_000
+#: Longest duration of a run or an experiment, s (one day).
+MAX_DURATION_S = 86_400.0
+#: Most set-points of a trajectory.
+MAX_POINTS = 10_000
 
 
 class _Required:
@@ -45,7 +64,7 @@ class _Required:
 #: Default of a key that must be given.
 REQUIRED: Any = _Required()
 
-_KINDS = ("float", "int", "bool", "str", "choice", "floats", "table")
+_KINDS = ("float", "int", "bool", "str", "choice", "floats", "matrix", "complexes", "table")
 _TYPE_WORDS = {
     "float": "a number",
     "int": "an integer",
@@ -53,6 +72,8 @@ _TYPE_WORDS = {
     "str": "a string",
     "choice": "a string",
     "floats": "a list of numbers",
+    "matrix": "a square matrix (list of rows) or its diagonal (list of numbers)",
+    "complexes": "a list of numbers or [re, im] pairs",
     "table": "a table",
 }
 
@@ -79,6 +100,9 @@ def key_text(key: Any) -> str:
 def nearest(word: str, candidates) -> str | None:
     """The candidate closest to ``word`` (a likely typo), or None."""
     cands = [str(c) for c in candidates]
+    same_letters = [c for c in cands if sorted(c.lower()) == sorted(str(word).lower())]
+    if same_letters:  # a transposition ("kn" for "nk")
+        return same_letters[0]
     hit = difflib.get_close_matches(str(word), cands, n=1, cutoff=0.6)
     if not hit:
         lowered = {c.lower(): c for c in cands}
@@ -89,7 +113,10 @@ def nearest(word: str, candidates) -> str | None:
 
 def _fmt(x: float) -> str:
     if isinstance(x, int) and abs(x) >= 10**18:
-        return show(x)
+        try:
+            return f"{float(x):.4g}"
+        except OverflowError:
+            return show(x)
     return f"{x:g}"
 
 
@@ -101,10 +128,11 @@ class Field:
     ----------
     name : str
         The key.
-    kind : {"float", "int", "bool", "str", "choice", "floats", "table"}
+    kind : {"float", "int", "bool", "str", "choice", "floats", "matrix", "complexes", "table"}
         Its type: a number, an integer, a boolean, a string, one of
-        ``choices``, a list of numbers, or a sub-table (free-form unless
-        ``sub`` is given).
+        ``choices``, a list of numbers, a square matrix or its diagonal, a
+        list of real or complex numbers (``[re, im]`` pairs), or a sub-table
+        (free-form unless ``sub`` is given).
     unit : str
         Unit of the value (or of each element), "" if none.
     doc : str
@@ -174,13 +202,13 @@ class Field:
             parts.append(f"x {'<' if self.hi_open else '<='} {_fmt(self.hi)}{unit}")
         elif self.kind in ("float", "floats"):
             parts.append("finite")
-        if self.kind in ("floats", "str") and (self.min_len or self.max_len is not None):
+        if self.kind in ("floats", "str", "matrix", "complexes") and (self.min_len or self.max_len is not None):
             parts.append(self.length_text())
         return ", ".join(parts)
 
     def length_text(self) -> str:
         """The admissible length of a list or string in words."""
-        what = "entries" if self.kind == "floats" else "characters"
+        what = {"str": "characters", "matrix": "rows"}.get(self.kind, "entries")
         if self.max_len is None:
             return f"at least {self.min_len} {what}"
         if self.min_len == self.max_len:
@@ -258,8 +286,8 @@ class Field:
                 raise EhatrackError(f"{where} holds a control character ({show(bad[0])}); use printable text")
             return value
         if kind == "floats":
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                value = [value]
+            if isinstance(value, tuple):
+                value = list(value)  # programmatic callers pass tuples
             if not isinstance(value, list):
                 raise EhatrackError(f"{where} must be a list of numbers, got {show(value)}")
             if len(value) < self.min_len or (self.max_len is not None and len(value) > self.max_len):
@@ -274,12 +302,41 @@ class Field:
                     raise self._range_error(where, x, f"[{i}]")
                 out.append(x)
             return out
+        if kind in ("matrix", "complexes"):
+            return self._check_nested(value, where)
         # table
         if not isinstance(value, dict):
             raise EhatrackError(f"{where} must be a table, got {show(value)}")
         if self.sub is not None:
             return self.sub.read(value, where)
         return value
+
+    def _check_nested(self, value: Any, where: str) -> list:
+        if not isinstance(value, (list, tuple)):
+            raise EhatrackError(f"{where} must be {self.type_text()}, got {show(value)}")
+        if len(value) < self.min_len or (self.max_len is not None and len(value) > self.max_len):
+            raise EhatrackError(f"{where} must have {self.length_text()}; got {len(value)}")
+        out: list = []
+        rows = [v for v in value if isinstance(v, (list, tuple))]
+        if self.kind == "matrix" and rows:
+            if len(rows) != len(value) or any(len(r) != len(value) for r in rows):
+                raise EhatrackError(f"{where} must be square: {len(value)} rows of {len(value)} numbers each")
+            return [[self._number(x, f"{where}[{i}][{j}]") for j, x in enumerate(r)] for i, r in enumerate(rows)]
+        for i, v in enumerate(value):
+            if self.kind == "complexes" and isinstance(v, complex):
+                if not (math.isfinite(v.real) and math.isfinite(v.imag)):
+                    raise EhatrackError(f"{where}[{i}] must be finite, got {show(v)}")
+                out.append(v)
+            elif self.kind == "complexes" and isinstance(v, (list, tuple)):
+                if len(v) != 2:
+                    raise EhatrackError(f"{where}[{i}] must be a number or a pair [re, im], got {show(v)}")
+                out.append(complex(self._number(v[0], f"{where}[{i}][0]"), self._number(v[1], f"{where}[{i}][1]")))
+            else:
+                x = self._number(v, f"{where}[{i}]")
+                if not self._in_range(x):
+                    raise self._range_error(where, x, f"[{i}]")
+                out.append(x)
+        return out
 
 
 def _looks_numeric(text: str) -> bool:
@@ -533,6 +590,11 @@ class Schema:
                     p["maxLength"] = f.max_len
             elif f.kind == "floats":
                 p.update(type="array", items={"type": "number", **num}, minItems=f.min_len)
+                if f.max_len is not None:
+                    p["maxItems"] = f.max_len
+            elif f.kind in ("matrix", "complexes"):
+                inner = {"type": "array", "items": {"type": "number"}}
+                p.update(type="array", items={"anyOf": [{"type": "number"}, inner]}, minItems=f.min_len)
                 if f.max_len is not None:
                     p["maxItems"] = f.max_len
             else:

@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 
 from ehatrack.errors import EhatrackError
+from ehatrack.schema import MAX_DURATION_S, MAX_SAMPLES
 
 __all__ = [
     "parse_floats",
@@ -28,10 +29,6 @@ __all__ = [
     "MAX_LIST",
 ]
 
-#: Longest run any command accepts, samples (about 14 h at 5 ms; 0.6 GB of logs).
-MAX_SAMPLES = 10_000_000
-#: Longest duration any command accepts, s (one day).
-MAX_DURATION_S = 86_400.0
 #: Most numbers a comma-separated option takes.
 MAX_LIST = 64
 
@@ -69,7 +66,7 @@ def parse_floats(text: str, what: str, max_count: int = MAX_LIST) -> list[float]
 
 def finite_float(value, what: str, unit: str = "") -> float:
     """``value`` as a finite float (argparse gives ``nan``/``inf`` from ``type=float``)."""
-    u = f" {unit}" if unit else ""
+    u = f" ({unit})" if unit else ""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise EhatrackError(f"{what} must be a number{u}, got {value!r}")
     if not math.isfinite(value):

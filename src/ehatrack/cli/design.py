@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import dumps, parse_floats
+from ehatrack.cli.common import bounded_float, dumps, finite_float, parse_floats
 
 
 def register(sub) -> None:
@@ -88,9 +87,8 @@ def _params(args):
     from ehatrack.errors import EhatrackError
     from ehatrack.spec.controller_spec import Limits
 
-    if not (args.u_limit > 0 and math.isfinite(args.u_limit)):
-        raise EhatrackError("--u-limit must be a positive number of volts")
-    kw: dict = {"limits": Limits(-args.u_limit, args.u_limit)}
+    u_limit = bounded_float(args.u_limit, "--u-limit", 0.0, 10.0, "V", lo_open=True)
+    kw: dict = {"limits": Limits(-u_limit, u_limit)}
     if args.kind in ("dsmc", "lqr"):
         kw.update(
             observer=args.observer,
@@ -125,7 +123,35 @@ def _params(args):
             kw["pid"] = args.zn
         elif args.kp is not None:
             kw.update(pid="given", pid_gains=PIDGains(args.kp, args.ki, args.kd, args.alpha))
-    return DesignParams(**kw)
+    try:
+        return DesignParams(**kw)
+    except EhatrackError as exc:
+        raise _with_options(exc) from None
+
+
+def _with_options(exc: Exception) -> Exception:
+    """The library's message with each design parameter named by the option the user typed."""
+    msg = str(exc)
+    for name, option in _OPTIONS.items():
+        msg = msg.replace(f"design.{name}", option)
+    return type(exc)(msg)
+
+
+#: DesignParams field -> the option that sets it.
+_OPTIONS = {
+    "lqr_r": "--r",
+    "lqr_q": "--q-diag",
+    "dsmc_c": "--c",
+    "dsmc_q": "--q",
+    "dsmc_sliding_poles": "--sliding-poles",
+    "dsmc_rho": "--rho",
+    "switching": "--switching",
+    "boundary": "--boundary",
+    "exponent": "--exponent",
+    "zero_radius": "--zero-radius",
+    "input_noise": "--input-noise",
+    "sensor_noise": "--sensor-noise",
+}
 
 
 def _summary(spec) -> str:
@@ -148,19 +174,23 @@ def _summary(spec) -> str:
 
 def run(args) -> int:
     from ehatrack.design.api import design
+    from ehatrack.errors import EhatrackError
     from ehatrack.experiment.config import load_model_file
     from ehatrack.model.discrete import paper_model
     from ehatrack.spec.files import save_spec
 
     model = load_model_file(args.model) if args.model else paper_model()
+    if args.ts is not None:
+        finite_float(args.ts, "--ts", "s")
     if args.ts is not None and abs(args.ts - model.ts) > 1e-12:
-        from ehatrack.errors import EhatrackError
-
         raise EhatrackError(
             f"--ts {args.ts} s does not match the model's sample time {model.ts} s "
             "(identify or discretise the model at the sample time you want)"
         )
-    spec = design(model, args.kind, _params(args), args.name)
+    try:
+        spec = design(model, args.kind, _params(args), args.name)
+    except EhatrackError as exc:
+        raise _with_options(exc) from None
     print(_summary(spec), file=sys.stderr)
     if args.output:
         save_spec(spec, args.output)

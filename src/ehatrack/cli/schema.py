@@ -8,6 +8,9 @@ import json
 #: File kind -> (module, attribute) of its :class:`ehatrack.schema.Schema`.
 SCHEMAS = {
     "spec": ("ehatrack.spec.schema", "SPEC_SCHEMA"),
+    "config": ("ehatrack.experiment.config", "CONFIG_SCHEMA"),
+    "twin": ("ehatrack.twin.params", "TWIN_SCHEMA"),
+    "model": ("ehatrack.ident.modelio", "MODEL_SCHEMA"),
 }
 
 

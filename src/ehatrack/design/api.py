@@ -18,7 +18,6 @@ by default) since the canonical state is not measured.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -36,11 +35,13 @@ from ehatrack.design.statefeedback import (
 from ehatrack.errors import EhatrackError
 from ehatrack.model import paper
 from ehatrack.model.discrete import as_model, paper_model
+from ehatrack.schema import Field, Table
 from ehatrack.spec.controller_spec import ControllerSpec, Limits
 from ehatrack.spec.vocabulary import MAX_ORDER
 
 __all__ = [
     "DesignParams",
+    "DESIGN_TABLE",
     "CONTROLLERS",
     "design",
     "design_all",
@@ -55,6 +56,85 @@ CONTROLLERS = ("dsmc", "lqr", "pid")
 _SURFACES = ("lqr", "table", "poles")
 _SWITCHING = ("sign", "boundary", "power", "none")
 _OBSERVERS = ("kalman", "deadbeat")
+
+
+_N = MAX_ORDER
+#: Every design choice: type, unit, admissible range (checked by DesignParams, read from ``[design]``).
+DESIGN_TABLE = Table(
+    "design",
+    (
+        Field(
+            "lqr_q",
+            "matrix",
+            "-",
+            "LQR state weight Q (n x n), or its diagonal; identity if left out",
+            None,
+            min_len=1,
+            max_len=_N,
+            default_doc="identity",
+        ),
+        Field("lqr_r", "float", "-", "LQR input weight R", 27.8, 0.0, 1e12, lo_open=True),
+        Field("dsmc_surface", "choice", "", "where C and q come from", "lqr", choices=_SURFACES),
+        Field("dsmc_c", "floats", "-", "sliding surface C for dsmc_surface = 'table'", paper.DSMC_C, max_len=_N),
+        Field("dsmc_q", "float", "1/s", "reaching-law rate q ('table', 'poles')", paper.DSMC_Q, 0.0, 1e7, lo_open=True),
+        Field(
+            "dsmc_sliding_poles",
+            "complexes",
+            "-",
+            "the n - 1 sliding poles for dsmc_surface = 'poles'",
+            (),
+            max_len=_N - 1,
+        ),
+        Field("dsmc_rho", "float", "1/s", "switching amplitude rho_sw", paper.DSMC_RHO, 0.0, 1e7),
+        Field("switching", "choice", "", "switching function", "sign", choices=_SWITCHING),
+        Field("boundary", "float", "-", "boundary-layer width (switching = 'boundary')", 0.0, 0.0, None),
+        Field(
+            "exponent",
+            "float",
+            "-",
+            "power-rate exponent (switching = 'power')",
+            0.5,
+            0.0,
+            1.0,
+            lo_open=True,
+            hi_open=True,
+        ),
+        Field("feedforward", "choice", "", "feedforward design", "zpetc", choices=tuple(FEEDFORWARD_METHODS)),
+        Field(
+            "zero_radius",
+            "float",
+            "-",
+            "zeros with |z| >= this are not inverted",
+            1.0,
+            0.0,
+            1.0,
+            lo_open=True,
+            reason="a larger radius keeps zeros outside the unit circle in the inverse: "
+            "the feedforward filter would be unstable",
+        ),
+        Field("observer", "choice", "", "estimator of the canonical state", "kalman", choices=_OBSERVERS),
+        Field("input_noise", "float", "V", "Kalman input noise", 0.05, 0.0, 10.0, lo_open=True),
+        Field("sensor_noise", "float", "mm", "Kalman sensor noise", 0.05, 0.0, 100.0, lo_open=True),
+        Field(
+            "disturbance_noise",
+            "float",
+            "V/sample",
+            "random-walk step of the estimated input disturbance (0: no estimate)",
+            0.0,
+            0.0,
+            10.0,
+        ),
+        Field(
+            "pid",
+            "choice",
+            "",
+            "PID tuning: Table I gains, given gains or a Ziegler-Nichols rule",
+            "paper",
+            choices=("paper", "given", *ZN_RULES),
+        ),
+    ),
+    "design choices (defaults: the paper's)",
+)
 
 
 @dataclass(frozen=True)
@@ -128,49 +208,22 @@ class DesignParams:
     limits: Limits = field(default_factory=Limits)
 
     def __post_init__(self):
-        for name, choices in (
-            ("dsmc_surface", _SURFACES),
-            ("switching", _SWITCHING),
-            ("feedforward", tuple(FEEDFORWARD_METHODS)),
-            ("observer", _OBSERVERS),
-            ("pid", ("paper", "given", *ZN_RULES)),
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, str) or value not in choices:
-                raise EhatrackError(f"design {name} must be one of {', '.join(choices)}, got {value!r}")
-        for name in (
-            "lqr_r",
-            "dsmc_q",
-            "dsmc_rho",
-            "boundary",
-            "exponent",
-            "zero_radius",
-            "input_noise",
-            "sensor_noise",
-            "disturbance_noise",
-        ):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise EhatrackError(f"design {name} must be a finite number, got {value!r}")
-        for name in ("dsmc_c", "dsmc_sliding_poles"):
-            value = getattr(self, name)
-            if not isinstance(value, (tuple, list)) or not all(
-                isinstance(v, (int, float, complex)) and not isinstance(v, bool) for v in value
-            ):
-                raise EhatrackError(f"design {name} must be a list of numbers, got {value!r}")
-            object.__setattr__(self, name, tuple(value))
-        if self.lqr_q is not None:
-            q = np.asarray(self.lqr_q, dtype=object)
-            if q.ndim not in (1, 2) or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in q.ravel()
-            ):
-                raise EhatrackError(f"design lqr_q must be a matrix or a diagonal of numbers, got {self.lqr_q!r}")
-        if self.pid == "given" and self.pid_gains is None:
-            raise EhatrackError("design pid = 'given' needs pid_gains")
+        for f in DESIGN_TABLE.fields:
+            value = getattr(self, f.name)
+            if isinstance(value, np.generic):
+                value = value.item()
+            value = f.check(value, f"design.{f.name}")
+            if f.name in ("dsmc_c", "dsmc_sliding_poles"):
+                value = tuple(value)
+            object.__setattr__(self, f.name, value)
         if self.pid_gains is not None and not isinstance(self.pid_gains, PIDGains):
             raise EhatrackError("design pid_gains must be PIDGains")
+        if self.pid == "given" and self.pid_gains is None:
+            raise EhatrackError("design.pid = 'given' needs the gains (pid_kp, pid_ki, pid_kd)")
         if not isinstance(self.limits, Limits):
             raise EhatrackError("design limits must be Limits")
+        if self.disturbance_noise > 0 and self.observer != "kalman":
+            raise EhatrackError("design.disturbance_noise (the disturbance estimate) needs observer = 'kalman'")
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -246,7 +299,7 @@ def state_feedback_spec(
         c=fb.c,
         k_sw=fb.k_sw,
         switching=fb.switching,
-        boundary=fb.boundary,
+        boundary=fb.boundary if fb.switching in ("boundary", "power") else 0.0,
         ff_method=ff.method,
         ff_b=ff.b,
         ff_a=ff.a,
@@ -302,9 +355,12 @@ def _state_feedback(model, controller: str, params: DesignParams) -> StateFeedba
         elif params.dsmc_surface == "table":
             c, q = np.asarray(params.dsmc_c, dtype=float), float(params.dsmc_q)
             if c.size != model.order:
+                n = model.order
+                given = "defaults to the paper's" if params.dsmc_c == paper.DSMC_C else "has"
                 raise EhatrackError(
-                    f"the sliding surface C needs {model.order} coefficients for this order-{model.order} model, "
-                    f"got {c.size}"
+                    f"the sliding surface C (design.dsmc_c) {given} {c.size} coefficient{'s' * (c.size != 1)}; "
+                    f"this order-{n} model needs {n} coefficients: give design.dsmc_c with {n}, "
+                    "or let C come from the LQR poles"
                 )
         else:
             q = float(params.dsmc_q)

@@ -18,11 +18,14 @@ from typing import Any
 import numpy as np
 
 from ehatrack.errors import EhatrackError
+from ehatrack.schema import MAX_SAMPLES
 
 __all__ = ["IOData", "from_arrays", "load_csv", "load_mat", "load_data", "detrend", "split", "check_sample_time"]
 
 #: Relative tolerance on the spacing of time stamps (fraction of the sample time).
 TIME_RTOL = 1e-3
+#: Largest magnitude of a sample: squares of sums of N samples must stay finite.
+MAX_MAGNITUDE = 1e100
 
 
 def _as_signal(x, name: str) -> np.ndarray:
@@ -38,6 +41,12 @@ def _as_signal(x, name: str) -> np.ndarray:
         raise EhatrackError(
             f"{name} has {bad.size} non-finite value(s) (NaN or inf), first at sample {bad[0]}; "
             "remove or interpolate them before identification"
+        )
+    big = np.flatnonzero(np.abs(arr) > MAX_MAGNITUDE)
+    if big.size:
+        raise EhatrackError(
+            f"{name} holds {arr[big[0]]:.3g} at sample {big[0]}: values beyond {MAX_MAGNITUDE:.0e} overflow the "
+            "estimators' sums of squares; rescale the signal (e.g. to V and mm)"
         )
     arr.setflags(write=False)
     return arr
@@ -218,6 +227,40 @@ def _build(cols: dict, path, input: str, output: str, time: str | None, ts: floa
         raise EhatrackError(f"{path}: {exc}") from None
 
 
+def _is_name(text: str) -> bool:
+    """A column name: starts with a letter or _, printable, no '=' (which marks a key = value file)."""
+    return (text[0].isalpha() or text[0] == "_") and text.isprintable() and "=" not in text
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _read_rows(path: Path) -> list[list[str]]:
+    """The rows of a CSV text file (comment lines dropped), at most MAX_SAMPLES + 1 of them."""
+    rows: list[list[str]] = []
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:  # a byte-order mark is not part of the header
+            for row in csv.reader(fh):
+                if not row or row[0].lstrip().startswith("#"):
+                    continue
+                if len(rows) > MAX_SAMPLES:
+                    raise EhatrackError(f"{path}: more than {MAX_SAMPLES:.0e} samples; at most {MAX_SAMPLES:.0e}")
+                rows.append(row)
+    except UnicodeDecodeError as exc:
+        raise EhatrackError(
+            f"{path}: not a CSV data file (binary or not UTF-8 text at byte {exc.start}); "
+            "for MATLAB data use a .mat file"
+        ) from None
+    except csv.Error as exc:
+        raise EhatrackError(f"{path}: not a CSV data file ({exc})") from None
+    return rows
+
+
 def load_csv(
     path, input: str = "u", output: str = "y", time: str | None = "t", ts: float | None = None, extra=("r",)
 ) -> IOData:
@@ -245,23 +288,26 @@ def load_csv(
         number, or bad time stamps.
     """
     path = Path(path)
-    with path.open(newline="") as fh:
-        rows = [row for row in csv.reader(fh) if row and not row[0].lstrip().startswith("#")]
+    rows = _read_rows(path)
     if not rows:
         raise EhatrackError(f"{path}: the file is empty")
     header = [h.strip() for h in rows[0]]
-
-    def _is_number(text):
-        try:
-            float(text)
-            return True
-        except ValueError:
-            return False
-
+    if len(header) == 1 and len(rows) > 1 and any(sep in header[0] for sep in (";", "\t", " ")):
+        sep = next(s for s in (";", "\t", " ") if s in header[0])
+        raise EhatrackError(
+            f"{path}: the columns seem separated by {sep!r}, not by commas: save the data as comma-separated CSV"
+        )
     if any(_is_number(h) for h in header) or not all(header):
         raise EhatrackError(f"{path}: the first row must name the columns (e.g. t,u,y)")
+    if len(header) < 2 or not all(_is_name(h) for h in header):
+        raise EhatrackError(
+            f"{path}: does not look like a CSV data file: its first row should name at least two columns, "
+            "comma-separated, e.g. t,u,y"
+        )
     if len(set(header)) != len(header):
         raise EhatrackError(f"{path}: repeated column names in the header {header}")
+    if len(rows) == 1:
+        raise EhatrackError(f"{path}: a header but no data rows")
     data = np.empty((len(rows) - 1, len(header)))
     for i, row in enumerate(rows[1:]):
         if len(row) != len(header):
@@ -270,9 +316,8 @@ def load_csv(
             try:
                 data[i, j] = float(cell)
             except ValueError:
-                raise EhatrackError(
-                    f"{path}: line {i + 2}, column '{header[j]}': '{cell.strip()}' is not a number"
-                ) from None
+                shown = cell.strip() if len(cell.strip()) <= 24 else cell.strip()[:21] + "..."
+                raise EhatrackError(f"{path}: line {i + 2}, column '{header[j]}': '{shown}' is not a number") from None
     cols = {h: data[:, j] for j, h in enumerate(header)}
     return _build(cols, path, input, output, time, ts, extra)
 
@@ -294,19 +339,32 @@ def load_mat(
     from scipy.io import loadmat
 
     path = Path(path)
+    if path.stat().st_size == 0:
+        raise EhatrackError(f"{path}: the file is empty")
+    if path.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n" or b"MATLAB 7.3" in path.read_bytes()[:128]:
+        raise EhatrackError(f"{path}: a MATLAB v7.3 (HDF5) file: save it with save(..., '-v7') or export a CSV")
     try:
         raw = loadmat(path, squeeze_me=True)
-    except (ValueError, NotImplementedError, TypeError) as exc:
-        raise EhatrackError(f"{path}: not a readable MATLAB file ({exc})") from None
-    cols = {}
+    except NotImplementedError as exc:
+        raise EhatrackError(f"{path}: a MATLAB file this reader cannot open ({exc})") from None
+    except Exception as exc:  # any failure to parse a foreign binary format means the same to the user
+        raise EhatrackError(f"{path}: not a readable MATLAB .mat file ({type(exc).__name__}: {exc})") from None
+    cols, others = {}, []
     for k, v in raw.items():
         if k.startswith("__"):
             continue
         arr = np.asarray(v)
         if arr.dtype.kind in "fiub" and arr.ndim == 1:
+            if arr.size > MAX_SAMPLES:
+                raise EhatrackError(f"{path}: variable {k} has {arr.size} samples; at most {MAX_SAMPLES:.0e}")
             cols[k] = arr.astype(float)
         elif arr.dtype.kind in "fiub" and arr.ndim == 0 and k in ("Ts", "ts") and ts is None:
             ts = float(arr)
+        else:
+            others.append(f"{k} ({'x'.join(map(str, arr.shape)) or 'scalar'} {arr.dtype.kind})")
+    if not cols:
+        held = f"; it holds {', '.join(others[:5])}" if others else ""
+        raise EhatrackError(f"{path}: no signal vectors (1-D numeric variables) in the file{held}")
     return _build(cols, path, input, output, time, ts, extra)
 
 

@@ -34,8 +34,9 @@ import tomli_w
 
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import DiscreteModel, as_model
+from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show
 
-__all__ = ["save_model", "load_model", "model_to_zinv", "FORMAT"]
+__all__ = ["save_model", "load_model", "model_to_zinv", "FORMAT", "MODEL_SCHEMA", "MAX_COEFFICIENTS", "MAX_DELAY"]
 
 #: Value of the ``format`` key.
 FORMAT = "ehatrack.model.discrete"
@@ -119,18 +120,113 @@ def save_model(result_or_model, path) -> Path:
     return path
 
 
+#: Most coefficients of B or A a model file may hold.
+MAX_COEFFICIENTS = 100
+#: Longest input delay a model file may hold, samples.
+MAX_DELAY = 1000
+#: A model file is a few kB; a larger file is not one.
+MAX_FILE_BYTES = 1 << 22
+
+#: The ``[model]`` table (also accepted at the top level of a document).
+MODEL_TABLE = Table(
+    "model",
+    (
+        Field(
+            "b",
+            "floats",
+            "mm/V",
+            "B(z^-1) coefficients, b[0] first",
+            REQUIRED,
+            min_len=1,
+            max_len=MAX_COEFFICIENTS,
+        ),
+        Field(
+            "a",
+            "floats",
+            "-",
+            "A(z^-1) coefficients, a[0] = 1",
+            REQUIRED,
+            min_len=1,
+            max_len=MAX_COEFFICIENTS + 1,
+        ),
+        Field("nk", "int", "samples", "input delay", REQUIRED, 1, MAX_DELAY),
+        Field("ts", "float", "s", "sample time", REQUIRED, 0.0, 3600.0, lo_open=True),
+        Field("name", "str", "", "label in reports", None, min_len=1, max_len=200),
+    ),
+    "y(k) = q^-nk B(q^-1)/A(q^-1) u(k)",
+    required=True,
+)
+#: The model file format (``ehatrack schema model``).
+MODEL_SCHEMA = Schema(
+    "model file",
+    (MODEL_TABLE, Table("identification", (), "how the model was identified (informational)", open=True)),
+    top=Table(
+        "",
+        (
+            Field("format", "choice", "", "file format tag", FORMAT, choices=(FORMAT,)),
+            Field("version", "int", "", "format version", 1, 1, 1),
+        ),
+    ),
+    doc="A discrete model as `ehatrack identify` writes it and `--model` reads it. The `--json` output of "
+    "`ehatrack identify` is read too: its result entries beside [model] are report content.",
+)
+#: Top-level entries of the ``--json`` document of ``ehatrack identify`` that mark it as one.
+_REPORT_MARKS = ("method", "fpe", "loss", "orders")
+
+
+def _number(m: dict, key: str, path) -> float:
+    v = m[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return math.nan
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf
+
+
 def _coefficients(doc: dict, key: str, path) -> np.ndarray:
     if key not in doc:
         raise EhatrackError(f"{path}: the model has no '{key}' (needs b, a, nk, ts)")
     v = doc[key]
-    if isinstance(v, (int, float)) and not isinstance(v, bool):
-        v = [v]
+    f = MODEL_TABLE.by_name[key]
     if not isinstance(v, list) or not v or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-        raise EhatrackError(f"{path}: '{key}' must be a non-empty list of numbers")
-    arr = np.asarray(v, dtype=float)
+        raise EhatrackError(f"{path}: '{key}' must be a non-empty list of numbers, got {show(v)}")
+    if len(v) > (f.max_len or 0):
+        raise EhatrackError(f"{path}: '{key}' has {len(v)} coefficients; a model file holds at most {f.max_len}")
+    try:
+        arr = np.asarray([float(x) for x in v], dtype=float)
+    except OverflowError:
+        raise EhatrackError(f"{path}: '{key}' holds a number beyond the range of a double") from None
     if not np.all(np.isfinite(arr)):
         raise EhatrackError(f"{path}: '{key}' holds a non-finite number")
     return arr
+
+
+def _model_table(doc: dict, path) -> dict:
+    """The ``[model]`` table (or the top level) with unknown tables and keys refused."""
+    if "model" in doc:
+        m = doc["model"]
+        if not isinstance(m, dict):
+            raise EhatrackError(f"{path}: 'model' must be a table with b, a, nk, ts")
+        known = {"format", "version", "model", "identification"}
+        extra = [k for k in doc if k not in known]
+        if extra and not any(k in doc for k in _REPORT_MARKS):
+            near = nearest(extra[0], known)
+            hint = f" (did you mean {near}?)" if near else f" (a model file has {', '.join(sorted(known))})"
+            raise EhatrackError(f"{path}: unknown key {key_text(extra[0])}{hint}")
+        if "identification" in doc and not isinstance(doc["identification"], dict):
+            raise EhatrackError(f"{path}: [identification] must be a table")
+    else:
+        m = {k: v for k, v in doc.items() if k not in ("format", "version")}
+    for key in m:
+        if key not in MODEL_TABLE.by_name:
+            near = nearest(key, MODEL_TABLE.by_name)
+            hint = f" (did you mean {near}?)" if near else " (a model has b, a, nk, ts, name)"
+            raise EhatrackError(f"{path}: unknown key {'model.' if 'model' in doc else ''}{key_text(key)}{hint}")
+    version = doc.get("version", 1)
+    if version != 1 or isinstance(version, bool):
+        raise EhatrackError(f"{path}: model file version {show(version)} is not 1 (written by a newer ehatrack?)")
+    return m
 
 
 def load_model(path) -> DiscreteModel:
@@ -149,32 +245,38 @@ def load_model(path) -> DiscreteModel:
     Raises
     ------
     EhatrackError
-        If the file is missing or unreadable, a key is missing, a
-        coefficient is not a finite number, ``a[0] != 1``, ``nk < 1`` or
-        ``ts <= 0``.
+        If the file is missing or unreadable, a key is missing or unknown, a
+        coefficient is not a finite number, ``a[0] != 1``, ``nk`` is not in
+        ``1..MAX_DELAY``, there are more than ``MAX_COEFFICIENTS``
+        coefficients, or ``ts <= 0``.
     """
     path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in (".toml", ".json"):
+        raise EhatrackError(f"{path}: a model file must end in .toml or .json")
+    if path.is_dir():
+        raise EhatrackError(f"{path}: is a folder, not a model file")
     if not path.exists():
         raise EhatrackError(f"{path}: no such model file")
-    ext = path.suffix.lower()
-    text = path.read_text()
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise EhatrackError(f"{path}: too large for a model file (at most {MAX_FILE_BYTES} bytes)")
+    raw = path.read_bytes()
     try:
-        if ext == ".toml":
-            doc = tomllib.loads(text)
-        elif ext == ".json":
-            doc = json.loads(text)
-        else:
-            raise EhatrackError(f"{path}: a model file must end in .toml or .json")
+        text = raw.decode("utf-8-sig")  # a byte-order mark is not part of the text
+    except UnicodeDecodeError as exc:
+        raise EhatrackError(f"{path}: not a model file (not UTF-8 text at byte {exc.start})") from None
+    try:
+        doc = tomllib.loads(text) if ext == ".toml" else json.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
         raise EhatrackError(f"{path}: not valid {ext[1:].upper()} ({exc})") from None
+    except RecursionError:
+        raise EhatrackError(f"{path}: nested too deeply to be a model file") from None
     if not isinstance(doc, dict):
         raise EhatrackError(f"{path}: expected a table with b, a, nk, ts")
     fmt = doc.get("format", FORMAT)
     if fmt != FORMAT:
-        raise EhatrackError(f"{path}: format '{fmt}' is not '{FORMAT}'")
-    m = doc.get("model", doc)
-    if not isinstance(m, dict):
-        raise EhatrackError(f"{path}: 'model' must be a table with b, a, nk, ts")
+        raise EhatrackError(f"{path}: format {show(fmt)} is not '{FORMAT}'")
+    m = _model_table(doc, path)
     b = _coefficients(m, "b", path)
     a = _coefficients(m, "a", path)
     if abs(a[0] - 1.0) > 1e-12:
@@ -182,13 +284,21 @@ def load_model(path) -> DiscreteModel:
     for key in ("nk", "ts"):
         if key not in m:
             raise EhatrackError(f"{path}: the model has no '{key}' (needs b, a, nk, ts)")
-    nk, ts = m["nk"], m["ts"]
-    if isinstance(nk, bool) or not isinstance(nk, (int, float)) or int(nk) != nk or nk < 1:
-        raise EhatrackError(f"{path}: nk must be an integer >= 1 (samples of delay), got {nk!r}")
-    if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not (math.isfinite(ts) and ts > 0):
-        raise EhatrackError(f"{path}: ts must be a positive number of seconds, got {ts!r}")
+    nk, ts = m["nk"], _number(m, "ts", path)
+    if isinstance(nk, float) and nk.is_integer():
+        nk = int(nk)
+    if isinstance(nk, bool) or not isinstance(nk, int) or nk < 1:
+        raise EhatrackError(f"{path}: nk must be an integer >= 1 (samples of delay), got {show(nk)}")
+    if nk > MAX_DELAY:
+        raise EhatrackError(f"{path}: nk = {show(nk)} samples of delay; a model file holds at most {MAX_DELAY}")
+    if not (math.isfinite(ts) and ts > 0):
+        raise EhatrackError(f"{path}: ts must be a positive number of seconds, got {show(m['ts'])}")
+    if ts > 3600.0:
+        raise EhatrackError(f"{path}: ts = {ts:g} s: a sample time of more than an hour is not a sample time")
     name = m.get("name", path.stem)
+    if not isinstance(name, str) or not name.isprintable() or len(name) > 200:
+        raise EhatrackError(f"{path}: model.name must be printable text of at most 200 characters, got {show(name)}")
     try:
-        return DiscreteModel.from_zinv(b, a, int(nk), float(ts), str(name))
+        return DiscreteModel.from_zinv(b, a, int(nk), ts, str(name))
     except EhatrackError as exc:
         raise EhatrackError(f"{path}: {exc}") from None
