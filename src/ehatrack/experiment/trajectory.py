@@ -211,7 +211,7 @@ def from_csv(
                     f"{path.name}: not a CSV reference: the first row must name the columns "
                     f"(e.g. {time_column},{column})"
                 )
-            rows = []
+            rows: list[list[str]] = []
             for row in reader:
                 if len(rows) >= MAX_SAMPLES:
                     raise EhatrackError(f"{path.name}: more than {MAX_SAMPLES:.0e} rows; at most {MAX_SAMPLES:.0e}")
