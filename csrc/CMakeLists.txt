@@ -42,4 +42,24 @@ if(EHA_BUILD_TESTS)
     target_compile_options(${test_name} PRIVATE -Wall -Wextra -Werror)
     add_test(NAME ${test_name} COMMAND ${test_name})
   endforeach()
+
+  # Fuzz target of the controller and twin init functions (tests/fuzz_init.c): for
+  # libFuzzer with clang (-DEHA_LIBFUZZER=ON), otherwise a seeded random driver.  Both
+  # replay the regression corpus; ctest gives them a small budget, CI's slow suite a
+  # large one (tests/test_fuzz_c.py).
+  option(EHA_LIBFUZZER "Build fuzz_init for libFuzzer (needs clang)" OFF)
+  file(GLOB EHA_FUZZ_CORPUS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/corpus/fuzz_init/*)
+  add_executable(fuzz_init tests/fuzz_init.c)
+  target_link_libraries(fuzz_init PRIVATE eharuntime)
+  target_compile_options(fuzz_init PRIVATE -Wall -Wextra -Werror)
+  if(EHA_LIBFUZZER)
+    target_compile_definitions(fuzz_init PRIVATE EHA_LIBFUZZER)
+    target_compile_options(fuzz_init PRIVATE -fsanitize=fuzzer)
+    target_link_options(fuzz_init PRIVATE -fsanitize=fuzzer)
+    file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz_init_corpus)
+    add_test(NAME fuzz_init COMMAND fuzz_init -runs=20000 ${CMAKE_CURRENT_BINARY_DIR}/fuzz_init_corpus
+      ${CMAKE_CURRENT_SOURCE_DIR}/tests/corpus/fuzz_init)
+  else()
+    add_test(NAME fuzz_init COMMAND fuzz_init 20000 1 ${EHA_FUZZ_CORPUS})
+  endif()
 endif()

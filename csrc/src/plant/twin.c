@@ -64,6 +64,12 @@ eha_status_t eha_twin_init(eha_twin_t *t, const eha_twin_params_t *p)
     t->v_min_a = 0.1 * p->v0_a;
     t->v_min_b = 0.1 * p->v0_b;
     eha_twin_reset(t, 500.0 * p->stroke);
+    /* Values that pass the checks above can still be so extreme that what is derived
+     * from them overflows (found by csrc/tests/fuzz_init.c): refuse them too. */
+    if (!isfinite(t->k_v) || !(t->k_v > 0.0) || !isfinite(500.0 * p->stroke) ||
+        !eha_all_finite(t->y, N)) {
+        return EHA_ERR_VALUE;
+    }
     return EHA_OK;
 }
 

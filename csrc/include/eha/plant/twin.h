@@ -104,7 +104,8 @@ typedef struct {
     eha_rng_t rng;
 } eha_twin_t;
 
-/** Check the parameters (EHA_ERR_VALUE for any inconsistent one) and precompute. */
+/** Check the parameters (EHA_ERR_VALUE for any inconsistent one, or for values so
+ *  extreme that the flow gain or the rest state at mid-stroke overflow) and precompute. */
 eha_status_t eha_twin_init(eha_twin_t *t, const eha_twin_params_t *p);
 
 /** Piston at rest at y0 (mm), spool centred, pressures at force equilibrium
