@@ -66,3 +66,16 @@ def test_robustness_report(chromium, tmp_path, short_traj):
         row = next(dict(zip(header, x, strict=True)) for x in table[1:] if x[1] == f"{r['value']:g} bar")
         assert not math.isnan(r["rmse"]) and row[f"{r['controller']} RMSE (mm)"] == f"{r['rmse']:.4f}"
         assert row[f"{r['controller']} worst |SSE| (mm)"] == f"{r['worst_sse']:.4f}"
+
+
+def test_diverging_variant_is_flagged():
+    from ehatrack.study.variants import VariantsResult
+
+    rows = [
+        {"feedforward": "zpetc", "switching": "sign", "observer": "plain", "rmse": 0.2, "max_error": 0.5,
+         "worst_sse": 0.01, "control_tv": 10.0},
+        {"feedforward": "zmetc", "switching": "sign", "observer": "plain", "rmse": 30.0, "max_error": 76.0,
+         "worst_sse": 5.0, "control_tv": 10.0, "status": "diverged: error reached 76 mm, over half the 90 mm span"},
+    ]  # fmt: skip
+    res = VariantsResult(rows)
+    assert res.warnings() == ["zmetc / sign / plain: diverged: error reached 76 mm, over half the 90 mm span"]

@@ -54,4 +54,6 @@ def run(args) -> int:
         if not args.quiet:
             print(f"wrote {', '.join(str(f) for f in files)}", file=sys.stderr)
     print(dumps({"rows": res.rows}) if args.json else res.table())
+    for w in res.warnings():
+        print(f"warning: {w}" + (f" (--transition {args.transition:g} s)" if args.transition else ""), file=sys.stderr)
     return 0

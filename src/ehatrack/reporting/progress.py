@@ -185,8 +185,9 @@ class Progress:
             count,
             _speed_column(self.unit),
             TimeElapsedColumn(),
-            TextColumn("left"),
+            TextColumn("elapsed,"),
             TimeRemainingColumn(),
+            TextColumn("left"),
             TextColumn("{task.fields[what]}", style="dim"),
         )
         console = Console(file=self.stream, force_terminal=True)

@@ -59,6 +59,15 @@ class VariantsResult:
                 )
         return header, rows
 
+    def warnings(self) -> list[str]:
+        """One line per variant whose design failed or whose run diverged."""
+        out = []
+        for r in sorted(self.rows, key=_by_rmse):
+            what = r.get("error") or r.get("status")
+            if what:
+                out.append(f"{r['feedforward']} / {r['switching']} / {r['observer']}: {what}")
+        return out
+
     def table(self) -> str:
         """Aligned console table sorted by RMSE."""
         from ehatrack.reporting.tables import format_table
@@ -140,10 +149,13 @@ def compare_variants(
     )
     frame = run_campaign(campaign, executor, progress=progress).frame
     rows = []
+    span = max(float(np.ptp(traj.r)), 1.0)
     for _, r in frame.iterrows():
         row = {**settings[r["controller"]], **{m: float(r[m]) for m in campaign.metrics}}
         if isinstance(r["error"], str):
             row["error"] = r["error"]
+        elif row["max_error"] > 0.5 * span:  # a run that lost the plant is no tracking result
+            row["status"] = f"diverged: error reached {row['max_error']:.3g} mm, over half the {span:g} mm span"
         rows.append(row)
     return VariantsResult(rows)
 
@@ -216,8 +228,7 @@ def write_variants(result: VariantsResult, out: Path) -> list[Path]:
     rep.table(*result.table_rows(), caption="Variants, best RMSE first", id="variants")
     rep.figure(png, "RMSE and control total variation per variant (linear axes; values beyond an axis are "
                "arrows with their number).")  # fmt: skip
-    failed = [r for r in result.rows if math.isnan(r["rmse"])]
-    for r in failed:
-        rep.warning(f"{r['feedforward']} / {r['switching']} / {r['observer']}: {r.get('error', 'failed')}")
+    for w in result.warnings():
+        rep.warning(w)
     html, md = rep.write(out, "variants")
     return [png, md, html]
