@@ -51,7 +51,9 @@ def _unstable(poles: np.ndarray) -> bool:
 def state_loop_poles(spec) -> np.ndarray:
     """Eigenvalues of ``Phi - Gamma K`` on the spec's design model."""
     phi, gamma, _ = spec.model.canonical()
-    return np.linalg.eigvals(phi - np.outer(gamma, spec.k))
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = phi - np.outer(gamma, spec.k)
+    return np.linalg.eigvals(_finite(a, "law.k"))
 
 
 def pid_loop_poles(spec) -> np.ndarray:
@@ -72,9 +74,20 @@ def pid_loop_poles(spec) -> np.ndarray:
         num_c = np.polyadd(num_c, spec.ki * np.polymul([1.0, 0.0], za if spec.kd != 0.0 else [1.0]))
     if spec.kd != 0.0:
         num_c = np.polyadd(num_c, spec.kd * (1.0 - spec.alpha) * np.polymul(z1, z1 if spec.ki != 0.0 else [1.0]))
-    char = np.polyadd(np.polymul(m.den, den_c), np.polymul(m.num, num_c))
-    char = np.trim_zeros(char, "f")
+    with np.errstate(over="ignore", invalid="ignore"):
+        char = np.polyadd(np.polymul(m.den, den_c), np.polymul(m.num, num_c))
+    char = np.trim_zeros(_finite(char, "pid"), "f")
     return np.roots(char) if char.size > 1 else np.zeros(0)
+
+
+def _finite(a, what: str) -> np.ndarray:
+    """``a`` if every entry is finite; else a clear error (huge coefficients overflow into inf/NaN)."""
+    a = np.asarray(a)
+    if not np.all(np.isfinite(a)):
+        raise EhatrackError(
+            f"{what}: the numbers overflow (inf or NaN in the loop); are the model's coefficients right?"
+        )
+    return a
 
 
 def observer_error_poles(spec) -> np.ndarray:
@@ -83,13 +96,17 @@ def observer_error_poles(spec) -> np.ndarray:
     if spec.disturbance:
         phi, gamma, psi = augment_disturbance(phi, gamma, psi)
     n = phi.shape[0]
-    return np.linalg.eigvals((np.eye(n) - np.outer(spec.observer_gain, psi)) @ phi)
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = (np.eye(n) - np.outer(spec.observer_gain, psi)) @ phi
+    return np.linalg.eigvals(_finite(a, "observer.gain"))
 
 
 def boundary_layer_poles(spec) -> np.ndarray:
     """Eigenvalues of ``Phi - Gamma (K + k_sw/phi C)``: the loop while ``|s| < phi``."""
     phi, gamma, _ = spec.model.canonical()
-    return np.linalg.eigvals(phi - np.outer(gamma, spec.k + spec.k_sw / spec.boundary * spec.c))
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = phi - np.outer(gamma, spec.k + spec.k_sw / spec.boundary * spec.c)
+    return np.linalg.eigvals(_finite(a, "law.boundary"))
 
 
 def feedforward_poles(spec) -> np.ndarray:
