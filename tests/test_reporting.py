@@ -117,6 +117,16 @@ def test_table_wraps_inside_columns_when_narrow():
     assert "".join(ln[col:].strip() + " " for ln in lines[2:]).startswith("a very long entry")
 
 
+def test_numbers_are_never_split_in_a_narrow_terminal():
+    rows = [[f"{p}", *[f"{(-1) ** k * 0.1234 * k:+.4f}" for k in range(9)]] for p in (40, 60, 80)]
+    text = format_table(["Point (mm)", *[f"controller {k} (mm)" for k in range(9)]], rows, width=80)
+    cells = {c for ln in text.splitlines()[1:] for c in ln.split()}
+    for row in rows:
+        for c in row[1:]:
+            assert c in text, f"{c} was split"
+    assert "-0.1234" in cells and "+0.2468" in cells
+
+
 def test_numeric_columns_right_aligned_and_floats_formatted():
     text = format_table(["c", "rmse"], [["DSMC", 0.22241], ["LQR", 10.5], ["PID", None]])
     lines = text.splitlines()

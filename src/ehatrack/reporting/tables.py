@@ -102,16 +102,32 @@ def format_table(
 
     text_rows = [[cell_text(c, digits) for c in row] for row in rows]
     table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, title_justify="left")
-    for h, a in zip(header, column_alignments(header, text_rows, align), strict=True):
+    for j, (h, a) in enumerate(zip(header, column_alignments(header, text_rows, align), strict=True)):
         justify: Any = a  # one of rich's justify words
-        table.add_column(str(h), justify=justify, overflow="fold")
+        if a == "right":  # a number is never split across lines: its header wraps instead
+            widest = max((len(r[j]) for r in text_rows if j < len(r)), default=1)
+            table.add_column(str(h), justify=justify, no_wrap=False, min_width=widest, overflow="fold")
+        else:
+            table.add_column(str(h), justify=justify, overflow="fold")
     for row in text_rows:
         table.add_row(*row)
     if width is None:
         width = shutil.get_terminal_size().columns if _isatty(sys.stdout) else 10_000
-    buf = io.StringIO()
-    Console(file=buf, width=width, color_system=None, force_terminal=False, highlight=False).print(table)
-    return "\n".join(line.rstrip() for line in buf.getvalue().rstrip("\n").splitlines())
+    from rich.measure import Measurement
+
+    # never narrower than the table's minimum (rich would cut columns): a narrow terminal then wraps lines
+    probe = Console(file=io.StringIO(), width=10_000, color_system=None)
+    width = max(width, Measurement.get(probe, probe.options, table).minimum)
+    numbers = [row[j] for row in text_rows for j, a in enumerate(column_alignments(header, text_rows, align))
+               if a == "right" and j < len(row)]  # fmt: skip
+    for _ in range(20):
+        buf = io.StringIO()
+        Console(file=buf, width=width, color_system=None, force_terminal=False, highlight=False).print(table)
+        text = "\n".join(line.rstrip() for line in buf.getvalue().rstrip("\n").splitlines())
+        if all(n in text for n in numbers):  # rich's minimum can be a column separator short
+            break
+        width += 2
+    return text
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence], digits: int = 4) -> str:
