@@ -123,10 +123,11 @@ def parse_port(value, what: str = "--port", allow_zero: bool = False) -> int:
     """A UDP/TCP port number: 1-65535 (0, "any free port", only if ``allow_zero``)."""
     if isinstance(value, str):
         text = value.strip()
-        if not text.isdigit():
-            raise EhatrackError(f"{what}: the port must be a number between 1 and 65535, got {value!r}")
+        if not (text.isascii() and text.isdigit()):
+            label = what if "port" in what else f"{what} port"
+            raise EhatrackError(f"{label} must be a number between {0 if allow_zero else 1} and 65535, got {value!r}")
         value = int(text)
-    return bounded_int(value, f"{what} (port)", 0 if allow_zero else 1, 65535)
+    return bounded_int(value, what if "port" in what else f"{what} port", 0 if allow_zero else 1, 65535)
 
 
 def parse_host_port(text: str, what: str = "--hil") -> tuple[str, int]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import bounded_float, dumps, finite_float, parse_floats
+from ehatrack.cli.common import bounded_float, dumps, finite_float, output_file, parse_floats
 
 
 def register(sub) -> None:
@@ -57,8 +57,8 @@ def register(sub) -> None:
         default="sign",
         help="sign (the paper), boundary layer, or power-rate reaching law",
     )
-    d.add_argument("--boundary", type=float, default=0.0, help="boundary-layer width (units of s)")
-    d.add_argument("--exponent", type=float, default=0.5, help="power-rate exponent in (0, 1)")
+    d.add_argument("--boundary", type=float, help="boundary-layer width (units of s), with --switching boundary")
+    d.add_argument("--exponent", type=float, help="power-rate exponent in (0, 1), with --switching power (default 0.5)")
 
     lq = kinds.add_parser("lqr", help="discrete LQR + ZPETC")
     common(lq)
@@ -69,9 +69,9 @@ def register(sub) -> None:
     pi = kinds.add_parser("pid", help="PID (paper's gains, given gains, or Ziegler-Nichols)")
     common(pi)
     pi.add_argument("--kp", type=float, help="proportional gain, V/mm (with --ki, --kd: given gains)")
-    pi.add_argument("--ki", type=float, default=0.0, help="per-sample integral gain")
-    pi.add_argument("--kd", type=float, default=0.0, help="per-sample derivative gain")
-    pi.add_argument("--alpha", type=float, default=0.0, help="derivative filter pole [0, 1)")
+    pi.add_argument("--ki", type=float, help="per-sample integral gain (with --kp; default 0)")
+    pi.add_argument("--kd", type=float, help="per-sample derivative gain (with --kp; default 0)")
+    pi.add_argument("--alpha", type=float, help="derivative filter pole [0, 1) (with --kp; default 0)")
     pi.add_argument(
         "--zn",
         choices=("classic", "pessen", "some-overshoot", "no-overshoot"),
@@ -98,7 +98,7 @@ def _params(args):
             zero_radius=args.zero_radius,
             lqr_r=args.r,
         )
-    if args.kind == "lqr" and args.q_diag:
+    if args.kind == "lqr" and args.q_diag is not None:
         kw["lqr_q"] = parse_floats(args.q_diag, "--q-diag")
     if args.kind == "dsmc":
         if args.c and args.sliding_poles:
@@ -115,14 +115,34 @@ def _params(args):
                 dsmc_sliding_poles=tuple(parse_floats(args.sliding_poles, "--sliding-poles")),
                 dsmc_q=args.q,
             )
-        kw.update(dsmc_rho=args.rho, switching=args.switching, boundary=args.boundary, exponent=args.exponent)
+        if args.boundary is not None and args.switching != "boundary":
+            raise EhatrackError(
+                f"--boundary is the layer width of --switching boundary (switching is {args.switching})"
+            )
+        if args.exponent is not None and args.switching != "power":
+            raise EhatrackError(f"--exponent is the power of --switching power (switching is {args.switching})")
+        kw.update(
+            dsmc_rho=args.rho,
+            switching=args.switching,
+            boundary=0.0 if args.boundary is None else args.boundary,
+            exponent=0.5 if args.exponent is None else args.exponent,
+        )
     if args.kind == "pid":
         if args.zn and args.kp is not None:
             raise EhatrackError("give either --zn or --kp/--ki/--kd, not both")
+        extra = [f"--{n}" for n in ("ki", "kd", "alpha") if getattr(args, n) is not None]
+        if extra and args.kp is None:
+            raise EhatrackError(
+                f"{', '.join(extra)} go{'es' * (len(extra) == 1)} with --kp (given gains); "
+                "without --kp the gains are Table I's or --zn's"
+            )
         if args.zn:
             kw["pid"] = args.zn
         elif args.kp is not None:
-            kw.update(pid="given", pid_gains=PIDGains(args.kp, args.ki, args.kd, args.alpha))
+            gains = [0.0 if getattr(args, n) is None else getattr(args, n) for n in ("ki", "kd", "alpha")]
+            for name, value in zip(("--kp", "--ki", "--kd", "--alpha"), (args.kp, *gains), strict=True):
+                finite_float(value, name)
+            kw.update(pid="given", pid_gains=PIDGains(args.kp, *gains))
     try:
         return DesignParams(**kw)
     except EhatrackError as exc:
@@ -179,6 +199,8 @@ def run(args) -> int:
     from ehatrack.model.discrete import paper_model
     from ehatrack.spec.files import save_spec
 
+    if args.output is not None:
+        output_file(args.output, (".toml", ".json"), "-o/--output")
     model = load_model_file(args.model) if args.model else paper_model()
     if args.ts is not None:
         finite_float(args.ts, "--ts", "s")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import dumps
+from ehatrack.cli.common import dumps, parse_host_port, parse_port, seed
 
 
 def register(sub) -> None:
@@ -47,12 +47,13 @@ def run_hil(args) -> int:
     from ehatrack.experiment.plant_config import PlantConfig, build_plant
     from ehatrack.realtime.hil import PlantServer
 
-    if args.seed < 0:
-        raise EhatrackError("--seed must be a non-negative integer")
+    seed(args.seed)
+    if not args.host.strip():
+        raise EhatrackError("--host is empty: give the address to serve on (127.0.0.1 for this machine only)")
     cfg = PlantConfig(kind=args.plant, seed=args.seed, twin_params=str(args.twin_params) if args.twin_params else None)
     import signal
 
-    server = PlantServer(build_plant(cfg), args.host, args.port)
+    server = PlantServer(build_plant(cfg), args.host, parse_port(args.port, "--port", allow_zero=True))
     print(
         f"serving the {args.plant} plant on udp://{server.host}:{server.port} (Ctrl-C stops)",
         file=sys.stderr,
@@ -92,13 +93,9 @@ def run_realtime_cmd(args) -> int:
             raise EhatrackError("--duration must be a positive number of seconds")
         n = min(n, round(args.duration / spec.ts))
     if args.hil:
-        host, _, port = args.hil.rpartition(":")
-        if not host or not port.isdigit():
-            raise EhatrackError(f"--hil takes HOST:PORT, got {args.hil!r}")
-        io: PlantIO = UdpPlantIO(host, int(port))
+        io: PlantIO = UdpPlantIO(*parse_host_port(args.hil, "--hil"))
     else:
-        if args.seed < 0:
-            raise EhatrackError("--seed must be a non-negative integer")
+        seed(args.seed)
         io = LocalPlantIO(build_plant(PlantConfig(kind=args.local, seed=args.seed)))
     total = n * spec.ts
 

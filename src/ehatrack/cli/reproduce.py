@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import dumps
+from ehatrack.cli.common import dumps, seed
 
 FIGURE_CHOICES = ("all", "paper", "none")  # ehatrack.study.report.FIGURE_SETS, without importing it
 
@@ -60,13 +60,12 @@ def run(args) -> int:
     import threading
     from dataclasses import replace
 
-    from ehatrack.errors import EhatrackError
     from ehatrack.experiment.config import ExperimentConfig, config_from_dict, load_config, load_model_file
     from ehatrack.experiment.trajectory import paper_trajectory
     from ehatrack.study.reproduce import reproduce
 
-    if args.seed is not None and args.seed < 0:
-        raise EhatrackError("--seed must be a non-negative integer")
+    if args.seed is not None:
+        seed(args.seed)
     cfg: ExperimentConfig = (
         load_config(args.config, args.plant) if args.config else config_from_dict({}, plant_kind=args.plant)
     )

@@ -87,7 +87,16 @@ DESIGN_TABLE = Table(
         ),
         Field("dsmc_rho", "float", "1/s", "switching amplitude rho_sw", paper.DSMC_RHO, 0.0, 1e7),
         Field("switching", "choice", "", "switching function", "sign", choices=_SWITCHING),
-        Field("boundary", "float", "-", "boundary-layer width (switching = 'boundary')", 0.0, 0.0, None),
+        Field(
+            "boundary",
+            "float",
+            "-",
+            "boundary-layer width (switching = 'boundary')",
+            0.0,
+            0.0,
+            1e6,
+            reason="a wider layer never switches: use switching = 'none'",
+        ),
         Field(
             "exponent",
             "float",

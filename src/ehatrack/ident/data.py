@@ -316,6 +316,8 @@ def load_csv(
             try:
                 data[i, j] = float(cell)
             except ValueError:
+                if not cell.strip():
+                    raise EhatrackError(f"{path}: line {i + 2}, column '{header[j]}' is empty") from None
                 shown = cell.strip() if len(cell.strip()) <= 24 else cell.strip()[:21] + "..."
                 raise EhatrackError(f"{path}: line {i + 2}, column '{header[j]}': '{shown}' is not a number") from None
     cols = {h: data[:, j] for j, h in enumerate(header)}

@@ -34,7 +34,7 @@ import tomli_w
 
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import DiscreteModel, as_model
-from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show
+from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show, what_file
 
 __all__ = ["save_model", "load_model", "model_to_zinv", "FORMAT", "MODEL_SCHEMA", "MAX_COEFFICIENTS", "MAX_DELAY"]
 
@@ -273,6 +273,9 @@ def load_model(path) -> DiscreteModel:
         raise EhatrackError(f"{path}: nested too deeply to be a model file") from None
     if not isinstance(doc, dict):
         raise EhatrackError(f"{path}: expected a table with b, a, nk, ts")
+    other = what_file(doc)
+    if other not in (None, "a model file"):
+        raise EhatrackError(f"{path}: this is {other}, not a model file (from `ehatrack identify`)")
     fmt = doc.get("format", FORMAT)
     if fmt != FORMAT:
         raise EhatrackError(f"{path}: format {show(fmt)} is not '{FORMAT}'")

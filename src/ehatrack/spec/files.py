@@ -15,6 +15,7 @@ import tomli_w
 
 from ehatrack.errors import EhatrackError
 from ehatrack.jsonutil import to_plain
+from ehatrack.schema import what_file
 from ehatrack.spec.controller_spec import ControllerSpec
 from ehatrack.spec.schema import SPEC_SCHEMA
 
@@ -124,4 +125,8 @@ def load_spec(path) -> ControllerSpec:
         :meth:`ControllerSpec.from_dict`).
     """
     path = Path(path)
-    return ControllerSpec.from_dict(read_document(path, "spec"), path.name)
+    doc = read_document(path, "spec")
+    other = what_file(doc)
+    if other not in (None, "a controller spec"):
+        raise EhatrackError(f"{path.name}: this is {other}, not a controller spec (from `ehatrack design`)")
+    return ControllerSpec.from_dict(doc, path.name)

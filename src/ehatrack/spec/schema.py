@@ -157,6 +157,8 @@ SPEC_SCHEMA = Schema(
                     "boundary-layer width (switching = 'boundary') or power-rate exponent in (0, 1) ('power')",
                     0.0,
                     0.0,
+                    1e6,
+                    reason="a wider layer never switches: use switching = 'none'",
                 ),
             ),
             "state-feedback law u = v - K x - k_sw sw(C (x - x_d)) (kind = 'state')",

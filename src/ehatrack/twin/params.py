@@ -21,7 +21,7 @@ from pathlib import Path
 import tomli_w
 
 from ehatrack.errors import EhatrackError
-from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show
+from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show, what_file
 
 __all__ = [
     "TwinParams",
@@ -481,7 +481,7 @@ class TwinParams:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise EhatrackError(f"twin parameter {where} must be a number, got {value!r}")
             if key.kind == "int":
-                if int(value) != value:
+                if not (isinstance(value, int) or value.is_integer()):  # NaN and infinities are not integers
                     raise EhatrackError(f"twin parameter {where} must be an integer, got {value!r}")
                 object.__setattr__(self, f.name, int(value))
                 value = int(value)
@@ -675,6 +675,9 @@ def load_params(path) -> TwinParams:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise EhatrackError(f"{path}: not a valid TOML file ({exc})") from None
+    other = what_file(data)
+    if other not in (None, "a twin parameter file"):
+        raise EhatrackError(f"{path}: this is {other}, not a twin parameter file")
     return params_from_dict(data, str(path))
 
 
