@@ -72,6 +72,9 @@ def _mutated(which, change):
         ("DSMC", lambda d: d["controller"].update(ts=float("nan")), "controller.ts must be a finite number"),
         ("DSMC", lambda d: d["feedforward"].update(a=[1.0, -2.0]), "feedforward filter is unstable"),
         ("DSMC", lambda d: d["law"].update(k=[5.0, 1.0, 1.0]), "loop is unstable on the spec's own model"),
+        ("LQR", lambda d: d["law"].update(k=[0.7, -0.46, 0.08]), "gives unit tracking gain at DC, this one"),
+        ("DSMC", lambda d: d["feedforward"].update(b=[1e300, 1e300], a=[1.0]), "unit tracking gain"),
+        ("DSMC", lambda d: d["feedforward"].update(a=[1e-300, 1e300]), "feedforward.a: the numbers overflow"),
         ("LQR", lambda d: d["observer"].update(gain=[0.0, 0.0, 0.0]), "observer error dynamics"),
         ("LQR", lambda d: d["model"].update(den=[1.0, -3.0, 1.0, 0.2]), "law.k: the loop is unstable"),
         ("DOB", lambda d: d["observer"].update(gain=[*d["observer"]["gain"][:3], 0.0]), "with the disturbance state"),
@@ -275,7 +278,7 @@ def test_arbitrary_documents_are_refused_with_a_message(doc):
     st.floats(min_value=-2.0, max_value=2.0),
 )
 def test_random_gains_are_accepted_exactly_when_the_loop_is_stable(k1, k2, k3):
-    d = _mutated("LQR", lambda d: d["law"].update(k=[k1, k2, k3]))
+    d = _mutated("LQR", lambda d: (d["law"].update(k=[k1, k2, k3]), d["feedforward"].update(method="custom")))
     phi, gamma, _ = SPECS["LQR"].model.canonical()
     stable = np.max(np.abs(np.linalg.eigvals(phi - np.outer(gamma, [k1, k2, k3])))) < 1
     if stable:

@@ -11,7 +11,9 @@ rules:
   disturbance-augmented model when the spec estimates a disturbance); with
   M = 0 this is the model itself, so an observer-less spec needs a stable model;
 * inside a boundary layer the linear loop ``Phi - Gamma (K + k_sw/phi C)`` is stable;
-* the feedforward filter ``b/a`` is stable (the roots of ``a`` inside the unit circle).
+* the feedforward filter ``b/a`` is stable (the roots of ``a`` inside the unit circle);
+* a ZPETC (and friends) gives unit tracking gain at DC on the spec's own loop,
+  ``b(1)/a(1) T(1) = 1``: a filter designed for another K or model is refused.
 
 Poles are computed with numpy; a pole counts as unstable at ``|z| >= 1``.
 """
@@ -29,6 +31,7 @@ __all__ = [
     "observer_error_poles",
     "boundary_layer_poles",
     "feedforward_poles",
+    "tracking_dc_gain",
     "check_dynamics",
 ]
 
@@ -112,7 +115,24 @@ def boundary_layer_poles(spec) -> np.ndarray:
 def feedforward_poles(spec) -> np.ndarray:
     """Poles of the feedforward filter ``b(z^-1)/a(z^-1)``: the roots of ``a``."""
     a = np.trim_zeros(np.asarray(spec.ff_a, dtype=float), "b")
-    return np.roots(a) if a.size > 1 else np.zeros(0)
+    if a.size <= 1:
+        return np.zeros(0)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        companion = a[1:] / a[0]
+    _finite(companion, "feedforward.a")
+    return np.roots(a)
+
+
+#: Feedforward designs that give the compensated loop unit gain at DC.
+UNIT_DC_METHODS = ("zpetc", "zmetc", "npz-ignore", "inverse")
+
+
+def tracking_dc_gain(spec) -> float:
+    """DC gain from r to y on the design model: the filter's ``b(1)/a(1)`` times the loop's ``T(1)``."""
+    phi, gamma, psi = spec.model.canonical()
+    with np.errstate(over="ignore", invalid="ignore"):
+        t1 = psi @ np.linalg.solve(np.eye(phi.shape[0]) - (phi - np.outer(gamma, spec.k)), gamma)
+        return float(np.sum(spec.ff_b) / np.sum(spec.ff_a) * t1)
 
 
 def check_dynamics(spec) -> None:
@@ -142,6 +162,13 @@ def check_dynamics(spec) -> None:
             f"law.k: the loop is unstable on the spec's own model: poles of Phi - Gamma K {_fmt(poles)} (|z| >= 1); "
             "was K designed for another model?"
         )
+    if spec.ff_method in UNIT_DC_METHODS:
+        g = tracking_dc_gain(spec)
+        if not abs(g - 1.0) <= 1e-6:
+            raise EhatrackError(
+                f"feedforward.b: a {spec.ff_method} filter gives unit tracking gain at DC, this one {g:.6g} "
+                "on the spec's loop; was it designed for another K or model (or is it method = 'custom')?"
+            )
     obs = observer_error_poles(spec)
     if _unstable(obs):
         what = " with the disturbance state" if spec.disturbance else ""
