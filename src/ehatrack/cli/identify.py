@@ -107,7 +107,13 @@ def _twin_experiment(args):
     params = load_params(args.params) if args.params else default_params()
     plant = TwinPlant(params, seed=args.seed)
     return run_closed_loop_experiment(
-        plant, kp=args.kp, n=sample_count(args.samples), r0=args.r0, kind=args.excitation, amplitude=args.amplitude, seed=args.seed
+        plant,
+        kp=args.kp,
+        n=sample_count(args.samples),
+        r0=args.r0,
+        kind=args.excitation,
+        amplitude=args.amplitude,
+        seed=args.seed,
     )
 
 
