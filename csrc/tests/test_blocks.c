@@ -160,10 +160,112 @@ static void test_safety(void)
     CHECK(eha_safety_init(&sf, 1.0, -1.0, 0.0, 0.0, 1.0, 0.0) == EHA_ERR_VALUE);
 }
 
+/* The longest filter with the longest preview: v(k) against the difference equation written
+ * out over a plain array of the whole input, many times round the history rings. */
+static void test_ff_longest_filter_against_direct_sum(void)
+{
+    enum { NB = EHA_MAX_FF_COEFS, NA = EHA_MAX_FF_COEFS, P = EHA_MAX_PREVIEW, K = 400 };
+    double b[NB], a[NA], r[K + P], v[K];
+    for (int i = 0; i < NB; ++i) {
+        b[i] = 0.05 * (double)((i * 7) % 11) - 0.2;
+    }
+    a[0] = 2.0;
+    for (int j = 1; j < NA; ++j) {
+        a[j] = 0.3 / (double)(j * j + 1); /* small: a stable filter */
+    }
+    for (int k = 0; k < K + P; ++k) {
+        r[k] = (double)((k * 37) % 23) - 11.0;
+    }
+    eha_ff_t ff;
+    CHECK(eha_ff_init(&ff, NB, b, NA, a, P) == EHA_OK);
+    eha_ff_reset(&ff, 0.0);
+    int ok = 1, r_ok = 1;
+    for (int k = 0; k < K; ++k) {
+        double rn;
+        const double got = eha_ff_step(&ff, r[k + P], &rn);
+        /* input seen by the filter at k: r(k+P-i), zero before the start */
+        double acc = 0.0;
+        for (int i = 0; i < NB; ++i) {
+            acc += b[i] * (k + P - i >= P ? r[k + P - i] : 0.0);
+        }
+        for (int j = 1; j < NA; ++j) {
+            acc -= a[j] * (k - j >= 0 ? v[k - j] : 0.0);
+        }
+        v[k] = acc / a[0];
+        ok &= fabs(got - v[k]) <= 1e-12 * (1.0 + fabs(v[k]));
+        r_ok &= rn == (k >= P ? r[k] : 0.0); /* reset value before the start */
+    }
+    CHECK(ok);
+    CHECK(r_ok);
+}
+
+/* The controller's fused step (orders 2-4 unrolled, the rest generic) equals the blocks'
+ * own steps chained by hand, bit for bit, for orders 1 to EHA_MAX_ORDER. */
+static void test_controller_equals_its_blocks(void)
+{
+    for (int n = 1; n <= EHA_MAX_ORDER; ++n) {
+        eha_controller_config_t cfg;
+        memset(&cfg, 0, sizeof(cfg));
+        cfg.kind = EHA_CTRL_STATE;
+        cfg.n = n;
+        for (int i = 0; i < n; ++i) {
+            for (int j = 0; j < n; ++j) {
+                cfg.phi[i * n + j] =
+                    (i == 0) ? 0.9 / (double)(n * (j + 1)) : (i == j + 1 ? 1.0 : 0.0);
+                cfg.phi_cl[i * n + j] = 0.5 * cfg.phi[i * n + j];
+            }
+            cfg.gamma[i] = i == 0 ? 1.0 : 0.0;
+            cfg.psi[i] = 0.1 * (double)(i + 1);
+            cfg.obs_gain[i] = 0.3 / (double)(i + 1);
+            cfg.x_eq[i] = 1.0;
+            cfg.k[i] = 0.2 - 0.05 * (double)i;
+            cfg.c[i] = i == 0 ? 1.0 : -0.3;
+        }
+        cfg.k_sw = 0.7;
+        cfg.switch_mode = EHA_SWITCH_SIGN;
+        cfg.ff_nb = 3;
+        cfg.ff_na = 2;
+        cfg.ff_preview = 2;
+        cfg.ff_b[0] = 0.5;
+        cfg.ff_b[1] = 0.3;
+        cfg.ff_b[2] = -0.1;
+        cfg.ff_a[0] = 1.0;
+        cfg.ff_a[1] = -0.2;
+        cfg.u_min = -2.0;
+        cfg.u_max = 2.0;
+        cfg.y_min = -INFINITY;
+        cfg.y_max = INFINITY;
+        eha_controller_t ctl;
+        CHECK(eha_controller_init(&ctl, &cfg) == EHA_OK);
+        eha_controller_reset(&ctl, 0.0, 0.0);
+        eha_observer_t obs = ctl.obs;
+        eha_ff_t ff = ctl.ff;
+        eha_sfb_t law = ctl.sfb;
+        eha_safety_t sf = ctl.safety;
+        int same = 1;
+        for (int k = 0; k < 300; ++k) {
+            const double y = 0.01 * (double)((k * 13) % 29) + (k > 50 ? 1.0 : 0.0);
+            const double r = k > 40 ? 1.5 : 0.0;
+            const double u = eha_controller_step(&ctl, y, r);
+            double rn;
+            const double v = eha_ff_step(&ff, r, &rn);
+            const double *xh = eha_observer_step(&obs, y);
+            const double u_raw = eha_sfb_step(&law, xh, v);
+            const double u_ref = eha_safety_step(&sf, u_raw, y);
+            eha_observer_commit(&obs, u_ref);
+            same &= memcmp(&u, &u_ref, sizeof u) == 0 && memcmp(&ctl.v, &v, sizeof v) == 0 &&
+                    memcmp(&ctl.s, &law.s, sizeof v) == 0 && memcmp(&ctl.r, &rn, sizeof v) == 0;
+        }
+        CHECK(same);
+    }
+}
+
 int main(void)
 {
     test_observer_error_dynamics();
     test_ff_impulse_and_preview();
+    test_ff_longest_filter_against_direct_sum();
+    test_controller_equals_its_blocks();
     test_sfb_switching();
     test_pid();
     test_safety();

@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "common/internal.h"
+#include "control/kernels.h"
 
 eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg)
 {
@@ -72,21 +73,38 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
     ctl->u_raw = ctl->u = u0;
 }
 
+/* The state-feedback chain with the order n: a constant in the cases below, so that the
+ * block kernels unroll and fuse into one body per order. */
+EHA_INLINE double state_step(eha_controller_t *ctl, double y, double r_preview, int n)
+{
+    ctl->v = eha_ff_step_k(&ctl->ff, r_preview, &ctl->r);
+    const double *xhat = eha_observer_step_k(&ctl->obs, y, n);
+    ctl->u_raw = eha_sfb_step_k(&ctl->sfb, xhat, ctl->v, n);
+    ctl->s = ctl->sfb.s;
+    ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
+    eha_observer_commit(&ctl->obs, ctl->u);
+    return ctl->u;
+}
+
 double eha_controller_step(eha_controller_t *ctl, double y, double r_preview)
 {
-    ctl->v = eha_ff_step(&ctl->ff, r_preview, &ctl->r);
     if (ctl->kind == EHA_CTRL_PID) {
+        ctl->v = eha_ff_step_k(&ctl->ff, r_preview, &ctl->r);
         ctl->u_raw = eha_pid_step(&ctl->pid, ctl->r - y);
         ctl->s = 0.0;
         ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
         return ctl->u;
     }
-    const double *xhat = eha_observer_step(&ctl->obs, y);
-    ctl->u_raw = eha_sfb_step(&ctl->sfb, xhat, ctl->v);
-    ctl->s = ctl->sfb.s;
-    ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
-    eha_observer_commit(&ctl->obs, ctl->u);
-    return ctl->u;
+    switch (ctl->obs.n) {
+    case 2:
+        return state_step(ctl, y, r_preview, 2);
+    case 3:
+        return state_step(ctl, y, r_preview, 3);
+    case 4:
+        return state_step(ctl, y, r_preview, 4);
+    default:
+        return state_step(ctl, y, r_preview, ctl->obs.n);
+    }
 }
 
 size_t eha_sizeof_controller_config(void)

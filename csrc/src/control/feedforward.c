@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "common/internal.h"
+#include "control/kernels.h"
 
 eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na, const double *a,
                          int preview)
@@ -34,42 +35,24 @@ eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na, const do
     memcpy(ff->a, a, sizeof(double) * (size_t)na);
     ff->dc_gain = bsum / asum;
     ff->inv_a0 = 1.0 / a[0];
+    ff->rlen = (nb > preview + 1) ? nb : preview + 1;
+    ff->vlen = (na > 1) ? na - 1 : 1;
     return EHA_OK;
 }
 
 void eha_ff_reset(eha_ff_t *ff, double r0)
 {
-    for (int i = 0; i < EHA_FF_HIST; ++i) {
-        ff->rhist[i] = r0;
+    for (int i = 0; i < 2 * EHA_FF_HIST; ++i) {
+        ff->rbuf[i] = r0;
     }
-    for (int j = 0; j < EHA_MAX_FF_COEFS; ++j) {
-        ff->vhist[j] = ff->dc_gain * r0;
+    for (int j = 0; j < 2 * EHA_MAX_FF_COEFS; ++j) {
+        ff->vbuf[j] = ff->dc_gain * r0;
     }
+    ff->rpos = 0;
+    ff->vpos = 0;
 }
 
 double eha_ff_step(eha_ff_t *ff, double r_ahead, double *r_now)
 {
-    /* Shift the reference history: rhist[i] = r(k+P-i). */
-    const int nr = (ff->nb > ff->preview + 1) ? ff->nb : ff->preview + 1;
-    for (int i = nr - 1; i > 0; --i) {
-        ff->rhist[i] = ff->rhist[i - 1];
-    }
-    ff->rhist[0] = r_ahead;
-
-    double acc = 0.0;
-    for (int i = 0; i < ff->nb; ++i) {
-        acc += ff->b[i] * ff->rhist[i];
-    }
-    for (int j = 1; j < ff->na; ++j) {
-        acc -= ff->a[j] * ff->vhist[j - 1];
-    }
-    const double v = acc * ff->inv_a0;
-    for (int j = ff->na - 1; j > 0; --j) {
-        ff->vhist[j] = ff->vhist[j - 1];
-    }
-    ff->vhist[0] = v;
-    if (r_now) {
-        *r_now = ff->rhist[ff->preview];
-    }
-    return v;
+    return eha_ff_step_k(ff, r_ahead, r_now);
 }

@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "common/internal.h"
+#include "control/kernels.h"
 
 eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi, const double *gamma,
                                const double *psi, const double *m)
@@ -34,17 +35,7 @@ void eha_observer_reset(eha_observer_t *obs, const double *x0, double u0)
 
 const double *eha_observer_step(eha_observer_t *obs, double y)
 {
-    const int n = obs->n;
-    double xbar[EHA_MAX_ORDER];
-    eha_matvec(n, obs->phi, obs->xhat, xbar);
-    for (int i = 0; i < n; ++i) {
-        xbar[i] += obs->gamma[i] * obs->u_prev;
-    }
-    obs->innovation = y - eha_dot(n, obs->psi, xbar);
-    for (int i = 0; i < n; ++i) {
-        obs->xhat[i] = xbar[i] + obs->m[i] * obs->innovation;
-    }
-    return obs->xhat;
+    return eha_observer_step_k(obs, y, obs->n);
 }
 
 void eha_observer_commit(eha_observer_t *obs, double u_applied)

@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "common/internal.h"
+#include "control/kernels.h"
 
 eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k, const double *c, double k_sw,
                           eha_switch_t mode, double phi_bl, const double *phi_cl,
@@ -46,39 +47,7 @@ void eha_sfb_reset(eha_sfb_t *law, const double *xd0)
     law->s = 0.0;
 }
 
-static double switching(const eha_sfb_t *law, double s)
-{
-    switch (law->mode) {
-    case EHA_SWITCH_SIGN:
-        return (double)((s > 0.0) - (s < 0.0));
-    case EHA_SWITCH_BOUNDARY: {
-        const double w = s / law->phi_bl;
-        return w > 1.0 ? 1.0 : (w < -1.0 ? -1.0 : w);
-    }
-    case EHA_SWITCH_POWER: {
-        const double sg = (double)((s > 0.0) - (s < 0.0));
-        return sg * pow(fabs(s), law->phi_bl);
-    }
-    case EHA_SWITCH_NONE:
-    default:
-        return 0.0;
-    }
-}
-
 double eha_sfb_step(eha_sfb_t *law, const double *xhat, double v)
 {
-    const int n = law->n;
-    double err[EHA_MAX_ORDER];
-    for (int i = 0; i < n; ++i) {
-        err[i] = xhat[i] - law->xd[i];
-    }
-    law->s = eha_dot(n, law->c, err);
-    const double u = v - eha_dot(n, law->k, xhat) - law->k_sw * switching(law, law->s);
-
-    double xn[EHA_MAX_ORDER];
-    eha_matvec(n, law->phi_cl, law->xd, xn);
-    for (int i = 0; i < n; ++i) {
-        law->xd[i] = xn[i] + law->gamma[i] * v;
-    }
-    return u;
+    return eha_sfb_step_k(law, xhat, v, law->n);
 }

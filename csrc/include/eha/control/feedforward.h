@@ -22,14 +22,19 @@ extern "C" {
 #define EHA_FF_HIST (EHA_MAX_FF_COEFS + EHA_MAX_PREVIEW)
 
 typedef struct {
-    int nb, na;                     /**< coefficient counts */
-    int preview;                    /**< P, samples */
-    double b[EHA_MAX_FF_COEFS];     /**< numerator, z^-1 powers */
-    double a[EHA_MAX_FF_COEFS];     /**< denominator, a[0] != 0 */
-    double dc_gain;                 /**< b(1)/a(1), for reset */
-    double inv_a0;                  /**< 1 / a[0] */
-    double rhist[EHA_FF_HIST];      /**< rhist[i] = r(k+P-i) */
-    double vhist[EHA_MAX_FF_COEFS]; /**< vhist[j] = v(k-j) */
+    int nb, na;                 /**< coefficient counts */
+    int preview;                /**< P, samples */
+    double b[EHA_MAX_FF_COEFS]; /**< numerator, z^-1 powers */
+    double a[EHA_MAX_FF_COEFS]; /**< denominator, a[0] != 0 */
+    double dc_gain;             /**< b(1)/a(1), for reset */
+    double inv_a0;              /**< 1 / a[0] */
+    /* Histories as rings stored twice over (slot i and i + len hold the same value), so that
+     * the newest-first window starting at pos is contiguous and a step writes two slots
+     * instead of shifting the whole history. */
+    int rlen, rpos;                    /**< max(nb, P + 1); r(k+P-i) is rbuf[rpos + i] */
+    int vlen, vpos;                    /**< max(na - 1, 1); v(k-1-j) is vbuf[vpos + j] */
+    double rbuf[2 * EHA_FF_HIST];      /**< reference history */
+    double vbuf[2 * EHA_MAX_FF_COEFS]; /**< output history */
 } eha_ff_t;
 
 /** Check and copy the filter; the filter must have a(1) != 0. */
