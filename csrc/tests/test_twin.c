@@ -226,6 +226,35 @@ static void test_seed(void)
     CHECK(eha_twin_measure(&b) == y1);
 }
 
+/* The spool is stepped exactly: from rest, a command held from tau_d on gives the step
+ * response of the second-order spool over t - tau_d,
+ *   x_s = u/10 (1 - e^(-zeta w t') (cos(w_d t') + zeta/sqrt(1 - zeta^2) sin(w_d t'))),
+ * whatever the sub-step count, and where the delay falls inside a sub-step. */
+static void test_spool_exact_with_delay(void)
+{
+    const int subs[3] = { 1, 3, 7 };
+    for (int c = 0; c < 3; ++c) {
+        eha_twin_params_t p = bench();
+        p.n_sub = subs[c];
+        p.tau_d = 0.0013; /* inside a sub-step for every count above */
+        eha_twin_t t;
+        CHECK(eha_twin_init(&t, &p) == EHA_OK);
+        eha_twin_reset(&t, 150.0);
+        const double u = 4.0, w = p.w_v, z = p.zeta_v, wd = w * sqrt(1.0 - z * z);
+        for (int k = 1; k <= 6; ++k) {
+            eha_twin_step(&t, u);
+            double x[EHA_TWIN_NSTATE + 1];
+            eha_twin_get_state(&t, x);
+            const double tp = k * p.ts - p.tau_d;
+            const double xs =
+                u / 10.0 *
+                (1.0 - exp(-z * w * tp) * (cos(wd * tp) + z / sqrt(1.0 - z * z) * sin(wd * tp)));
+            CHECK_NEAR(x[0], xs, 1e-12);
+            CHECK_NEAR(x[6], u, 0.0);
+        }
+    }
+}
+
 int main(void)
 {
     test_init_rejects();
@@ -234,5 +263,6 @@ int main(void)
     test_pressure_bounds();
     test_end_stops();
     test_seed();
+    test_spool_exact_with_delay();
     return check_report("test_twin");
 }

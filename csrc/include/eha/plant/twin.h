@@ -31,17 +31,38 @@
  *   DAQ:     u(k) is applied from t_k + tau_d to t_(k+1) + tau_d
  *            (0 <= tau_d <= Ts), held constant in between (zero-order hold).
  *
- * Integration: each 5 ms sample is cut into n_sub equal sub-steps (plus one
- * split at the instant tau_d where the held command changes) and each
- * sub-step is one step of the L-stable linearly implicit Rosenbrock method
- * ROS2 (Verwer et al. 1999, gamma = 1 + 1/sqrt 2), order 2 with the exact
- * Jacobian J:
- *     (I - gamma h J) k1 = f(y)
- *     (I - gamma h J) k2 = f(y + h k1) - 2 k1
- *     y+ = y + h (3/2 k1 + 1/2 k2)
- * The pressure modes (~1200 rad/s), the end-stop springs and the friction
- * core (F_c/v_eps / m ~ 1e6 1/s) are stiff; an explicit method would need
- * sub-steps of ~1 us near zero velocity, ROS2 stays stable at any step.
+ * Integration (the choice and its measured error: tests/test_twin_integration.py).  Each 5 ms
+ * sample is cut into n_sub equal sub-steps of h = Ts / n_sub.
+ *   - The spool is linear and driven only by the held command, so it is stepped exactly:
+ *     z(t + h) = exp(S h) z(t) + G u, with the maps precomputed by init.  The command changes
+ *     at tau_d inside one sub-step; that sub-step's map applies the previous command over
+ *     [0, tau_d) and the new one after (exact zero-order hold with delay), so the delay costs
+ *     no extra integrator step.
+ *   - The rest, q = [x, v, p_A, p_B], sees the spool position as a known function of time and
+ *     is stepped by the L-stable linearly implicit Rosenbrock method ROS2 (Verwer et al. 1999,
+ *     gamma = 1 + 1/sqrt 2, order 2) in its non-autonomous form (ROS2 on the system with
+ *     t' = 1), with the exact Jacobian J of q and f_t = df/dx_s * v_s:
+ *         (I - gamma h J) k1 = f(t, q) + gamma h f_t
+ *         (I - gamma h J) k2 = f(t + h, q + h k1) - 2 k1 - gamma h f_t
+ *         q+ = q + h (3/2 k1 + 1/2 k2)
+ *     The Jacobian's one-sided derivatives of the flow map are taken on the branch x_s is on
+ *     at the middle of the sub-step.
+ *   - I - gamma h J is factorised by its sparsity: x' = v eliminates one unknown, the 2 x 2
+ *     pressure block (diagonally dominant: flow and leakage only drain a chamber) is inverted,
+ *     and the velocity row keeps one scalar pivot: about 30 flops and 3 divisions instead of a
+ *     dense 6 x 6 LU with pivoting.  At that price the exact Jacobian is refreshed every
+ *     sub-step: reusing it across sub-steps (a W-method) would save about a sixth of the work,
+ *     and the stiffest entry, the friction slope (1e6 1/s at rest, ~1e2 when sliding), changes
+ *     by four orders within a velocity reversal, which a frozen Jacobian does not follow.
+ * Measured against Radau (rtol 1e-9) on the same equations, 5 sub-steps: 10-12 um of position
+ * over 23 mm of a brisk command (the ROS2 scheme with a dense Jacobian and a split step at
+ * tau_d had 47-49 um), 11 um over 0.6 s of the DSMC closed loop on the paper's trajectory
+ * (it had 795 um: the chattering command drives the spool, and the spool was not exact).  The
+ * floor of ~8 um that finer sub-steps do not lower comes from the friction core at velocity
+ * reversals (v_eps = 0.01 mm/s), which no fixed step of ~1 ms resolves.
+ * The pressure modes (~1200 rad/s), the end-stop springs and the friction core
+ * (F_c/v_eps / m ~ 1e6 1/s) are stiff; an explicit method would need sub-steps of ~1 us near
+ * zero velocity, ROS2 stays stable at any step.
  */
 #ifndef EHA_PLANT_TWIN_H
 #define EHA_PLANT_TWIN_H
@@ -102,6 +123,12 @@ typedef struct {
     double y[EHA_TWIN_NSTATE]; /**< continuous state */
     double u_prev;             /**< command of the previous sample, V */
     eha_rng_t rng;
+    /* integrator, precomputed by init */
+    double inv_open, inv_mass, inv_vs, inv_veps; /**< 1/(1-e), 1/m, 1/v_s, 1/v_eps */
+    double h;                                    /**< sub-step, s */
+    int j_delay;               /**< sub-step in which the command changes (tau_d) */
+    double sp_e[4], sp_g[2];   /**< spool over h: z+ = E z + G u, row-major */
+    double sp_gp[2], sp_gn[2]; /**< that sub-step: G of the previous and of the new command */
 } eha_twin_t;
 
 /** Check the parameters (EHA_ERR_VALUE for any inconsistent one, or for values so
