@@ -22,6 +22,7 @@ shared two-core machine only adds noise.  Run: ``.venv/bin/python benchmarks/ben
 from __future__ import annotations
 
 import argparse
+import ctypes
 import dataclasses
 
 import control
@@ -56,6 +57,28 @@ def c_runner(spec, model, ref):
         plant.reset(0.0)
         ctl.reset(0.0, ref[0])
         return binding.run_loop(ctl.handle, plant, ref)
+
+    return run
+
+
+def c_run_call(spec, model, ref):
+    """The bare ``eha_run`` call on log arrays allocated once (what a batch caller reusing its
+    buffers pays; ``run_loop`` also allocates and first-touches seven fresh 40,000-sample logs)."""
+    so = binding.lib()
+    plant = LinearPlant(model)
+    ctl = Controller(spec)
+    dbl = ctypes.POINTER(ctypes.c_double)
+    logs = {name: np.empty(ref.size) for name, _ in binding.CLog._fields_}
+    clog = binding.CLog(**{k: v.ctypes.data_as(dbl) for k, v in logs.items()})
+    iface = plant.interface()
+    ref_c = np.ascontiguousarray(ref, dtype=float)
+    ref_p = ref_c.ctypes.data_as(dbl)
+
+    def run():
+        plant.reset(0.0)
+        ctl.reset(0.0, ref[0])
+        binding.check_status(so.eha_run(ctl.handle, ctypes.byref(iface), ref_p, ref.size, ctypes.byref(clog)), "run")
+        return logs
 
     return run
 
@@ -252,9 +275,11 @@ def main():
     linear_spec = dataclasses.replace(spec, k_sw=0.0, switching="none")
 
     with threadpool_limits(limits=1):
-        c_side = Side("C runner (eha_run, full law)", c_runner(spec, model, ref))
+        c_side = Side("C runner (run_loop: eha_run + 7 new log arrays)", c_runner(spec, model, ref))
+        call_side = Side("C eha_run call (log arrays reused)", c_run_call(spec, model, ref))
         sides = [
             c_side,
+            call_side,
             Side("numba @njit loop (full law)", numba_loop(spec, model, ref)),
             Side("python-control interconnect (full law)", python_control_loop(spec, model, ref)),
             Side("C runner, switching off", c_runner(linear_spec, model, ref)),
@@ -284,14 +309,19 @@ def main():
     print(f"(min / median / max wall time; BLAS pinned to 1 thread; target for the C runner <= {TARGET_S * 1e3:g} ms)")
     for s in sides:
         print(line(s, per=n, per_unit="sample"))
-    med = c_side.stats[1]
-    print(f"  target {TARGET_S * 1e3:g} ms: {'met' if med <= TARGET_S else 'MISSED'} (median {med * 1e3:.3f} ms)")
+    for s in (c_side, call_side):
+        med = s.stats[1]
+        print(
+            f"  target {TARGET_S * 1e3:g} ms, {s.name}: "
+            f"{'met' if med <= TARGET_S else 'MISSED'} (median {med * 1e3:.3f} ms)"
+        )
     print("ratio peer / C runner (per round, min - max; full law against the full-law C run,")
     print("no-switching peers against the C runner's no-switching run):")
-    for s in sides[1:3]:
-        print(ratio_line(s, c_side))
+    for s in sides[2:4]:
+        print(ratio_line(s, c_side, f"{s.name.split(' (')[0]} / run_loop"))
+        print(ratio_line(s, call_side, f"{s.name.split(' (')[0]} / eha_run call"))
     lin_side = by["C runner, switching off"]
-    for s in sides[4:]:
+    for s in sides[5:]:
         print(ratio_line(s, lin_side))
     print("agreement:")
     print(

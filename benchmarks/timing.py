@@ -60,8 +60,8 @@ def line(side: Side, per: int | None = None, per_unit: str = "step") -> str:
     return text
 
 
-def ratio_line(peer: Side, ours: Side) -> str:
+def ratio_line(peer: Side, ours: Side, label: str | None = None) -> str:
     """Peer over ours: per-round min-max range and the ratio of medians."""
     r = np.array(peer.times) / np.array(ours.times)
     med = peer.stats[1] / ours.stats[1]
-    return f"  {peer.name:<52s} {r.min():10.4g} - {r.max():<10.4g} x  (medians: {med:.4g} x)"
+    return f"  {label or peer.name:<52s} {r.min():10.4g} - {r.max():<10.4g} x  (medians: {med:.4g} x)"

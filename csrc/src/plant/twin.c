@@ -158,8 +158,8 @@ typedef struct {
  * derivative (and so which valve edges the Jacobian sees) on the branch of the flow map that
  * xb lies on: the integrator passes a point inside the step, so that a step starting on a
  * kink of the map (x_s = +-e, +-1) sees the side it moves into. */
-static void hydraulics(const eha_twin_t *t, const double *q, double xs, double xb, double *dq,
-                       hyd_jac_t *jac)
+static void hydraulics(const eha_twin_t *restrict t, const double *restrict q, double xs, double xb,
+                       double *restrict dq, hyd_jac_t *restrict jac)
 {
     const eha_twin_params_t *p = &t->p;
     const double x = q[0], v = q[1], pa = q[2], pb = q[3];
@@ -315,7 +315,7 @@ typedef struct {
     double inv_sigma;        /* 1 / Schur complement of the velocity row */
 } hyd_w_t;
 
-static void w_factor(const hyd_jac_t *j, double g, hyd_w_t *w)
+static void w_factor(const hyd_jac_t *restrict j, double g, hyd_w_t *restrict w)
 {
     w->g = g;
     w->gvx = g * j->vx;
@@ -341,7 +341,7 @@ static void w_factor(const hyd_jac_t *j, double g, hyd_w_t *w)
 }
 
 /* Solve W k = r in place, r = [x, v, p_A, p_B]. */
-static void w_solve(const hyd_w_t *w, double *r)
+static void w_solve(const hyd_w_t *restrict w, double *restrict r)
 {
     const double rv = r[1] + w->gvx * r[0];
     const double ra = r[2] + w->gax * r[0];
