@@ -42,22 +42,25 @@ static void expm2(const double *a, double *e)
     const double s = 0.5 * (a[0] + a[3]);
     const double d = s * s - (a[0] * a[3] - a[1] * a[2]);
     const double r = sqrt(fabs(d));
-    double ch, sh;
+    double ch, sh; /* e^s cosh(r), e^s sinh(r)/r, or their cos, sin forms */
     if (r < 1e-5) {
-        ch = 1.0 + 0.5 * d;
-        sh = 1.0 + d / 6.0;
+        const double es = exp(s);
+        ch = es * (1.0 + 0.5 * d);
+        sh = es * (1.0 + d / 6.0);
     } else if (d > 0.0) {
-        ch = cosh(r);
-        sh = sinh(r) / r;
+        /* from the two real exponents, so that e^s cosh(r) cannot overflow as inf * 0 */
+        const double ep = exp(s + r), em = exp(s - r);
+        ch = 0.5 * (ep + em);
+        sh = 0.5 * (ep - em) / r;
     } else {
-        ch = cos(r);
-        sh = sin(r) / r;
+        const double es = exp(s);
+        ch = es * cos(r);
+        sh = es * sin(r) / r;
     }
-    const double es = exp(s);
-    e[0] = es * (ch + sh * (a[0] - s));
-    e[1] = es * sh * a[1];
-    e[2] = es * sh * a[2];
-    e[3] = es * (ch + sh * (a[3] - s));
+    e[0] = ch + sh * (a[0] - s);
+    e[1] = sh * a[1];
+    e[2] = sh * a[2];
+    e[3] = ch + sh * (a[3] - s);
 }
 
 /* The spool over a time dt with the command held: z(dt) = E z(0) + G u, exact (it is linear).
@@ -103,8 +106,6 @@ eha_status_t eha_twin_init(eha_twin_t *t, const eha_twin_params_t *p)
     t->v_min_b = 0.1 * p->v0_b;
     t->inv_open = 1.0 / (1.0 - p->overlap);
     t->inv_mass = 1.0 / p->mass;
-    t->inv_vs = 1.0 / p->v_s;
-    t->inv_veps = 1.0 / p->v_eps;
     /* spool maps: a whole sub-step, and the one the held command changes in (at tau_d) */
     const double h = p->ts / p->n_sub;
     t->h = h;
@@ -115,7 +116,8 @@ eha_status_t eha_twin_init(eha_twin_t *t, const eha_twin_params_t *p)
     }
     t->j_delay = jd;
     double ea[4], ga[2], eb[4], gb[2];
-    const double a = p->tau_d - jd * h; /* previous command over [0, a), new one after */
+    /* previous command over [0, a), new one after */
+    const double a = eha_clamp(p->tau_d - jd * h, 0.0, h);
     spool_map(p, a, ea, ga);
     spool_map(p, h - a, eb, gb);
     t->sp_gp[0] = eb[0] * ga[0] + eb[1] * ga[1];
@@ -216,7 +218,7 @@ static void hydraulics(const eha_twin_t *restrict t, const double *restrict q, d
 
     /* friction F_f = [F_c + (F_s - F_c) exp(-(v/v_s)^2)] tanh(v/v_eps) + b v; beyond the
      * arguments where exp underflows and tanh rounds to +-1 the library calls are skipped */
-    const double vr = v * t->inv_vs, ve = v * t->inv_veps;
+    const double vr = v / p->v_s, ve = v / p->v_eps;
     const double ev = vr * vr < 746.0 ? exp(-vr * vr) : 0.0;
     const double g = p->f_c + (p->f_s - p->f_c) * ev;
     const double th = fabs(ve) < 20.0 ? tanh(ve) : (ve > 0.0 ? 1.0 : -1.0);
@@ -246,8 +248,8 @@ static void hydraulics(const eha_twin_t *restrict t, const double *restrict q, d
     if (!jac) {
         return;
     }
-    const double dff = (p->f_s - p->f_c) * ev * (-2.0 * vr * t->inv_vs) * th +
-                       g * (1.0 - th * th) * t->inv_veps + p->b_v;
+    const double dff = (p->f_s - p->f_c) * ev * (-2.0 * vr / p->v_s) * th +
+                       g * (1.0 - th * th) / p->v_eps + p->b_v;
     jac->vx = dfes_x * im;
     jac->vv = (-dff + dfes_v) * im;
     jac->va = p->a_a * im;

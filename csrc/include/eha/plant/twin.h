@@ -124,8 +124,8 @@ typedef struct {
     double u_prev;             /**< command of the previous sample, V */
     eha_rng_t rng;
     /* integrator, precomputed by init */
-    double inv_open, inv_mass, inv_vs, inv_veps; /**< 1/(1-e), 1/m, 1/v_s, 1/v_eps */
-    double h;                                    /**< sub-step, s */
+    double inv_open, inv_mass; /**< 1/(1 - e), 1/m */
+    double h;                  /**< sub-step, s */
     int j_delay;               /**< sub-step in which the command changes (tau_d) */
     double sp_e[4], sp_g[2];   /**< spool over h: z+ = E z + G u, row-major */
     double sp_gp[2], sp_gn[2]; /**< that sub-step: G of the previous and of the new command */
