@@ -306,7 +306,10 @@ def main():
     y_lf, u_lf = by["scipy.signal.lfilter (closed-loop tf, y and u)"].result
 
     print(f"DSMC-2DOF + Kalman observer + ZPETC, {n} samples on eq. (10); {args.repeats} interleaved repetitions")
-    print(f"(min / median / max wall time; BLAS pinned to 1 thread; target for the C runner <= {TARGET_S * 1e3:g} ms)")
+    print(
+        "(min / median / max CPU time of the process; BLAS pinned to 1 thread; "
+        f"target for the C runner <= {TARGET_S * 1e3:g} ms)"
+    )
     for s in sides:
         print(line(s, per=n, per_unit="sample"))
     for s in (c_side, call_side):

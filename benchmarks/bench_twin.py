@@ -153,7 +153,7 @@ def main():
 
     med = full.stats[1]
     print(f"DSMC-2DOF on the twin ({params.substeps} sub-steps per {params.sample_time_s * 1e3:g} ms sample)")
-    print(f"{args.repeats} interleaved repetitions per side; min / median / max wall time; BLAS pinned to 1 thread")
+    print(f"{args.repeats} interleaved repetitions per side; min / median / max CPU time; BLAS pinned to 1 thread")
     print(line(full, per=n_total, per_unit="sample"))
     print(f"  target {TARGET_S * 1e3:g} ms: {'met' if med <= TARGET_S else 'MISSED'} (median {med * 1e3:.1f} ms)")
     ratios = {}

@@ -2,8 +2,11 @@
 
 Each repetition runs every side once, in turn (interleaved, so that a burst of load on a shared
 machine hits all sides alike); every side gets the same number of repetitions and is reported by
-the same statistic (min / median / max of wall time).  Ratios are per repetition (peer time over
-our time in the same round), reported as the min-max range and the ratio of medians.
+the same statistic (min / median / max).  The time is the CPU time of this process
+(``time.process_time``; every side is single-threaded, BLAS pinned to one thread), so that time the
+machine gives to other processes is not counted; the median wall time is printed beside it.
+Ratios are per repetition (peer time over ours in the same round), reported as the min-max range
+and the ratio of medians.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ class Side:
     name: str
     run: Callable[[], object]
     times: list[float] = field(default_factory=list)
+    wall: list[float] = field(default_factory=list)
     result: object = None
 
     @property
@@ -37,9 +41,10 @@ def interleaved(sides: list[Side], repeats: int, warmup: bool = True) -> list[Si
             s.result = s.run()
     for _ in range(repeats):
         for s in sides:
-            t0 = time.perf_counter()
+            w0, t0 = time.perf_counter(), time.process_time()
             s.result = s.run()
-            s.times.append(time.perf_counter() - t0)
+            s.times.append(time.process_time() - t0)
+            s.wall.append(time.perf_counter() - w0)
     return sides
 
 
@@ -52,9 +57,12 @@ def fmt_time(seconds: float) -> str:
 
 
 def line(side: Side, per: int | None = None, per_unit: str = "step") -> str:
-    """``name: min / median / max`` (and the median per step when ``per`` is given)."""
+    """``name: min / median / max`` CPU time, median wall time (and the median per step)."""
     lo, med, hi = side.stats
-    text = f"  {side.name:<52s} min {fmt_time(lo):>10s}  median {fmt_time(med):>10s}  max {fmt_time(hi):>10s}"
+    text = (
+        f"  {side.name:<52s} min {fmt_time(lo):>10s}  median {fmt_time(med):>10s}  max {fmt_time(hi):>10s}"
+        f"  (wall {fmt_time(float(np.median(side.wall))):>10s})"
+    )
     if per:
         text += f"   ({fmt_time(med / per)} per {per_unit})"
     return text
