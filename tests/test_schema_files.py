@@ -390,3 +390,10 @@ def test_every_file_kind_documents_every_key(kind):
             assert f.unit or f.kind in ("choice", "bool", "str", "table"), (kind, t.name, f.name)  # "-": no unit
             if f.kind in ("float", "int", "floats"):
                 assert f.range_text(), (kind, t.name, f.name)
+
+
+def test_the_formats_page_is_the_declarations():
+    from ehatrack.cli.schema import page
+
+    text = (ROOT / "docs" / "file-formats.md").read_text()
+    assert text == page(), "docs/file-formats.md is stale: run `python -m ehatrack.cli.schema docs/file-formats.md`"

@@ -1,9 +1,15 @@
-"""``ehatrack schema KIND``: the file format of a spec, config, twin parameter or model file."""
+"""``ehatrack schema KIND``: the file format of a spec, config, twin parameter or model file.
+
+``python -m ehatrack.cli.schema docs/file-formats.md`` writes every format into
+one markdown page (a test keeps that page equal to the declarations).
+"""
 
 from __future__ import annotations
 
 import importlib
 import json
+import sys
+from pathlib import Path
 
 #: File kind -> (module, attribute) of its :class:`ehatrack.schema.Schema`.
 SCHEMAS = {
@@ -12,6 +18,15 @@ SCHEMAS = {
     "twin": ("ehatrack.twin.params", "TWIN_SCHEMA"),
     "model": ("ehatrack.ident.modelio", "MODEL_SCHEMA"),
 }
+
+_PAGE_HEAD = """# ehatrack file formats
+
+Generated from the declarations the loaders check files against (`python -m ehatrack.cli.schema
+docs/file-formats.md`; `ehatrack schema KIND` prints one, `--json` as a JSON Schema for editors).
+Every file is checked key by key on load: an unknown table or key is an error that names the
+nearest valid one, booleans and strings are not numbers, every number must lie in its range, and
+a key that has no effect with the rest of the file is an error too.
+"""
 
 
 def register(sub) -> None:
@@ -33,7 +48,20 @@ def load(kind: str):
     return getattr(importlib.import_module(module), attr)
 
 
+def page() -> str:
+    """Every file format on one markdown page."""
+    parts = [_PAGE_HEAD]
+    for kind in SCHEMAS:
+        parts.append(load(kind).markdown())
+    return "\n".join(parts).rstrip() + "\n"
+
+
 def run(args) -> int:
     schema = load(args.kind)
     print(json.dumps(schema.json_schema(), indent=2) if args.json else schema.markdown())
     return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    Path(sys.argv[1]).write_text(page())
+    print(f"wrote {sys.argv[1]}")

@@ -214,8 +214,11 @@ SPEC_SCHEMA = Schema(
         Table("info", (), "design notes, not used at run time", open=True),
     ),
     doc="A complete controller in plain numbers: what `ehatrack design` writes and `ehatrack export` "
-    "turns into C. Checked on load: the closed loop on its own model, the observer error dynamics and "
-    "the feedforward filter must be stable, every length within the C runtime's limits, limits ordered.",
+    "turns into C. Checked on load: the closed loop on its own model, the observer error dynamics, the "
+    "loop inside a boundary layer and the feedforward filter must be stable, a ZPETC-family filter must "
+    "give unit tracking gain at DC on the spec's own loop, every length within the C runtime's limits, "
+    "limits ordered, and a key that has no effect (k_sw without switching, boundary with 'sign', a table "
+    "of the other controller kind) is an error.",
 )
 
 #: The tables each controller kind reads (others are refused, not ignored).
