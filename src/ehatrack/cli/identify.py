@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import dumps, parse_floats, sample_count
+from ehatrack.cli.common import bounded_float, dumps, parse_floats, sample_count, seed
 from ehatrack.errors import EhatrackError
 
 METHODS = ("armax", "arx", "oe", "bj")
@@ -105,7 +105,12 @@ def _twin_experiment(args):
     except ImportError as exc:
         raise EhatrackError(f"the digital twin is not available ({exc})") from None
     params = load_params(args.params) if args.params else default_params()
-    plant = TwinPlant(params, seed=args.seed)
+    amplitude = bounded_float(args.amplitude, "--amplitude", 0.0, params.stroke_mm / 2, "mm", lo_open=True)
+    if not amplitude < bounded_float(args.r0, "--r0", 0.0, params.stroke_mm, "mm") < params.stroke_mm - amplitude:
+        raise EhatrackError(
+            f"--r0 {args.r0:g} mm +- --amplitude {amplitude:g} mm leaves the twin's stroke [0, {params.stroke_mm:g}] mm"
+        )
+    plant = TwinPlant(params, seed=seed(args.seed))
     return run_closed_loop_experiment(
         plant,
         kp=args.kp,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import dumps, parse_host_port, parse_port, seed
+from ehatrack.cli.common import dumps, duration, parse_host_port, parse_port, seed
 
 
 def register(sub) -> None:
@@ -89,8 +89,8 @@ def run_realtime_cmd(args) -> int:
         raise EhatrackError(f"the trajectory is sampled at {traj.ts} s, the controller at {spec.ts} s")
     n = traj.r.size
     if args.duration is not None:
-        if not (args.duration > 0 and np.isfinite(args.duration)):
-            raise EhatrackError("--duration must be a positive number of seconds")
+        if duration(args.duration) > n * spec.ts + 1e-9:
+            raise EhatrackError(f"--duration {args.duration:g} s is longer than the trajectory ({n * spec.ts:g} s)")
         n = min(n, round(args.duration / spec.ts))
     if args.hil:
         io: PlantIO = UdpPlantIO(*parse_host_port(args.hil, "--hil"))
