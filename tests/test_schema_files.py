@@ -41,7 +41,7 @@ def _budget(share: float) -> int:
     "doc,fragment",
     [
         ({"design": {"dsmc_c": 5, "dsmc_surface": "table"}}, "design.dsmc_c must be a list of numbers, got 5"),
-        ({"design": {"lqr_r": "big"}}, "design.lqr_r must be a number, got 'big'"),
+        ({"design": {"lqr_r": "big"}}, 'design.lqr_r must be a number, got "big"'),
         ({"model": {"num": [0, [1, 2]], "den": [1, -0.5], "ts": 0.005}}, "flat list"),
         ({"model": {"num": [0.0, 1.0], "den": [1.0] + [0.0] * 2000, "ts": 0.005}}, "model order 1 to 8"),
         ({"model": {"num": [0.0, 1.0], "den": [1.0, -0.5], "ts": 10**400}}, "beyond the range of a double"),
@@ -66,7 +66,7 @@ def _budget(share: float) -> int:
         ),
         ({"plant": {"kind": "linear"}, "trajectory": {"points": [320.0]}}, "the paper's bench"),
         ({"plant": {"seed": -1}}, "plant.seed = -1 is outside"),
-        ({"plant": {"kind": "Twin"}}, "did you mean 'twin'"),
+        ({"plant": {"kind": "Twin"}}, 'did you mean "twin"'),
         ({"controllers": {"A": 3}}, "must be a spec file name"),
         ({"controllers": {"A\nB": "x.toml"}}, "control character"),
         ({"model": {"file": "m.toml", "num": [1.0]}}, "num has no effect with file"),

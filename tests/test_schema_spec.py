@@ -81,7 +81,7 @@ def _mutated(which, change):
         ("BL", lambda d: d["law"].update(boundary=0.01), "law.boundary = 0.01 is too thin"),
         ("POW", lambda d: d["law"].update(boundary=1.5), "power-rate exponent"),
         ("DSMC", lambda d: d["model"].update(num=[0.0, [1.0, 2.0], 3.0]), "flat list"),
-        ("DSMC", lambda d: d["law"].update(switching="Sign"), "did you mean 'sign'"),
+        ("DSMC", lambda d: d["law"].update(switching="Sign"), 'did you mean "sign"'),
         ("DSMC", lambda d: d["law"].update(boundary=2.0), "no effect with switching = 'sign'"),
         ("LQR", lambda d: d["law"].update(k_sw=1.0), "no effect with switching = 'none'"),
         ("DSMC", lambda d: d["law"].update(c=[0.0, 0.0, 0.0]), "needs a sliding surface"),

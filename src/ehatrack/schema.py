@@ -107,7 +107,14 @@ def show(value: Any, limit: int = 40) -> str:
         return {True: "true", False: "false", None: "null"}[value]
     if isinstance(value, int) and abs(value) >= 10**18:
         return f"an integer of {len(str(abs(value)))} digits"
-    text = repr(value)
+    if isinstance(value, float):
+        text = repr(value)  # nan, inf: as TOML writes them
+    else:
+        try:  # strings, lists and tables as TOML/JSON write them: "big", ["a", "b"], {"x": 1}
+            text = json.dumps(value, ensure_ascii=False, default=repr).replace("NaN", "nan")
+            text = text.replace("Infinity", "inf")
+        except (TypeError, ValueError):
+            text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -297,9 +304,9 @@ class Field:
             if kind == "choice":
                 if value not in self.choices:
                     near = nearest(value, self.choices)
-                    hint = f" (did you mean {near!r}?)" if near else ""
+                    hint = f" (did you mean {show(near)}?)" if near else ""
                     raise EhatrackError(
-                        f"{where} must be one of {', '.join(map(repr, self.choices))}; got {show(value)}{hint}"
+                        f"{where} must be one of {', '.join(map(show, self.choices))}; got {show(value)}{hint}"
                     )
                 return value
             if len(value) < self.min_len or (self.max_len is not None and len(value) > self.max_len):

@@ -380,7 +380,6 @@ def option_cases(tmp: Path):
             ["design", "dsmc", o, v]
             for o in (
                 "--q",
-                "--rho",
                 "--r",
                 "--boundary",
                 "--exponent",
@@ -391,7 +390,8 @@ def option_cases(tmp: Path):
                 "--ts",
             )
             for v in bad_numbers
-        ],
+        ]
+        + [["design", "dsmc", "--rho", v] for v in ("nan", "inf", "-1", "1e400", "abc", "1e308")],  # 0: no switching
         "design lqr": [["design", "lqr", "--r", v] for v in bad_numbers]
         + [["design", "lqr", "--q-diag", v] for v in ("1,1", "nan,1,1", "a,b,c", "", ",,,", "1," * 100)],
         "design pid": [["design", "pid", o, v] for o in ("--kp", "--ki", "--kd", "--alpha") for v in bad_numbers],
@@ -419,9 +419,10 @@ def option_cases(tmp: Path):
         ],
         "identify": [
             ["identify", "--from-twin", o, v]
-            for o in ("--samples", "--kp", "--amplitude", "--r0", "--seed")
+            for o in ("--samples", "--kp", "--amplitude", "--r0")
             for v in ("nan", "-1", "0", "1e400", "abc", "100000000000")
         ]
+        + [["identify", "--from-twin", "--seed", v] for v in ("-1", "abc", "1e400", str(2**70))]
         + [["identify", "--from-twin", "--orders", v] for v in ("3,3", "a,b,c", "-1,3,1", "100,100,1", "3,3,0")]
         + [["identify", "--from-twin", "--validation", v] for v in ("1.5", "-0.1", "nan")]
         + [["identify", str(tmp / "missing.csv")], ["identify"], ["identify", "--from-twin", "--select", "aic"]],

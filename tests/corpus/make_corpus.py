@@ -84,7 +84,7 @@ def cfg(name, extra, fragment):
 
 
 cfg("dsmc_c-number", {"design": {"dsmc_c": 5, "dsmc_surface": "table"}}, "design.dsmc_c must be a list of numbers")
-cfg("lqr_r-string", {"design": {"lqr_r": "big"}}, "design.lqr_r must be a number, got 'big'")
+cfg("lqr_r-string", {"design": {"lqr_r": "big"}}, 'design.lqr_r must be a number, got "big"')
 cfg("order-2000", {"model": {"num": [0.0, 1.0], "den": [1.0] + [0.0] * 2000, "ts": 0.005}}, "model order 1 to 8")
 cfg(
     "duration-petabytes",
