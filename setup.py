@@ -10,6 +10,13 @@ from setuptools.command.build_ext import build_ext
 
 HERE = Path(__file__).parent
 SOURCES = sorted(str(p.relative_to(HERE)) for p in (HERE / "csrc" / "src").rglob("*.c"))
+# The real-time part (csrc/src/rt: executor, I/O drivers, HIL server) needs POSIX
+# threads; its Comedi driver is built when comedilib is installed.
+LIBRARIES = ["m", "pthread"]
+MACROS = []
+if any(Path(d, "comedilib.h").exists() for d in ("/usr/include", "/usr/local/include")):
+    LIBRARIES.append("comedi")
+    MACROS.append(("EHA_HAVE_COMEDI", "1"))
 
 
 class BuildRuntime(build_ext):
@@ -29,7 +36,8 @@ setup(
             # LTO and no semantic interposition let the compiler inline the blocks
             # into the runner across files: about 25 % off the closed-loop step.
             extra_link_args=["-O2", "-flto"],
-            libraries=["m"],
+            libraries=LIBRARIES,
+            define_macros=MACROS,
         )
     ],
     cmdclass={"build_ext": BuildRuntime},

@@ -14,7 +14,10 @@ endif()
 
 # One folder per stage: common/ (shared helpers), control/ (the controller
 # blocks and their chain), plant/ (linear plant, twin), run/ (closed-loop runner).
+# rt/ (the real-time executor, I/O drivers, HIL server) needs POSIX threads and
+# sockets: it is a library of its own, so the core stays free of them.
 file(GLOB_RECURSE EHA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.c)
+list(FILTER EHA_SOURCES EXCLUDE REGEX "/src/rt/")
 add_library(eharuntime ${EHA_SOURCES})
 target_include_directories(eharuntime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
@@ -31,13 +34,50 @@ if(EHA_SANITIZE)
   target_link_options(eharuntime PUBLIC ${EHA_SAN_FLAGS})
 endif()
 
+if(UNIX)
+  find_package(Threads REQUIRED)
+  file(GLOB EHA_RT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/rt/*.c)
+  add_library(eharuntime_rt ${EHA_RT_SOURCES})
+  target_link_libraries(eharuntime_rt PUBLIC eharuntime Threads::Threads)
+  target_compile_options(eharuntime_rt PRIVATE -Wall -Wextra -Wpedantic -Wshadow
+    -Wconversion -Wno-sign-conversion -Werror)
+  # The Comedi driver is built when comedilib is installed (libcomedi-dev).
+  find_path(COMEDI_INCLUDE_DIR comedilib.h)
+  find_library(COMEDI_LIB comedi)
+  if(COMEDI_INCLUDE_DIR AND COMEDI_LIB)
+    target_compile_definitions(eharuntime_rt PRIVATE EHA_HAVE_COMEDI=1)
+    target_include_directories(eharuntime_rt PRIVATE ${COMEDI_INCLUDE_DIR})
+    target_link_libraries(eharuntime_rt PUBLIC ${COMEDI_LIB})
+    message(STATUS "comedilib found: building the Comedi I/O driver")
+  else()
+    message(STATUS "comedilib not found: the Comedi I/O driver reports itself unavailable")
+  endif()
+  find_library(RT_LIB rt)
+  if(RT_LIB)
+    target_link_libraries(eharuntime_rt PUBLIC ${RT_LIB})
+  endif()
+  # The standalone real-time program (no Python needed on the rig's computer).
+  add_executable(eharun ${CMAKE_CURRENT_SOURCE_DIR}/apps/eharun.c)
+  target_link_libraries(eharun PRIVATE eharuntime_rt)
+  target_compile_options(eharun PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  if(EHA_SPEC_HEADER)
+    # cmake -DEHA_SPEC_HEADER=/path/dsmc_config.h -DEHA_SPEC_SYMBOL=EHA_CONFIG_DSMC
+    target_compile_definitions(eharun PRIVATE EHA_SPEC_HEADER="${EHA_SPEC_HEADER}"
+      EHA_SPEC_SYMBOL=${EHA_SPEC_SYMBOL})
+  endif()
+endif()
+
 if(EHA_BUILD_TESTS)
   enable_testing()
   file(GLOB EHA_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_*.c)
   foreach(test_src ${EHA_TESTS})
     get_filename_component(test_name ${test_src} NAME_WE)
     add_executable(${test_name} ${test_src})
-    target_link_libraries(${test_name} PRIVATE eharuntime)
+    if(test_name MATCHES "^test_rt")
+      target_link_libraries(${test_name} PRIVATE eharuntime_rt)
+    else()
+      target_link_libraries(${test_name} PRIVATE eharuntime)
+    endif()
     target_include_directories(${test_name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
     target_compile_options(${test_name} PRIVATE -Wall -Wextra -Werror)
     add_test(NAME ${test_name} COMMAND ${test_name})

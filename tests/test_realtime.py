@@ -1,4 +1,4 @@
-"""Real-time loop and HIL server: same C code, same numbers as the batch runner."""
+"""The Python real-time loop (``ehatrack realtime``) and the lock-step HIL server: the batch runner's numbers."""
 
 import json
 import socket
@@ -24,10 +24,10 @@ SPECS = design_all()
 TRAJ = point_to_point([40.0, 60.0], start=30.0, duration=6.0, transition=1.0, ts=0.005)
 
 
-def test_hil_over_udp_equals_the_batch_runner():
+def test_lockstep_hil_over_udp_equals_the_batch_runner():
     spec = SPECS["DSMC"]
     ref = TRAJ.r[:300]
-    with PlantServer(TwinPlant(seed=5)) as server:
+    with PlantServer(TwinPlant(seed=5), lockstep=True) as server:
         res = run_realtime(spec, UdpPlantIO(server.host, server.port), ref, pace=True)
     batch = simulate(spec, TwinPlant(seed=5), ref)
     assert np.array_equal(res.y, batch.y) and np.array_equal(res.u, batch.u)
@@ -65,3 +65,14 @@ def test_realtime_cli_local(tmp_path, capsys):
         [sys.executable, "-m", "ehatrack", "realtime", str(spec), "--hil", "nohost"], capture_output=True, text=True
     )
     assert bad.returncode == 2 and "HOST:PORT" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_nidaqmx_io_is_checked_at_its_library_boundary(monkeypatch):
+    # No NI card or driver exists here: only the arguments and the missing library are tested.
+    from ehatrack.realtime.nidaq import NidaqPlantIO
+
+    with pytest.raises(EhatrackError, match="ts > 0"):
+        NidaqPlantIO("Dev1/ai0", "Dev1/ao0", ts=0.0)
+    monkeypatch.setitem(sys.modules, "nidaqmx", None)  # import fails as where it is not installed
+    with pytest.raises(EhatrackError, match="nidaqmx package"):
+        NidaqPlantIO("Dev1/ai0", "Dev1/ao0")

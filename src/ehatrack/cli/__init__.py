@@ -32,6 +32,7 @@ _COMMANDS = (
     "variants",
     "campaign",
     "tune",
+    "run",
     "realtime",
     "twin",
     "identify",

@@ -1,4 +1,4 @@
-"""``ehatrack hil`` (a plant server on UDP) and ``ehatrack realtime`` (the C controller in real time)."""
+"""``ehatrack hil`` (the HIL plant server on UDP) and ``ehatrack realtime`` (the Python loop, for prototyping)."""
 
 from __future__ import annotations
 
@@ -11,23 +11,30 @@ from ehatrack.cli.common import dumps, duration, parse_host_port, parse_port, se
 def register(sub) -> None:
     h = sub.add_parser(
         "hil",
-        help="serve the twin (or eq. 10) as a hardware-in-the-loop plant on UDP",
-        description="Serve a plant on UDP for `ehatrack realtime --hil`: each request "
-        "(k, u) holds u over one sample and answers (k, y).  Ctrl-C stops.",
+        help="serve the twin (or eq. 10) as a free-running hardware-in-the-loop plant on UDP",
+        description="Serve a plant on UDP (HIL protocol v2) for `ehatrack run --io udp:HOST:PORT` and "
+        "`ehatrack realtime --hil`.  Free-running: the twin runs on its own real-time clock in 1 ms "
+        "sub-steps and holds the last command it received; --lockstep steps it once per command "
+        "instead (bit-exact with the batch runner).  Ctrl-C or SIGTERM stops.",
     )
     h.add_argument("--plant", choices=("twin", "linear"), default="twin", help="plant to serve (default twin)")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback)")
     h.add_argument("--port", type=int, default=5555, help="UDP port (0 picks a free one)")
+    h.add_argument("--lockstep", action="store_true", help="one plant sample per command, not the clock")
+    h.add_argument("--substep-ms", type=float, default=1.0, help="free-running twin step, ms (default 1)")
+    h.add_argument("--priority", type=int, default=0, help="SCHED_FIFO priority where permitted (default 0: off)")
     h.add_argument("--seed", type=int, default=1, help="sensor-noise seed")
     h.add_argument("--twin-params", type=Path, help="twin parameter file")
+    h.add_argument("--duration", type=float, help="stop after this many seconds (default: until stopped)")
     h.set_defaults(func=run_hil)
 
     r = sub.add_parser(
         "realtime",
-        help="run a controller spec in real time against a HIL plant or in-process",
-        description="Step a ControllerSpec once per sample on the wall clock against a "
+        help="prototype: a spec's C controller stepped from a Python loop (on a rig use `run`)",
+        description="Step a ControllerSpec once per sample from a Python loop on the wall clock against a "
         "plant server (--hil HOST:PORT) or an in-process plant (--local), over "
-        "the paper's trajectory or a config's; report timing and tracking.",
+        "the paper's trajectory or a config's; report timing and tracking.  For prototyping a "
+        "new I/O in Python: it has none of the C loop's fail-safe behaviour (use `ehatrack run`).",
     )
     r.add_argument("spec", type=Path, help="controller spec (.toml/.json) from `ehatrack design`")
     where = r.add_mutually_exclusive_group(required=True)
@@ -43,6 +50,10 @@ def register(sub) -> None:
 
 
 def run_hil(args) -> int:
+    import math
+    import signal
+    import time
+
     from ehatrack.errors import EhatrackError
     from ehatrack.experiment.plant_config import PlantConfig, build_plant
     from ehatrack.realtime.hil import PlantServer
@@ -50,24 +61,43 @@ def run_hil(args) -> int:
     seed(args.seed)
     if not args.host.strip():
         raise EhatrackError("--host is empty: give the address to serve on (127.0.0.1 for this machine only)")
+    port = parse_port(args.port, "--port", allow_zero=True)
+    if not (math.isfinite(args.substep_ms) and args.substep_ms > 0):
+        raise EhatrackError("--substep-ms must be a positive number")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise EhatrackError("--duration must be a positive number of seconds")
+    if not 0 <= args.priority <= 99:
+        raise EhatrackError("--priority must be in 0..99")
     cfg = PlantConfig(kind=args.plant, seed=args.seed, twin_params=str(args.twin_params) if args.twin_params else None)
-    import signal
-
-    server = PlantServer(build_plant(cfg), args.host, parse_port(args.port, "--port", allow_zero=True))
+    server = PlantServer(
+        build_plant(cfg), args.host, port, lockstep=args.lockstep, substep=args.substep_ms * 1e-3,
+        priority=args.priority,
+    )  # fmt: skip
+    mode = "lock-step" if args.lockstep else f"free-running, {server.substep * 1e3:g} ms sub-steps"
     print(
-        f"serving the {args.plant} plant on udp://{server.host}:{server.port} (Ctrl-C stops)",
+        f"serving the {args.plant} plant ({mode}) on udp://{server.host}:{server.port} (Ctrl-C stops)",
         file=sys.stderr,
         flush=True,
     )
     # SIGTERM (and SIGINT where a background shell ignores it) end the server cleanly
     signal.signal(signal.SIGTERM, lambda *_: server.request_stop())
+    signal.signal(signal.SIGINT, lambda *_: server.request_stop())
+    server.start()
+    t_end = None if args.duration is None else time.monotonic() + args.duration
     try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
+        while not server.wait(0.2):
+            if t_end is not None and time.monotonic() >= t_end:
+                server.request_stop()
     finally:
         server.stop()
-    print(f"served {server.samples} samples since the last reset", file=sys.stderr)
+    s = server.stats
+    print(
+        f"served {s['sessions']} session(s), {s['samples']} samples; {s['requests']} datagrams, "
+        f"{s['malformed']} malformed, {s['refused']} refused, {s['duplicates']} duplicate or stale commands dropped",
+        file=sys.stderr,
+    )
+    if server.error:
+        raise EhatrackError(f"the HIL server stopped: {server.error}")
     return 0
 
 

@@ -1,96 +1,159 @@
-"""A hardware-in-the-loop plant server on UDP: a runtime plant behind a socket.
+"""The hardware-in-the-loop plant server (C, ``csrc/src/rt/hil.c``) from Python.
 
-Protocol (:data:`ehatrack.realtime.loop.PACKET`): the controller sends
-``(k, u(k))``; the server holds ``u`` over one sample of its plant and answers
-``(k, y(k+1))``.  ``(RESET_SEQ, y0)`` puts the plant at rest at ``y0`` and
-answers the first reading.  The server steps only when asked, so the
-controller's clock paces the simulated bench.  Listens on loopback by default.
+Free-running by default: the twin advances on its own real-time clock in
+1 ms sub-steps, holds the last command it received (zero-order hold) and
+answers a READ with the position of its latest sample and that sample's time
+stamp, so a late, lost or jittery controller has its physical effect.
+``lockstep=True`` keeps the plant in step with the controller (one sample per
+WRITE) for bit-exact comparisons with the batch runner.
+
+The protocol (v2, ``csrc/include/eha/rt/proto.h``, README "HIL protocol v2"):
+one session per client, duplicated or stale WRITEs never step the plant twice,
+malformed datagrams are counted and dropped, start positions are checked
+against the stroke.
 """
 
 from __future__ import annotations
 
-import socket
+import ctypes
 import threading
 
 from ehatrack.errors import EhatrackError
-from ehatrack.realtime.loop import PACKET, RESET_SEQ
+from ehatrack.realtime import rtlib
+from ehatrack.runtime import binding
 
 __all__ = ["PlantServer"]
 
 
 class PlantServer:
-    """Serve one runtime plant on UDP.
+    """Serve a runtime plant on UDP (protocol v2).
 
     Parameters
     ----------
-    plant : ehatrack.runtime.binding.Plant
-        The plant (twin or linear).
+    plant : TwinPlant or LinearPlant
+        The plant.  Free-running, a twin is re-built to step ``substep``
+        seconds at a time (same parameters, seed and sensor); a linear plant
+        steps one sample at a time.
     host : str
         Address to bind (loopback by default).
     port : int
-        UDP port; 0 picks a free one (see :attr:`port`).
+        UDP port, 0 picks a free one (see :attr:`port`).
+    lockstep : bool
+        One plant sample per WRITE instead of the real-time clock.
+    substep : float
+        Free-running twin step, s (1 ms by default; must divide the sample time).
+    priority : int
+        SCHED_FIFO priority of the server thread where permitted (0: normal).
+    owner_timeout : float
+        A session whose client stays silent this long (s) is released.
     """
 
-    def __init__(self, plant, host: str = "127.0.0.1", port: int = 0):
-        self.plant = plant
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind((host, int(port)))
-        except OSError as exc:
-            self.sock.close()
-            raise EhatrackError(f"cannot listen on {host}:{port}: {exc}") from None
-        self.sock.settimeout(0.2)
-        self.host, self.port = self.sock.getsockname()
-        self.samples = 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    def handle(self, data: bytes) -> bytes | None:
-        """Answer one request (None for a malformed packet)."""
-        if len(data) != PACKET.size:
-            return None
-        seq, value = PACKET.unpack(data)
-        if seq == RESET_SEQ:
-            self.plant.reset(value)
-            self.samples = 0
+    def __init__(
+        self,
+        plant,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        lockstep: bool = False,
+        substep: float = 0.001,
+        priority: int = 0,
+        owner_timeout: float = 2.0,
+    ):
+        so = rtlib.lib()
+        self._so = so
+        if not 0 <= int(port) <= 65535:
+            raise EhatrackError(f"--port must be in 0..65535, got {port}")
+        self.lockstep = bool(lockstep)
+        ts = float(plant.ts)
+        kind = getattr(plant, "kind", "linear")
+        if kind == "twin":
+            stroke = float(plant.params.stroke_mm)
         else:
-            self.plant.step(value)
-            self.samples += 1
-        return PACKET.pack(seq, self.plant.measure())
+            from ehatrack.twin import default_params
 
-    def serve_forever(self, max_requests: int | None = None) -> None:
-        """Answer requests until :meth:`stop` (or ``max_requests`` answered)."""
-        answered = 0
-        while not self._stop.is_set():
-            try:
-                data, addr = self.sock.recvfrom(64)
-            except TimeoutError:
-                continue
-            except OSError:
-                break
-            reply = self.handle(data)
-            if reply is not None:
-                self.sock.sendto(reply, addr)
-                answered += 1
-                if max_requests is not None and answered >= max_requests:
-                    break
+            stroke = float(default_params().stroke_mm)
+        if self.lockstep or kind != "twin":
+            served, step, sub = plant, ts, 1
+        else:
+            sub = round(ts / substep)
+            if sub < 1 or abs(sub * substep - ts) > 1e-9 * ts:
+                raise EhatrackError(f"the sub-step {substep} s must divide the sample time {ts} s")
+            p = plant.params
+            fine = p.replace(
+                sample_time_s=ts / sub, substeps=max(1, round(p.substeps / sub)), delay_s=min(p.delay_s, ts / sub)
+            )
+            from ehatrack.twin import TwinPlant
+
+            served, step = TwinPlant(fine), ts / sub
+        self.plant, self.served = plant, served
+        self.ts, self.substep, self.sub, self.stroke = ts, step, sub, stroke
+        reset: object
+        if kind == "twin":
+            reset = so.eha_twin_reset
+        else:
+            # a Python reset (runs once per session, not per sample)
+            reset = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_double)(lambda _self, y0: served.reset(y0))
+        self._reset = reset
+        self._buf = binding.instance_buffer(so.eha_sizeof_hil())
+        code = so.eha_hil_init(
+            self._buf, host.encode(), int(port), served.interface(), ctypes.cast(reset, ctypes.c_void_p), step, sub,
+            stroke, int(self.lockstep),
+        )  # fmt: skip
+        if code != 0:
+            raise EhatrackError(
+                so.eha_hil_error(self._buf).decode(errors="replace") or f"cannot serve on {host}:{port}"
+            )
+        so.eha_hil_configure(self._buf, float(owner_timeout), int(priority))
+        self.host, self.port = host, int(so.eha_hil_port(self._buf))
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self.error = ""
+
+    @property
+    def stats(self) -> dict:
+        """Counters: requests, malformed, refused, duplicates, resets, sessions, samples, substeps, overruns."""
+        s = self._so.eha_hil_stats(self._buf).contents
+        return {field[0]: getattr(s, field[0]) for field in rtlib.HilStats._fields_}
+
+    @property
+    def samples(self) -> int:
+        """The plant's present sample index."""
+        return int(self._so.eha_hil_sample(self._buf))
+
+    @property
+    def command(self) -> float:
+        """The last command received, V (what the valve holds)."""
+        return float(self._so.eha_hil_command(self._buf))
 
     def start(self) -> PlantServer:
-        """Serve in a background thread."""
-        self._thread = threading.Thread(target=self.serve_forever, daemon=True)
+        """Serve on a background thread."""
+
+        def body():
+            if self._so.eha_hil_serve(self._buf) != 0:
+                self.error = self._so.eha_hil_error(self._buf).decode(errors="replace")
+
+        self._thread = threading.Thread(target=body, name="ehatrack-hil", daemon=True)
         self._thread.start()
         return self
 
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait for the server thread to end (True) or the timeout (False)."""
+        if self._thread is None:
+            return True
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
     def request_stop(self) -> None:
-        """Ask :meth:`serve_forever` to return (safe from a signal handler)."""
-        self._stop.set()
+        """Ask the server to stop (safe from a signal handler)."""
+        self._so.eha_hil_request_stop(self._buf)
 
     def stop(self) -> None:
         """Stop serving and close the socket."""
-        self._stop.set()
+        self.request_stop()
         if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.sock.close()
+            self._thread.join(timeout=5.0)
+        if not self._closed:
+            self._closed = True
+            self._so.eha_hil_close(self._buf)
 
     def __enter__(self):
         return self.start()

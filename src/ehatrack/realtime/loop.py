@@ -1,15 +1,18 @@
-"""Real-time execution: the C controller stepped once per sample against live I/O.
+"""The Python real-time loop (``ehatrack realtime``): for prototyping a new I/O in Python.
 
 The loop is paced by the wall clock (sleep, then a short spin to the
 deadline).  Each sample: read the position, ``u = Controller.step(y, r(k+P))``
 (the same C code the batch runner uses), write the command.  The I/O is a
-:class:`PlantIO`: :class:`UdpPlantIO` talks to a hardware-in-the-loop plant
-(``ehatrack hil``), :class:`LocalPlantIO` drives an in-process runtime plant;
-a DAQ driver implements the same three methods.
+:class:`PlantIO`: :class:`UdpPlantIO` talks to the HIL server (protocol v2,
+``ehatrack hil``), :class:`LocalPlantIO` drives an in-process runtime plant,
+and a DAQ in Python (:mod:`ehatrack.realtime.nidaq`) implements the same
+methods.  Python on a desktop OS is soft real time and has none of the C
+loop's fail-safe behaviour: on a rig, use ``ehatrack run`` (the C loop).
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import socket
 import struct
@@ -22,24 +25,46 @@ from ehatrack.errors import EhatrackError
 from ehatrack.runtime.controller import Controller
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["PlantIO", "LocalPlantIO", "UdpPlantIO", "RealtimeResult", "run_realtime", "PACKET"]
+__all__ = ["PlantIO", "LocalPlantIO", "UdpPlantIO", "RealtimeResult", "run_realtime", "PACKET", "encode", "decode"]
 
-#: UDP packet, both directions: sequence number (uint64) and a value
-#: (command in V to the plant, position in mm back), little-endian.
-PACKET = struct.Struct("<Qd")
-#: A reset request carries this sequence number and the rest position (mm).
-RESET_SEQ = 2**64 - 1
+#: Protocol v2 datagram (csrc/include/eha/rt/proto.h): magic, version, type,
+#: session, status, seq, plant sample, value, plant time; little-endian, 48 bytes.
+PACKET = struct.Struct("<4sHHIIQQdd")
+MAGIC, VERSION, REPLY = b"EHA2", 2, 0x80
+OPEN, READ, WRITE, RESET, CLOSE = 1, 2, 3, 4, 5
+OK, BUSY, BAD_VALUE, NO_SESSION = 0, 1, 2, 3
+
+
+def encode(
+    kind: int, session: int = 0, seq: int = 0, value: float = 0.0, status: int = 0, sample: int = 0, time_s: float = 0.0
+) -> bytes:
+    """One protocol v2 datagram."""
+    return PACKET.pack(MAGIC, VERSION, kind, session, status, seq, sample, value, time_s)
+
+
+def decode(data: bytes) -> tuple | None:
+    """``(type, session, status, seq, sample, value, time)``, or None for a malformed datagram."""
+    if len(data) != PACKET.size:
+        return None
+    magic, version, kind, session, status, seq, sample, value, t = PACKET.unpack(data)
+    if magic != MAGIC or version != VERSION:
+        return None
+    return kind, session, status, seq, sample, value, t
 
 
 class PlantIO:
     """What a real-time loop needs from the outside world."""
 
     def start(self, y0: float) -> float:
-        """Prepare at rest at ``y0`` (mm) and return the first reading (mm)."""
+        """Prepare at rest at ``y0`` (mm) and return the plant's position (mm)."""
         raise NotImplementedError
 
-    def exchange(self, k: int, u: float) -> float:
-        """Apply command ``u`` (V) of sample ``k`` and return the reading of sample ``k + 1`` (mm)."""
+    def read(self, k: int) -> float:
+        """The position of sample ``k``, mm."""
+        raise NotImplementedError
+
+    def write(self, k: int, u: float) -> None:
+        """The command of sample ``k``, V."""
         raise NotImplementedError
 
     def close(self) -> None:
@@ -54,54 +79,70 @@ class LocalPlantIO(PlantIO):
 
     def start(self, y0: float) -> float:
         self.plant.reset(y0)
+        return self.plant.position()
+
+    def read(self, k: int) -> float:
         return self.plant.measure()
 
-    def exchange(self, k: int, u: float) -> float:
+    def write(self, k: int, u: float) -> None:
         self.plant.step(u)
-        return self.plant.measure()
 
 
 class UdpPlantIO(PlantIO):
-    """A hardware-in-the-loop plant over UDP (see :mod:`ehatrack.realtime.hil`).
+    """The HIL plant over UDP, protocol v2 (see :mod:`ehatrack.realtime.hil`).
 
     Parameters
     ----------
     host, port : str, int
         Address of the plant server.
     timeout : float
-        Reply timeout, s; a lost reply is an error (the loop stops safely).
+        Reply timeout, s; a lost reply is an error (this prototyping loop
+        has no watchdog: the C loop of ``ehatrack run`` rides out lost samples).
     """
 
     def __init__(self, host: str, port: int, timeout: float = 0.5):
         self.addr = (host, int(port))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.settimeout(timeout)
+        self.session = 0
 
-    def _ask(self, seq: int, value: float) -> float:
-        self.sock.sendto(PACKET.pack(seq, value), self.addr)
+    def _where(self) -> str:
+        return f"{self.addr[0]}:{self.addr[1]}"
+
+    def _ask(self, kind: int, seq: int, value: float) -> tuple:
+        self.sock.sendto(encode(kind, self.session, seq, value), self.addr)
         while True:
             try:
                 data, _ = self.sock.recvfrom(64)
             except TimeoutError:
-                raise EhatrackError(
-                    f"no reply from the plant at {self.addr[0]}:{self.addr[1]} "
-                    f"(sample {seq if seq != RESET_SEQ else 'reset'})"
-                ) from None
+                raise EhatrackError(f"no reply from the plant at {self._where()} (sample {seq})") from None
             except OSError as exc:
-                raise EhatrackError(f"plant at {self.addr[0]}:{self.addr[1]}: {exc}") from None
-            if len(data) != PACKET.size:
-                continue
-            rseq, y = PACKET.unpack(data)
-            if rseq == seq:  # stale replies of earlier samples are dropped
-                return y
+                raise EhatrackError(f"plant at {self._where()}: {exc}") from None
+            msg = decode(data)
+            if msg is not None and msg[0] == kind | REPLY and msg[3] == seq:  # replies of earlier samples are dropped
+                return msg
 
     def start(self, y0: float) -> float:
-        return self._ask(RESET_SEQ, float(y0))
+        msg = self._ask(OPEN, 0, float(y0))
+        if msg[2] == BUSY:
+            raise EhatrackError(f"the HIL plant at {self._where()} is in use by another client")
+        if msg[2] != OK:
+            raise EhatrackError(f"the HIL plant at {self._where()} refused the start position {y0} mm")
+        self.session = msg[1]
+        return msg[5]
 
-    def exchange(self, k: int, u: float) -> float:
-        return self._ask(k, float(u))
+    def read(self, k: int) -> float:
+        msg = self._ask(READ, k, 0.0)
+        if msg[2] != OK:
+            raise EhatrackError(f"the HIL plant at {self._where()} dropped this session")
+        return msg[5]
+
+    def write(self, k: int, u: float) -> None:
+        self.sock.sendto(encode(WRITE, self.session, k, float(u)), self.addr)
 
     def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.sock.sendto(encode(CLOSE, self.session), self.addr)
         self.sock.close()
 
 
@@ -114,7 +155,7 @@ class RealtimeResult:
     time, r, y, u : ndarray
         Sample instants (s, nominal), reference, measured position (mm), command (V).
     compute_us : ndarray
-        Time from the sample instant to the command sent, µs (read + controller + write).
+        Time from the wake-up to the command sent, µs (read + controller + write).
     lateness_us : ndarray
         How late each sample started after its deadline, µs.
     overruns : int
@@ -178,7 +219,7 @@ def run_realtime(
     ctl = Controller(spec)
     y_log, u_log = np.empty(n), np.empty(n)
     compute, late = np.empty(n), np.empty(n)
-    y = io.start(y0)
+    io.start(y0)
     ctl.reset(y0, ref[0])
     t0 = time.perf_counter()
     overruns = 0
@@ -193,9 +234,10 @@ def run_realtime(
             start = time.perf_counter()
             late[k] = (start - deadline) * 1e6 if pace else 0.0
             overruns += late[k] > ts * 1e6
+            y = io.read(k)
             u = ctl.step(y, ref[min(k + p, n - 1)])
+            io.write(k, u)
             y_log[k], u_log[k] = y, u
-            y = io.exchange(k, u)
             compute[k] = (time.perf_counter() - start) * 1e6
             if progress and k % every == 0:
                 progress(k)

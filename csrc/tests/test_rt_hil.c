@@ -1,0 +1,350 @@
+/* HIL protocol v2, the HIL server and the UDP driver on loopback; the Comedi
+ * driver at its library boundary (no card here).  Behaviour only, no timing. */
+#define _POSIX_C_SOURCE 200809L
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <pthread.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/time.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "check.h"
+#include "eha/plant/linear.h"
+#include "eha/rt/hil.h"
+#include "eha/rt/io_comedi.h"
+#include "eha/rt/io_udp.h"
+#include "eha/rt/loop.h"
+#include "eha/rt/proto.h"
+#include "eha/run/runner.h"
+
+#define N 200
+
+static const double PHI[9] = { 1.887, -1.056, 0.1695, 1, 0, 0, 0, 1, 0 };
+static const double GAM[3] = { 1, 0, 0 };
+static const double PSI[3] = { -0.03093, 0.3836, -0.2738 };
+
+static void plant_reset(void *self, double y0)
+{
+    eha_plant_linear_t *p = self;
+    const double g = y0 / (PSI[0] + PSI[1] + PSI[2]);
+    const double x0[3] = { g, g, g };
+    eha_plant_linear_reset(p, x0);
+}
+
+static void pid_config(eha_controller_config_t *c)
+{
+    memset(c, 0, sizeof(*c));
+    c->kind = EHA_CTRL_PID;
+    c->kp = 1.8;
+    c->ki = 0.03;
+    c->kd = 0.16;
+    c->ff_nb = c->ff_na = 1;
+    c->ff_b[0] = c->ff_a[0] = 1.0;
+    c->u_min = -10;
+    c->u_max = 10;
+    c->y_min = -INFINITY;
+    c->y_max = INFINITY;
+}
+
+static void rt_config(eha_rt_config_t *c, double ts)
+{
+    memset(c, 0, sizeof(*c));
+    c->ts = ts;
+    c->read_timeout = 0.6 * ts;
+    c->watchdog = 3;
+    c->y_lo = -10;
+    c->y_hi = 310;
+    c->rate_max = INFINITY;
+    c->start_tolerance = 1.0;
+}
+
+static void test_proto(void)
+{
+    eha_msg_t m = { EHA_MSG_WRITE, 7, 0, 123456789012ULL, 5, -2.5, 0.125 }, r;
+    unsigned char buf[EHA_PROTO_SIZE];
+    eha_proto_encode(&m, buf);
+    CHECK(memcmp(buf, "EHA2", 4) == 0 && buf[4] == 2 && buf[5] == 0 && buf[6] == 3);
+    CHECK(buf[16] == (123456789012ULL & 0xff)); /* little-endian seq */
+    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE, &r) == 0);
+    CHECK(r.type == m.type && r.session == 7 && r.seq == m.seq && r.sample == 5);
+    CHECK(r.value == -2.5 && r.time == 0.125);
+    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE - 1, &r) == -1); /* size */
+    unsigned char bad[EHA_PROTO_SIZE];
+    memcpy(bad, buf, sizeof(bad));
+    bad[0] = 'X';
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* magic */
+    memcpy(bad, buf, sizeof(bad));
+    bad[4] = 1;
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* version */
+    memcpy(bad, buf, sizeof(bad));
+    bad[6] = 9;
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* type */
+    m.value = NAN;
+    eha_proto_encode(&m, bad);
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* a NaN request */
+}
+
+typedef struct {
+    eha_plant_linear_t plant;
+    eha_hil_t hil;
+    pthread_t th;
+} server_t;
+
+static void *serve(void *arg)
+{
+    server_t *s = arg;
+    eha_hil_serve(&s->hil);
+    return NULL;
+}
+
+static void server_start(server_t *s, int lockstep, double substep)
+{
+    CHECK(eha_plant_linear_init(&s->plant, 3, PHI, GAM, PSI, -10, 10, 0, 0.02, 0, 3) == EHA_OK);
+    CHECK(eha_hil_init(&s->hil, "127.0.0.1", 0, eha_plant_linear_interface(&s->plant), plant_reset,
+                       substep, 1, 300.0, lockstep) == EHA_OK);
+    CHECK(s->hil.port > 0);
+    CHECK(pthread_create(&s->th, NULL, serve, s) == 0);
+}
+
+static void server_stop(server_t *s)
+{
+    eha_hil_request_stop(&s->hil);
+    pthread_join(s->th, NULL);
+    eha_hil_close(&s->hil);
+}
+
+/* A raw client socket for protocol checks. */
+static int raw_socket(int port)
+{
+    const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    struct sockaddr_in a;
+    memset(&a, 0, sizeof(a));
+    a.sin_family = AF_INET;
+    a.sin_port = htons((uint16_t)port);
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    connect(fd, (struct sockaddr *)&a, sizeof(a));
+    struct timeval tv = { 0, 300000 };
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+    return fd;
+}
+
+static int ask(int fd, uint16_t type, uint32_t session, uint64_t seq, double value, eha_msg_t *r)
+{
+    eha_msg_t m = { type, session, 0, seq, 0, value, 0 };
+    unsigned char buf[EHA_PROTO_SIZE];
+    eha_proto_encode(&m, buf);
+    send(fd, buf, sizeof(buf), 0);
+    if (type == EHA_MSG_WRITE) {
+        return 0;
+    }
+    unsigned char in[64];
+    const ssize_t n = recv(fd, in, sizeof(in), 0);
+    return n > 0 ? eha_proto_decode(in, (long)n, r) : -1;
+}
+
+static server_t S;
+
+static void test_sessions_and_bad_datagrams(void)
+{
+    server_start(&S, 1, 0.005);
+    const int a = raw_socket(S.hil.port), b = raw_socket(S.hil.port);
+    eha_msg_t r;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 0, 1e9, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 0, -1, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 0, 50, &r) == 0 && r.status == EHA_PST_OK);
+    const uint32_t sess = r.session;
+    CHECK(fabs(r.value - 50) < 0.2 && r.sample == 0);
+    /* a second client is refused, and told so */
+    CHECK(ask(b, EHA_MSG_OPEN, 0, 0, 50, &r) == 0 && r.status == EHA_PST_BUSY);
+    CHECK(ask(b, EHA_MSG_READ, sess, 0, 0, &r) == 0 && r.status == EHA_PST_BUSY);
+    /* garbage of every kind is counted and dropped; the server keeps serving */
+    unsigned char junk[EHA_PROTO_SIZE] = { 0 };
+    send(a, junk, 5, 0);
+    send(a, junk, sizeof(junk), 0);
+    eha_msg_t nanreset = { EHA_MSG_RESET, sess, 0, 0, 0, NAN, 0 };
+    eha_proto_encode(&nanreset, junk);
+    send(a, junk, sizeof(junk), 0);
+    CHECK(ask(a, EHA_MSG_RESET, sess, 0, 1e9, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
+    /* one WRITE steps the lock-step plant once; its duplicate and an older one never */
+    CHECK(ask(a, EHA_MSG_READ, sess, 0, 0, &r) == 0 && r.status == EHA_PST_OK && r.sample == 0);
+    ask(a, EHA_MSG_WRITE, sess, 1, 1.0, &r);
+    ask(a, EHA_MSG_WRITE, sess, 1, 1.0, &r);
+    ask(a, EHA_MSG_WRITE, sess, 0, 1.0, &r);
+    CHECK(ask(a, EHA_MSG_READ, sess, 1, 0, &r) == 0 && r.sample == 1);
+    CHECK(r.time == 0.005);
+    CHECK(ask(a, EHA_MSG_READ, sess + 1, 1, 0, &r) == 0 && r.status == EHA_PST_NO_SESSION);
+    CHECK(ask(a, EHA_MSG_CLOSE, sess, 0, 0, &r) == 0 && r.status == EHA_PST_OK);
+    CHECK(ask(b, EHA_MSG_OPEN, 0, 0, 60, &r) == 0 && r.status == EHA_PST_OK);
+    server_stop(&S);
+    CHECK(S.hil.stats.malformed == 3);
+    CHECK(S.hil.stats.duplicates == 2);
+    CHECK(S.hil.stats.samples == 1);
+    CHECK(S.hil.stats.refused >= 4);
+    close(a);
+    close(b);
+}
+
+static eha_controller_t CTL;
+static eha_io_udp_t UDP;
+static eha_rt_loop_t LOOP;
+static double REF[N];
+
+static void test_lockstep_equals_batch(void)
+{
+    server_start(&S, 1, 0.005);
+    eha_controller_config_t cc;
+    eha_rt_config_t rc;
+    pid_config(&cc);
+    rt_config(&rc, 0.002);
+    rc.read_timeout = 0.0015;
+    rc.watchdog = 50; /* a loaded CI machine may be slow to answer: not what is tested */
+    for (int k = 0; k < N; ++k) {
+        REF[k] = k < 20 ? 40 : 45;
+    }
+    CHECK(eha_controller_init(&CTL, &cc) == EHA_OK);
+    CHECK(eha_io_udp_init(&UDP, "127.0.0.1", S.hil.port, 1.0) == EHA_OK);
+    eha_rt_log_t log;
+    CHECK(eha_rt_log_open(&log, "test_rt_hil_log.csv", 1024, 0.1) == EHA_OK);
+    CHECK(eha_rt_init(&LOOP, &rc, &CTL, eha_io_udp_interface(&UDP), REF, N, &log) == EHA_OK);
+    CHECK(eha_rt_run(&LOOP) == EHA_STOP_END);
+    CHECK(eha_rt_log_close(&log) == 0);
+    server_stop(&S);
+    /* Every sample that got its reading matches the batch runner on the same plant. */
+    eha_plant_linear_t p;
+    eha_controller_t c;
+    CHECK(eha_plant_linear_init(&p, 3, PHI, GAM, PSI, -10, 10, 0, 0.02, 0, 3) == EHA_OK);
+    plant_reset(&p, REF[0]);
+    CHECK(eha_controller_init(&c, &cc) == EHA_OK);
+    eha_controller_reset(&c, REF[0], REF[0]);
+    static double y[N], u[N];
+    eha_log_t lg = { y, NULL, u, NULL, NULL, NULL, NULL };
+    const eha_plant_t pi = eha_plant_linear_interface(&p);
+    CHECK(eha_run(&c, &pi, REF, N, &lg) == EHA_OK);
+    FILE *f = fopen("test_rt_hil_log.csv", "r");
+    char line[512];
+    int rows = 0, same = 1;
+    CHECK(f && fgets(line, sizeof(line), f));
+    while (f && fgets(line, sizeof(line), f)) {
+        long k;
+        double t, rr, yy, uu;
+        if (sscanf(line, "%ld,%lf,%lf,%lf,%lf", &k, &t, &rr, &yy, &uu) == 5 && k < N) {
+            same &= (yy == y[k] && uu == u[k]) || LOOP.stats.lost + LOOP.stats.stale > 0;
+            ++rows;
+        }
+    }
+    if (f) {
+        fclose(f);
+    }
+    remove("test_rt_hil_log.csv");
+    CHECK(rows == N);
+    CHECK(same);
+    CHECK(S.hil.stats.sessions == 1);
+}
+
+static void *run_loop(void *arg)
+{
+    eha_rt_run(arg);
+    return NULL;
+}
+
+static void nap(void)
+{
+    struct timespec ts = { 0, 500000 };
+    nanosleep(&ts, NULL);
+}
+
+static void test_server_gone_goes_safe(void)
+{
+    /* Free-running server; it stops mid-run: the loop latches a fault (the host
+     * reports the closed port, or the watchdog runs out) and still ends safe. */
+    server_start(&S, 0, 0.002);
+    eha_controller_config_t cc;
+    eha_rt_config_t rc;
+    pid_config(&cc);
+    rt_config(&rc, 0.002);
+    rc.watchdog = 5;
+    for (int k = 0; k < N; ++k) {
+        REF[k] = 40;
+    }
+    CHECK(eha_controller_init(&CTL, &cc) == EHA_OK);
+    CHECK(eha_io_udp_init(&UDP, "127.0.0.1", S.hil.port, 1.0) == EHA_OK);
+    CHECK(eha_rt_init(&LOOP, &rc, &CTL, eha_io_udp_interface(&UDP), REF, N, NULL) == EHA_OK);
+    /* stop the server after a few samples, from this thread, while the loop runs in another */
+    pthread_t th;
+    CHECK(pthread_create(&th, NULL, run_loop, &LOOP) == 0);
+    while (eha_rt_progress(&LOOP) < 20) {
+        nap();
+    }
+    server_stop(&S);
+    pthread_join(th, NULL);
+    CHECK(LOOP.stats.stop == EHA_STOP_FAULT);
+    CHECK(LOOP.stats.fault.cause == EHA_FAULT_IO || LOOP.stats.fault.cause == EHA_FAULT_WATCHDOG);
+    CHECK(LOOP.stats.fault.sample >= 20);
+    CHECK(LOOP.stats.u_last == 0.0);
+}
+
+static void test_udp_bad_input(void)
+{
+    eha_io_udp_t d;
+    CHECK(eha_io_udp_init(&d, "127.0.0.1", 0, 1.0) == EHA_ERR_VALUE);
+    CHECK(strstr(d.err, "out of range") != NULL);
+    CHECK(eha_io_udp_init(&d, "127.0.0.1", 70000, 1.0) == EHA_ERR_VALUE);
+    /* nothing listens: a clear error, quickly */
+    const int fd = raw_socket(9);
+    struct sockaddr_in a;
+    socklen_t al = sizeof(a);
+    const int probe = socket(AF_INET, SOCK_DGRAM, 0);
+    memset(&a, 0, sizeof(a));
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    bind(probe, (struct sockaddr *)&a, sizeof(a));
+    getsockname(probe, (struct sockaddr *)&a, &al);
+    close(probe);
+    close(fd);
+    CHECK(eha_io_udp_init(&d, "127.0.0.1", ntohs(a.sin_port), 0.3) == EHA_OK);
+    eha_io_t io = eha_io_udp_interface(&d);
+    double y;
+    CHECK(io.open(io.self, 40, &y) == EHA_IO_ERROR);
+    CHECK(strlen(io.error(io.self)) > 0);
+    io.close(io.self);
+    CHECK(eha_io_udp_init(&d, "no-such-host.invalid", 5555, 0.3) == EHA_OK);
+    io = eha_io_udp_interface(&d);
+    CHECK(io.open(io.self, 40, &y) == EHA_IO_ERROR);
+    CHECK(strstr(io.error(io.self), "resolve") != NULL);
+    io.close(io.self);
+}
+
+static void test_comedi_boundary(void)
+{
+    eha_comedi_config_t cfg;
+    eha_comedi_config_default(&cfg, "/dev/comedi_not_here");
+    eha_io_comedi_t d;
+    const eha_status_t st = eha_io_comedi_init(&d, &cfg);
+    if (!eha_io_comedi_available()) {
+        CHECK(st == EHA_ERR_ARG && strstr(d.err, "without comedilib") != NULL);
+        printf("test_rt_hil: comedilib not built in: only the missing-library path checked\n");
+        return;
+    }
+    CHECK(st == EHA_OK);
+    eha_io_t io = eha_io_comedi_interface(&d);
+    double y;
+    CHECK(io.open(io.self, 40, &y) == EHA_IO_ERROR);
+    CHECK(strstr(io.error(io.self), "/dev/comedi_not_here") != NULL);
+    io.close(io.self);
+    cfg.mm_per_volt = 0.0;
+    CHECK(eha_io_comedi_init(&d, &cfg) == EHA_ERR_VALUE);
+}
+
+int main(void)
+{
+    test_proto();
+    test_sessions_and_bad_datagrams();
+    test_lockstep_equals_batch();
+    test_server_gone_goes_safe();
+    test_udp_bad_input();
+    test_comedi_boundary();
+    return check_report("test_rt_hil");
+}

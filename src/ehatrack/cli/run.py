@@ -1,0 +1,112 @@
+"""``ehatrack run``: a spec on a rig with the C real-time loop (fail-safe, streamed log, report)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ehatrack.cli.common import dumps
+
+#: Where the paper's trajectory starts for a run: inside the default stroke guard
+#: ([5, 295] mm), not at the end stop where the paper's figure starts.
+RUN_START_MM = 10.0
+
+
+def register(sub) -> None:
+    r = sub.add_parser(
+        "run",
+        help="run a controller spec on a rig: the C real-time loop with fail-safe behaviour",
+        description="Run a ControllerSpec with the C real-time loop (absolute deadlines, SCHED_FIFO and "
+        "locked memory where permitted) against a HIL plant (udp:HOST:PORT, see `ehatrack hil`), an "
+        "in-process plant (sim:twin, sim:linear) or a DAQ card (comedi:DEVICE).  Stroke guard, "
+        "measurement plausibility, communication watchdog and a safe valve command on every way out are "
+        "on; the log streams to OUT/rt_log.csv; OUT/run.json and OUT/run.png are written even when the "
+        "run ends on a fault.  Exit 0: no fault; 3: ended by a fault; 2: bad input; 128+N: signal N.",
+    )
+    r.add_argument("spec", type=Path, help="controller spec (.toml/.json) from `ehatrack design`")
+    r.add_argument("--io", required=True, metavar="udp:HOST:PORT|sim:twin|sim:linear|comedi:DEVICE")
+    r.add_argument("--duration", type=float, help="seconds to run (default: the whole reference)")
+    r.add_argument("--out", type=Path, default=Path("out/run"), help="folder for the log and report (out/run)")
+    r.add_argument("--rig", type=Path, help="rig file (TOML): stroke, watchdog, safe command, DAQ channels")
+    r.add_argument("--config", type=Path, help="experiment TOML (its [trajectory] is the reference)")
+    r.add_argument("--twin-params", type=Path, help="twin parameter file (sim:twin, and the default stroke)")
+    r.add_argument("--seed", type=int, default=1, help="sensor-noise seed of a sim plant")
+    r.add_argument("--json", action="store_true", help="print the run's JSON document")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import math
+    import signal
+
+    from ehatrack.errors import EhatrackError
+    from ehatrack.experiment.config import load_config
+    from ehatrack.experiment.trajectory import paper_trajectory
+    from ehatrack.realtime.executor import parse_io
+    from ehatrack.realtime.rig import RigConfig, load_rig
+    from ehatrack.realtime.rigrun import RigRun
+    from ehatrack.spec.files import load_spec
+
+    io = parse_io(args.io)
+    spec = load_spec(args.spec)
+    rig = load_rig(args.rig) if args.rig else RigConfig()
+    twin_params = None
+    if args.twin_params:
+        from ehatrack.twin import load_params
+
+        twin_params = load_params(args.twin_params)
+    notes = []
+    if args.config:
+        traj = load_config(args.config).trajectory
+    else:
+        traj = paper_trajectory(spec.ts, start=RUN_START_MM)
+        notes.append(f"reference: the paper's trajectory from rest at {RUN_START_MM:g} mm")
+    if abs(traj.ts - spec.ts) > 1e-12:
+        raise EhatrackError(f"the trajectory is sampled at {traj.ts} s, the controller at {spec.ts} s")
+    n = traj.r.size
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise EhatrackError("--duration must be a positive number of seconds")
+        if args.duration > n * spec.ts + 1e-9:
+            raise EhatrackError(f"--duration {args.duration:g} s is beyond the reference ({n * spec.ts:g} s)")
+        n = max(1, round(args.duration / spec.ts))
+    session = RigRun(spec, io, traj.r[:n], args.out, rig=rig, twin_params=twin_params, seed=args.seed)
+    for note in [*notes, *session.notes]:
+        print(f"ehatrack run: note: {note}", file=sys.stderr)
+    total = n * spec.ts
+
+    def progress(k):
+        if not args.quiet:
+            print(f"run {min(k, n) * spec.ts:6.1f} / {total:.1f} s", file=sys.stderr, flush=True)
+
+    # SIGINT / SIGTERM end the run in its safe state (the C loop writes the safe command)
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, lambda signum, _f: session.request_stop(signum, signal.Signals(signum).name))
+    try:
+        res = session.run(progress=progress)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    doc = res.doc
+    if args.json:
+        print(dumps(doc))
+    else:
+        t, m = doc["timing"], doc["metrics"]
+        print(
+            f"{spec.name} on {io}: {res.stats.samples} samples at {spec.ts * 1e3:g} ms; lateness p50 "
+            f"{t['lateness_p50_us']:.0f} us, p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us; "
+            f"compute max {t['compute_max_us']:.1f} us; overruns {t['overruns']}, lost {t['lost']}, "
+            f"stale {t['stale']}"
+        )
+        print(f"RMSE {m['rmse']:.4f} mm, max |e| {m['max_error']:.4f} mm; log {doc['log']}")
+    for f in doc["faults"]:
+        print(
+            f"ehatrack run: FAULT {f['cause']} at sample {f['sample']} (t = {f['time']:.3f} s); "
+            f"valve command set to {doc['safe_command']:g} V",
+            file=sys.stderr,
+        )
+    if doc["stop"] == "request":
+        print(f"ehatrack run: stopped by {doc['signal'] or 'request'}; safe command written", file=sys.stderr)
+    return res.exit_code

@@ -1,0 +1,286 @@
+"""One run of a spec on a rig with the C loop: checks, safety settings, supervision, report.
+
+:class:`RigRun` does everything that can fail on bad input before the first
+sample (spec, reference, I/O address, rig file, the output folder), derives
+the fail-safe settings (a spec without a stroke guard is given one from the
+plant's stroke, and says so), starts the C loop on its own thread, and
+afterwards reads the streamed log back and writes the report (figure + JSON)
+atomically, also for a run that ended on a fault.
+
+Exit codes (:attr:`RunResult.exit_code`): 0 the run ended without a fault;
+3 it ended on a fault; 128 + signal number when stopped by SIGINT / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ehatrack import __version__
+from ehatrack.errors import EhatrackError
+from ehatrack.realtime import report
+from ehatrack.realtime.executor import CLoop, IoSpec, LoopStats
+from ehatrack.realtime.rig import RigConfig, valve_reach_mm_s
+from ehatrack.spec.controller_spec import ControllerSpec
+
+__all__ = ["RigRun", "RunResult", "EXIT_FAULT", "LOG_NAME", "JSON_NAME", "FIGURE_NAME"]
+
+#: Exit code of a run that ended on a fault.
+EXIT_FAULT = 3
+LOG_NAME, JSON_NAME, FIGURE_NAME = "rt_log.csv", "run.json", "run.png"
+
+
+@dataclass
+class RunResult:
+    """The outcome of a :class:`RigRun`.
+
+    Attributes
+    ----------
+    doc : dict
+        The run's JSON document (also in ``out/run.json``).
+    exit_code : int
+        0, 3 (fault) or 128 + signal.
+    stats : LoopStats
+        The C loop's measurements.
+    log : dict
+        The streamed log, read back (one array per column).
+    """
+
+    doc: dict
+    exit_code: int
+    stats: LoopStats
+    log: dict
+
+
+def _check_out(out: Path) -> Path:
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise EhatrackError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+    return out
+
+
+class RigRun:
+    """Prepare a real-time run of ``spec`` (every check happens here, before any sample).
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        The controller.
+    io : IoSpec
+        The I/O driver (:func:`ehatrack.realtime.executor.parse_io`).
+    ref : array_like
+        Reference, mm, one sample per ``spec.ts``.
+    out : Path
+        Folder for the log, the JSON and the figure (created; must be writable).
+    rig : RigConfig, optional
+        Rig settings (stroke, watchdog, safe command, ...).
+    twin_params : ehatrack.twin.TwinParams, optional
+        The twin of ``sim:twin`` (and the default stroke); the shipped one if None.
+    seed : int
+        Sensor-noise seed of an in-process plant.
+    """
+
+    def __init__(
+        self,
+        spec: ControllerSpec,
+        io: IoSpec,
+        ref,
+        out,
+        rig: RigConfig | None = None,
+        twin_params=None,
+        seed: int = 1,
+    ):
+        from ehatrack import twin
+
+        self.rig = rig or RigConfig()
+        self.io = io
+        self.notes: list[str] = []
+        self.ref = np.array(ref, dtype=float).ravel()
+        if self.ref.size == 0 or not np.all(np.isfinite(self.ref)):
+            raise EhatrackError("the reference must be a non-empty array of finite positions (mm)")
+        if seed < 0:
+            raise EhatrackError("--seed must be a non-negative integer")
+        self.out = _check_out(out)
+        params = twin_params if twin_params is not None else twin.default_params()
+        if io.kind == "sim" and abs(params.sample_time_s - spec.ts) > 1e-12 and io.plant == "twin":
+            raise EhatrackError(f"the twin samples at {params.sample_time_s} s, the controller at {spec.ts} s")
+
+        # --- the plant's stroke and the stroke guard ---------------------------------
+        if self.rig.stroke_mm is not None:
+            stroke, source = float(self.rig.stroke_mm), "the rig file"
+        elif io.kind == "comedi":
+            raise EhatrackError("a run on a DAQ needs the rig's stroke: give --rig with [plant] stroke_mm")
+        elif io.kind == "sim" and io.plant == "linear":
+            stroke, source = float(params.stroke_mm), "the twin parameters (the bench eq. (10) models)"
+        else:
+            stroke, source = float(params.stroke_mm), "the twin parameters"
+        lim = spec.limits
+        if lim.y_min is None and lim.y_max is None:
+            margin = self.rig.stroke_margin_mm
+            lo, hi = margin, stroke - margin
+            if not lo < hi:
+                raise EhatrackError(f"the stroke margin {margin} mm leaves no stroke of {stroke} mm")
+            spec = spec.with_limits(replace(lim, y_min=lo, y_max=hi))
+            guard_source = f"stroke {stroke:g} mm from {source}, margin {margin:g} mm"
+            self.notes.append(f"the spec has no stroke guard: using [{lo:g}, {hi:g}] mm ({guard_source})")
+        else:
+            lo = -math.inf if lim.y_min is None else lim.y_min
+            hi = math.inf if lim.y_max is None else lim.y_max
+            guard_source = "the spec's limits"
+        if self.ref.min() < lo or self.ref.max() > hi:
+            raise EhatrackError(
+                f"the reference spans [{self.ref.min():g}, {self.ref.max():g}] mm, "
+                f"outside the stroke guard [{lo:g}, {hi:g}] mm"
+            )
+        self.spec = spec
+        self.guard = (lo, hi)
+        self.stroke, self.stroke_source = stroke, source
+
+        # --- the loop's own settings -----------------------------------------------
+        rate = self.rig.rate_max_mm_s
+        if rate is None:
+            rate = 1.5 * valve_reach_mm_s(params)
+        self.rate_max = float(rate)
+        read_timeout = self.rig.read_timeout_ms * 1e-3
+        if not read_timeout < spec.ts:
+            raise EhatrackError(
+                f"rig: watchdog read_timeout_ms ({self.rig.read_timeout_ms:g}) must be below the sample time "
+                f"({spec.ts * 1e3:g} ms)"
+            )
+        u_safe = lim.u_fault if self.rig.safe_command_v is None else self.rig.safe_command_v
+        if not lim.u_min <= u_safe <= lim.u_max:
+            raise EhatrackError(f"rig: the safe command {u_safe:g} V is outside the command range")
+        self.u_safe = float(u_safe)
+        rm = self.rig.range_margin_mm
+        self.config = dict(
+            read_timeout=read_timeout,
+            watchdog=int(self.rig.watchdog_samples),
+            y_lo=-rm,
+            y_hi=stroke + rm,
+            rate_max=self.rate_max,
+            u_safe=self.u_safe,
+            safe_ramp=float(self.rig.safe_ramp_v_s),
+            priority=int(self.rig.priority),
+            lock_memory=int(self.rig.lock_memory),
+            start_tolerance=float(self.rig.start_tolerance_mm),
+            frozen_time=float(self.rig.frozen_time_s),
+            frozen_tol=float(self.rig.frozen_tol_mm),
+            frozen_u=float(self.rig.frozen_command_v),
+        )
+        inject = None
+        if self.rig.inject_freeze_at_s >= 0 or self.rig.inject_glitch_at_s >= 0:
+            at = [
+                round(s / spec.ts) if s >= 0 else -1 for s in (self.rig.inject_freeze_at_s, self.rig.inject_glitch_at_s)
+            ]
+            inject = (at[0], at[1], self.rig.inject_glitch_mm)
+            self.notes.append("fault injection is on (rig [inject]): this run tests the safety chain")
+
+        plant = None
+        if io.kind == "sim":
+            from ehatrack.experiment.plant_config import PlantConfig, build_plant
+
+            if io.plant == "twin":
+                plant = twin.TwinPlant(params, seed=seed)
+            else:
+                plant = build_plant(PlantConfig(kind="linear", seed=seed))
+        self.log_path = self.out / LOG_NAME
+        self.loop = CLoop(
+            spec, io, self.ref, self.config, self.log_path, plant=plant, comedi=self.rig.comedi, inject=inject
+        )
+        self.signal_name: str | None = None
+        self.signal_number: int | None = None
+
+    # --- supervision ------------------------------------------------------------
+    def request_stop(self, signum: int | None = None, name: str | None = None) -> None:
+        """Stop the run in its safe state (from a signal handler too)."""
+        if signum is not None and self.signal_number is None:
+            self.signal_number, self.signal_name = int(signum), name
+        self.loop.request_stop()
+
+    def run(self, progress=None, every: float = 1.0) -> RunResult:
+        """Run to the end, a fault or a stop; then read the log back and write the report.
+
+        Parameters
+        ----------
+        progress : callable, optional
+            Called with the samples done about every ``every`` seconds.
+        every : float
+            Seconds between progress calls.
+        """
+        t_start = time.time()
+        self.loop.start()
+        while not self.loop.join(timeout=every):
+            if progress:
+                progress(self.loop.progress())
+        stats = self.loop.stats()
+        if stats.stop == "open":
+            raise EhatrackError(f"--io {self.io}: {stats.io_error or 'the driver did not open'}")
+        log = report.read_log(self.log_path)
+        return self._report(stats, log, t_start)
+
+    def _report(self, stats: LoopStats, log: dict, t_start: float) -> RunResult:
+        spec = self.spec
+        faults = [stats.fault] if stats.fault else []
+        if stats.fault:
+            code = EXIT_FAULT
+        elif stats.stop == "request":
+            code = 128 + (self.signal_number or 2)
+        else:
+            code = 0
+        notes = list(self.notes)
+        if stats.sched_note:
+            notes.append(f"scheduling: {stats.sched_note}")
+        if stats.log_dropped:
+            notes.append(f"{stats.log_dropped} log records were lost to a full ring")
+        doc = {
+            "ehatrack_version": __version__,
+            "controller": spec.name,
+            "io": str(self.io),
+            "ts": spec.ts,
+            "samples": int(self.ref.size),
+            "samples_run": stats.samples,
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t_start)),
+            "stop": stats.stop,
+            "signal": self.signal_name,
+            "exit_code": code,
+            "timing": stats.timing(),
+            "faults": faults,
+            "metrics": report.run_metrics(log, int(self.ref.size)),
+            "safe_command": self.u_safe,
+            "safety": {
+                "stroke_mm": self.stroke,
+                "stroke_source": self.stroke_source,
+                "stroke_guard": list(self.guard),
+                "plausible_range": [self.config["y_lo"], self.config["y_hi"]],
+                "rate_max_mm_s": self.rate_max,
+                "watchdog_samples": self.config["watchdog"],
+                "read_timeout_ms": self.config["read_timeout"] * 1e3,
+                "safe_ramp_v_s": self.config["safe_ramp"],
+                "frozen": {
+                    "time_s": self.config["frozen_time"],
+                    "tol_mm": self.config["frozen_tol"],
+                    "command_v": self.config["frozen_u"],
+                },
+            },
+            "log": str(self.log_path),
+            "log_dropped": stats.log_dropped,
+            "io_error": stats.io_error,
+            "report": {"json": str(self.out / JSON_NAME), "figure": str(self.out / FIGURE_NAME)},
+            "notes": notes,
+        }
+        title = f"{spec.name} on {self.io}: " + (
+            f"fault {stats.fault['cause']} at {stats.fault['time']:.3f} s" if stats.fault else f"stopped ({stats.stop})"
+        )
+        report.write_figure(self.out / FIGURE_NAME, log, title, stats.fault, spec.ts)
+        report.write_json(self.out / JSON_NAME, doc)
+        return RunResult(doc, code, stats, log)

@@ -1,0 +1,233 @@
+"""ctypes binding of the C real-time part (``csrc/src/rt``): executor, drivers, HIL server.
+
+Only numbers and handles cross here; the loop, the drivers, the safety checks
+and the server are C.  Structs Python fills or reads are mirrored below and
+checked against the library's ``sizeof`` at load time; instances of the
+others live in buffers sized by the library.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from functools import lru_cache
+
+from ehatrack.errors import EhatrackError
+from ehatrack.runtime import binding
+
+__all__ = [
+    "lib",
+    "RtConfig",
+    "RtStats",
+    "IoInterface",
+    "HilStats",
+    "ComediConfig",
+    "HIST_US",
+    "FAULT_NAMES",
+    "STOP_NAMES",
+    "IO_STATUS",
+]
+
+#: Width of the C loop's latency histograms, us (1 us bins; the last bin holds the rest).
+HIST_US = 20000
+#: ``eha_fault_t`` (loop.h), by code.
+FAULT_NAMES = ("none", "stroke", "range", "rate", "watchdog", "io", "nonfinite", "estop", "frozen")
+#: ``eha_stop_t`` (loop.h), by code.
+STOP_NAMES = ("running", "end", "fault", "request", "open")
+#: ``eha_io_status_t`` (io.h), by code: what the log's ``io`` column means.
+IO_STATUS = {0: "ok", 1: "timeout", 2: "stale", 3: "estop", -1: "error"}
+
+_vp = ctypes.c_void_p
+_u64 = ctypes.c_uint64
+_dbl = ctypes.c_double
+
+
+class RtConfig(ctypes.Structure):
+    """Mirror of ``eha_rt_config_t`` (rt/loop.h)."""
+
+    _fields_ = [
+        ("ts", _dbl),
+        ("read_timeout", _dbl),
+        ("watchdog", ctypes.c_int),
+        ("y_lo", _dbl),
+        ("y_hi", _dbl),
+        ("rate_max", _dbl),
+        ("u_safe", _dbl),
+        ("safe_ramp", _dbl),
+        ("priority", ctypes.c_int),
+        ("lock_memory", ctypes.c_int),
+        ("start_tolerance", _dbl),
+        ("frozen_time", _dbl),
+        ("frozen_tol", _dbl),
+        ("frozen_u", _dbl),
+    ]
+
+
+class _Sched(ctypes.Structure):
+    _fields_ = [
+        ("fifo", ctypes.c_int),
+        ("priority", ctypes.c_int),
+        ("locked", ctypes.c_int),
+        ("note", ctypes.c_char * 192),
+    ]
+
+
+class _Fault(ctypes.Structure):
+    _fields_ = [("cause", ctypes.c_int), ("sample", _u64), ("time", _dbl), ("y", _dbl)]
+
+
+class RtStats(ctypes.Structure):
+    """Mirror of ``eha_rt_stats_t`` (rt/loop.h)."""
+
+    _fields_ = [
+        ("samples", _u64),
+        ("overruns", _u64),
+        ("lost", _u64),
+        ("stale", _u64),
+        ("predicted", _u64),
+        ("log_dropped", _u64),
+        ("lateness_max_us", _dbl),
+        ("compute_max_us", _dbl),
+        ("io_max_us", _dbl),
+        ("compute_sum_us", _dbl),
+        ("io_sum_us", _dbl),
+        ("u_last", _dbl),
+        ("fault", _Fault),
+        ("stop", ctypes.c_int),
+        ("sched", _Sched),
+        ("late_hist", ctypes.c_uint32 * (HIST_US + 1)),
+        ("compute_hist", ctypes.c_uint32 * (HIST_US + 1)),
+        ("io_error", ctypes.c_char * 160),
+    ]
+
+
+class IoInterface(ctypes.Structure):
+    """Mirror of ``eha_io_t`` (rt/io.h): an instance and its six operations."""
+
+    _fields_ = [(name, _vp) for name in ("self", "open", "read", "write", "safe", "close", "error")]
+
+
+class HilStats(ctypes.Structure):
+    """Mirror of ``eha_hil_stats_t`` (rt/hil.h)."""
+
+    _fields_ = [
+        *(
+            (name, _u64)
+            for name in (
+                "requests",
+                "malformed",
+                "refused",
+                "duplicates",
+                "resets",
+                "sessions",
+                "samples",
+                "substeps",
+                "overruns",
+            )
+        ),
+        ("lateness_max_us", _dbl),
+    ]
+
+
+class ComediConfig(ctypes.Structure):
+    """Mirror of ``eha_comedi_config_t`` (rt/io_comedi.h)."""
+
+    _fields_ = [
+        ("device", ctypes.c_char * 64),
+        *(
+            (name, ctypes.c_int)
+            for name in (
+                "ai_subdevice",
+                "ai_channel",
+                "ai_range",
+                "ai_aref",
+                "ao_subdevice",
+                "ao_channel",
+                "ao_range",
+                "ao_aref",
+            )
+        ),
+        ("mm_per_volt", _dbl),
+        ("mm_offset", _dbl),
+        ("estop_subdevice", ctypes.c_int),
+        ("estop_channel", ctypes.c_int),
+        ("estop_active", ctypes.c_int),
+    ]
+
+
+def _declare(so, name, restype, *argtypes):
+    fn = getattr(so, name)
+    fn.restype = restype
+    fn.argtypes = list(argtypes)
+
+
+@lru_cache(maxsize=1)
+def lib() -> ctypes.CDLL:
+    """The runtime library with the real-time functions declared and their structs checked."""
+    so = binding.lib()
+    sz = ctypes.c_size_t
+    for name in (
+        "rt_loop",
+        "rt_config",
+        "rt_stats",
+        "rt_log",
+        "io",
+        "io_sim",
+        "io_udp",
+        "io_comedi",
+        "io_inject",
+        "comedi_config",
+        "hil",
+        "hil_stats",
+    ):
+        _declare(so, f"eha_sizeof_{name}", sz)
+    for struct, name in (
+        (RtConfig, "rt_config"),
+        (RtStats, "rt_stats"),
+        (IoInterface, "io"),
+        (HilStats, "hil_stats"),
+        (ComediConfig, "comedi_config"),
+    ):
+        if getattr(so, f"eha_sizeof_{name}")() != ctypes.sizeof(struct):
+            raise EhatrackError(f"the C runtime does not match this ehatrack version ({name} layout); reinstall")
+    cstr = ctypes.c_char_p
+    _declare(so, "eha_rt_init", ctypes.c_int, _vp, ctypes.POINTER(RtConfig), _vp, IoInterface, _vp, _u64, _vp)
+    _declare(so, "eha_rt_run", ctypes.c_int, _vp)
+    _declare(so, "eha_rt_request_stop", None, _vp)
+    _declare(so, "eha_rt_estop", None, _vp)
+    _declare(so, "eha_rt_progress", _u64, _vp)
+    _declare(so, "eha_rt_stats", ctypes.POINTER(RtStats), _vp)
+    _declare(so, "eha_rt_lateness_percentile", _dbl, _vp, _dbl)
+    _declare(so, "eha_rt_compute_percentile", _dbl, _vp, _dbl)
+    _declare(so, "eha_rt_log_open", ctypes.c_int, _vp, cstr, sz, _dbl)
+    _declare(so, "eha_rt_log_close", ctypes.c_int, _vp)
+    _declare(so, "eha_io_sim_init", ctypes.c_int, _vp, binding.CPlantInterface, _vp)
+    _declare(so, "eha_io_sim_interface", IoInterface, _vp)
+    _declare(so, "eha_io_udp_init", ctypes.c_int, _vp, cstr, ctypes.c_int, _dbl)
+    _declare(so, "eha_io_udp_interface", IoInterface, _vp)
+    _declare(so, "eha_io_comedi_available", ctypes.c_int)
+    _declare(so, "eha_comedi_config_default", None, ctypes.POINTER(ComediConfig), cstr)
+    _declare(so, "eha_io_comedi_init", ctypes.c_int, _vp, ctypes.POINTER(ComediConfig))
+    _declare(so, "eha_io_comedi_interface", IoInterface, _vp)
+    _declare(so, "eha_io_inject_init", None, _vp, IoInterface, ctypes.c_int64, ctypes.c_int64, _dbl)
+    _declare(so, "eha_io_inject_interface", IoInterface, _vp)
+    _declare(
+        so, "eha_hil_init", ctypes.c_int, _vp, cstr, ctypes.c_int, binding.CPlantInterface, _vp, _dbl, ctypes.c_int,
+        _dbl, ctypes.c_int,
+    )  # fmt: skip
+    _declare(so, "eha_hil_configure", None, _vp, _dbl, ctypes.c_int)
+    _declare(so, "eha_hil_serve", ctypes.c_int, _vp)
+    _declare(so, "eha_hil_request_stop", None, _vp)
+    _declare(so, "eha_hil_close", None, _vp)
+    _declare(so, "eha_hil_port", ctypes.c_int, _vp)
+    _declare(so, "eha_hil_stats", ctypes.POINTER(HilStats), _vp)
+    _declare(so, "eha_hil_error", cstr, _vp)
+    _declare(so, "eha_hil_sample", _u64, _vp)
+    _declare(so, "eha_hil_command", _dbl, _vp)
+    return so
+
+
+def io_error(io: IoInterface) -> str:
+    """The driver's last error message."""
+    fn = ctypes.CFUNCTYPE(ctypes.c_char_p, ctypes.c_void_p)(io.error)
+    msg = fn(io.self)
+    return msg.decode(errors="replace") if msg else ""

@@ -1,0 +1,242 @@
+"""Fault injection: each case ends in the documented behaviour, with the expected valve command.
+
+Network faults go through a loopback UDP proxy between the C loop (``udp``
+driver) and the free-running HIL server; it drops, delays, duplicates and
+reorders datagrams, only on 127.0.0.1 and bounded in count and time.  Sensor
+faults (freeze, glitch) come from the rig file's commissioning ``[inject]``.
+Assertions are about behaviour, never latency.
+"""
+
+import heapq
+import random
+import select
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from ehatrack.design.api import design_all
+from ehatrack.experiment.trajectory import point_to_point
+from ehatrack.realtime.executor import parse_io
+from ehatrack.realtime.hil import PlantServer
+from ehatrack.realtime.rig import RigConfig
+from ehatrack.realtime.rigrun import EXIT_FAULT, RigRun
+from ehatrack.twin import TwinPlant
+
+SPECS = design_all()
+TRAJ = point_to_point([40.0, 60.0], start=30.0, duration=4.0, transition=1.0, ts=0.005)
+NO_RT = dict(priority=0, lock_memory=False)
+
+
+class Proxy:
+    """Loopback UDP proxy for one client and one server.
+
+    Parameters
+    ----------
+    server_port : int
+        The server on 127.0.0.1.
+    rule : callable
+        ``rule(direction, seq_no, t) -> list of delays (s)``: one entry per copy
+        sent (``[]`` drops, ``[0, 0]`` duplicates, ``[0.02]`` delays).
+    max_packets, max_time : int, float
+        Bounds: the proxy stops by itself after either.
+    """
+
+    def __init__(self, server_port, rule, max_packets=50_000, max_time=30.0):
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind(("127.0.0.1", 0))
+        self.port = self.front.getsockname()[1]
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.connect(("127.0.0.1", server_port))
+        self.rule, self.max_packets, self.max_time = rule, max_packets, max_time
+        self.client = None
+        self.count = {"up": 0, "down": 0, "dropped": 0}
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        t0 = time.monotonic()
+        pending: list = []
+        n = 0
+        while not self.stop.is_set() and n < self.max_packets and time.monotonic() - t0 < self.max_time:
+            now = time.monotonic()
+            while pending and pending[0][0] <= now:
+                _, _, sock, data, addr = heapq.heappop(pending)
+                (sock.sendto(data, addr) if addr else sock.send(data)) if sock.fileno() >= 0 else None
+            wait = max(0.0, min(0.01, pending[0][0] - now)) if pending else 0.01
+            ready, _, _ = select.select([self.front, self.back], [], [], wait)
+            for sock in ready:
+                try:
+                    if sock is self.front:
+                        data, addr = self.front.recvfrom(128)
+                        self.client, direction, out, dest = addr, "up", self.back, None
+                    else:
+                        data = self.back.recv(128)
+                        direction, out, dest = "down", self.front, self.client
+                except OSError:
+                    continue
+                n += 1
+                self.count[direction] += 1
+                delays = self.rule(direction, self.count[direction], time.monotonic() - t0)
+                if not delays:
+                    self.count["dropped"] += 1
+                for d in delays:
+                    heapq.heappush(pending, (time.monotonic() + d, n + random.random(), out, data, dest))
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.front.close()
+        self.back.close()
+
+
+def run_through(rule, tmp_path, samples=400, rig=None, spec="LQR"):
+    with PlantServer(TwinPlant(seed=4)) as server, Proxy(server.port, rule) as proxy:
+        rr = RigRun(SPECS[spec], parse_io(f"udp:127.0.0.1:{proxy.port}"), TRAJ.r[:samples], tmp_path, rig=rig)
+        res = rr.run()
+        time.sleep(0.05)  # the last datagrams reach the server
+        return res, server.command, proxy.count
+
+
+def _log_complete(res):
+    k = res.log["k"]
+    return np.array_equal(k, np.arange(k.size)) and k.size == res.stats.samples
+
+
+def test_rare_losses_are_ridden_out(tmp_path):
+    rng = random.Random(1)
+    res, held, count = run_through(
+        lambda d, i, t: [] if rng.random() < 0.01 else [0.0], tmp_path, rig=RigConfig(**NO_RT)
+    )
+    assert res.exit_code == 0, res.doc["faults"]
+    assert res.stats.lost >= 1 and res.stats.predicted == res.stats.lost + res.stats.stale
+    assert count["dropped"] >= 1 and held == 0.0 and _log_complete(res)
+
+
+def test_delayed_packets_are_lost_samples_not_overruns(tmp_path):
+    # 10 % of the replies 20 ms late: the loop never waits for them
+    rng = random.Random(2)
+    rule = lambda d, i, t: [0.02] if d == "down" and rng.random() < 0.1 else [0.0]  # noqa: E731
+    res, held, _ = run_through(rule, tmp_path, rig=RigConfig(watchdog_samples=8, **NO_RT))
+    assert res.exit_code == 0, res.doc["faults"]
+    assert res.stats.overruns == 0
+    assert res.stats.lost + res.stats.stale >= 10
+    assert held == 0.0
+
+
+def test_a_blackout_trips_the_watchdog_and_goes_safe(tmp_path):
+    # everything lost from t = 0.8 s on: 4 samples are ridden out, the 5th is a fault
+    res, held, _ = run_through(lambda d, i, t: [] if t > 0.8 else [0.0], tmp_path, rig=RigConfig(**NO_RT))
+    assert res.exit_code == EXIT_FAULT
+    f = res.doc["faults"][0]
+    assert f["cause"] == "watchdog"
+    kf = f["sample"]
+    assert res.log["fault"][kf] == 4 and res.log["u"][kf] == 0.0  # safe command at the fault sample
+    assert np.all(res.log["fault"][:kf] == 0) and _log_complete(res)  # nothing lost before the fault
+    assert res.stats.lost + res.stats.stale >= 4
+    assert (tmp_path / "run.json").exists() and (tmp_path / "run.png").exists()
+    # the server heard nothing after the blackout: the valve holds the last command it got,
+    # which is why a rig needs its DAQ's hardware watchdog as well (README)
+    assert np.isfinite(held)
+
+
+def test_duplicates_and_reordering_never_step_the_plant_twice(tmp_path):
+    def rule(direction, i, t):
+        if direction == "up" and i % 3 == 0:
+            return [0.0, 0.0]  # duplicate every third request
+        if direction == "up" and i % 7 == 0:
+            return [0.003]  # and let some arrive after later ones
+        return [0.0]
+
+    res, held, _ = run_through(rule, tmp_path, rig=RigConfig(watchdog_samples=8, **NO_RT))
+    assert res.exit_code == 0, res.doc["faults"]
+    assert held == 0.0 and _log_complete(res)
+
+
+@pytest.mark.slow
+def test_a_killed_server_ends_the_run_safe(tmp_path):
+    port = _free_port()
+    server = subprocess.Popen(
+        [sys.executable, "-m", "ehatrack", "hil", "--port", str(port)], stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert "serving" in server.stderr.readline()
+        rr = RigRun(SPECS["DSMC"], parse_io(f"udp:127.0.0.1:{port}"), TRAJ.r[:800], tmp_path, rig=RigConfig(**NO_RT))
+        killer = threading.Timer(1.5, server.kill)
+        killer.start()
+        res = rr.run()
+        killer.join()
+    finally:
+        server.kill()
+        server.wait()
+    assert res.exit_code == EXIT_FAULT
+    f = res.doc["faults"][0]
+    assert f["cause"] in ("io", "watchdog") and f["time"] > 1.0
+    assert res.log["u"][-1] == 0.0 and _log_complete(res)
+    assert np.all(res.log["fault"][: f["sample"]] == 0)
+
+
+def _sensor_case(tmp_path, **inject):
+    rig = RigConfig(**NO_RT, **inject)
+    rr = RigRun(SPECS["DSMC"], parse_io("sim:twin"), TRAJ.r[:600], tmp_path, rig=rig)
+    return rr.run()
+
+
+@pytest.mark.parametrize(
+    ("inject", "cause"),
+    [
+        (dict(inject_glitch_at_s=1.0, inject_glitch_mm=1e300), "range"),  # the issue's absurd sample
+        (dict(inject_glitch_at_s=1.0, inject_glitch_mm=30.0), "rate"),  # 30 mm in 5 ms: beyond the valve
+        (dict(inject_freeze_at_s=0.5), "frozen"),  # stuck while the valve drives the piston up
+    ],
+)
+def test_sensor_faults_latch_with_cause_and_go_safe(tmp_path, inject, cause):
+    res = _sensor_case(tmp_path, **inject)
+    assert res.exit_code == EXIT_FAULT
+    f = res.doc["faults"][0]
+    assert f["cause"] == cause
+    kf = f["sample"]
+    if "inject_glitch_at_s" in inject:
+        assert kf == 200
+    else:
+        assert 100 + 100 <= kf <= 100 + 130  # 0.5 s frozen with the valve open (the ramp from 30 to 40 mm)
+    assert res.log["u"][kf] == 0.0 and res.log["k"].size == kf + 1
+    assert np.all(res.log["fault"][:kf] == 0) and res.log["fault"][kf] > 0
+    assert res.doc["metrics"]["samples"] == kf  # the tracking numbers stop at the fault
+
+
+def test_stroke_guard_from_the_spec(tmp_path):
+    # a reading 6 mm high at 40 mm is plausible (1.2 m/s) but beyond the spec's guard at 45 mm
+    spec = SPECS["PID"].with_limits(SPECS["PID"].limits.__class__(y_min=20.0, y_max=45.0))
+    rig = RigConfig(**NO_RT, inject_glitch_at_s=0.5, inject_glitch_mm=6.0)
+    res = RigRun(spec, parse_io("sim:linear"), np.full(400, 40.0), tmp_path, rig=rig).run()
+    assert res.exit_code == EXIT_FAULT
+    f = res.doc["faults"][0]
+    assert f["cause"] == "stroke" and f["sample"] == 100 and f["y"] > 45.0
+    assert res.log["u"][100] == 0.0 and res.log["k"].size == 101
+    assert res.doc["safety"]["stroke_guard"] == [20.0, 45.0]
+
+
+def test_safe_ramp_on_the_way_out(tmp_path):
+    ref = TRAJ.r[:220]  # ends in the middle of a move: the command is not at null
+    res = RigRun(SPECS["LQR"], parse_io("sim:twin"), ref, tmp_path, rig=RigConfig(**NO_RT, safe_ramp_v_s=20.0)).run()
+    assert res.exit_code == 0
+    u = res.log["u"]
+    assert u.size > ref.size and u[-1] == 0.0
+    assert np.all(np.abs(np.diff(u[ref.size - 1 :])) <= 20.0 * 0.005 + 1e-12)
+
+
+def _free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
