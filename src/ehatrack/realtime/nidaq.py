@@ -67,8 +67,8 @@ class NidaqPlantIO(PlantIO):
         if not ts > 0 or mm_per_volt == 0 or not -10.0 <= safe_command <= 10.0 or watchdog_timeout < 0:
             raise EhatrackError("NidaqPlantIO: ts > 0, mm_per_volt != 0, |safe_command| <= 10 V, timeout >= 0")
         try:
-            import nidaqmx  # type: ignore[import-not-found]
-            from nidaqmx.constants import AcquisitionType  # type: ignore[import-not-found]
+            import nidaqmx
+            from nidaqmx.constants import AcquisitionType
         except ImportError:
             raise EhatrackError(
                 "NI-DAQmx I/O needs the nidaqmx package and NI's drivers (pip install nidaqmx); "
@@ -86,9 +86,9 @@ class NidaqPlantIO(PlantIO):
         self.ao_task.timing.cfg_samp_clk_timing(rate, sample_mode=single)
         self.watchdog = None
         if watchdog_timeout > 0:
-            from nidaqmx.constants import WatchdogAOExpirState  # type: ignore[import-not-found]
-            from nidaqmx.system import WatchdogTask  # type: ignore[import-not-found]
-            from nidaqmx.system.watchdog import AOExpirationState  # type: ignore[import-not-found]
+            from nidaqmx.constants import WatchdogAOExpirState
+            from nidaqmx.system import WatchdogTask
+            from nidaqmx.system.watchdog import AOExpirationState
 
             self.watchdog = WatchdogTask(device, timeout=watchdog_timeout)
             self.watchdog.cfg_watchdog_ao_expir_states(
