@@ -119,7 +119,7 @@ static int run_rig(rig_t *g, const eha_controller_config_t *cc, const eha_rt_con
     CHECK(eha_io_sim_init(&g->sim, eha_plant_linear_interface(&g->plant), plant_reset) == EHA_OK);
     eha_io_inject_init(&g->inj, eha_io_sim_interface(&g->sim), freeze_at, glitch_at, glitch);
     const char *path = "test_rt_loop_log.csv";
-    CHECK(eha_rt_log_open(&g->log, path, 64, 0.05) == EHA_OK);
+    CHECK(eha_rt_log_open(&g->log, path, 1024, 0.05) == EHA_OK);
     CHECK(eha_rt_init(&g->loop, rc, &g->ctl, eha_io_inject_interface(&g->inj), g->ref, N,
                       &g->log) == EHA_OK);
     const int stop = eha_rt_run(&g->loop);
@@ -144,7 +144,7 @@ static void test_equals_batch(void)
         fprintf(stderr, "fault %s at %llu y %g\n", eha_rt_fault_name(G.loop.stats.fault.cause),
                 (unsigned long long)G.loop.stats.fault.sample, G.loop.stats.fault.y);
     }
-    CHECK(G.nrows == N); /* a small ring (64) and a fast writer: nothing dropped */
+    CHECK(G.nrows == N); /* a ring of 1 s and a writer every 50 ms: nothing dropped */
     CHECK(G.loop.stats.log_dropped == 0);
     /* The batch runner on fresh instances: the same numbers, bit for bit. */
     eha_plant_linear_t p;
@@ -350,8 +350,32 @@ static void test_blocks(void)
     CHECK(strcmp(eha_rt_stop_name(EHA_STOP_REQUEST), "request") == 0);
 }
 
+static void test_log_ring(void)
+{
+    /* A full ring never blocks the producer: records beyond it are counted, the rest written. */
+    eha_rt_log_t log;
+    const char *path = "test_rt_ring.csv";
+    CHECK(eha_rt_log_open(&log, path, 4, 1.0) == EHA_OK); /* the writer sleeps 1 s first */
+    eha_rt_record_t rec;
+    memset(&rec, 0, sizeof(rec));
+    int full = 0;
+    for (int k = 0; k < 10; ++k) {
+        rec.k = (uint64_t)k;
+        full += eha_rt_log_push(&log, &rec) != 0;
+    }
+    CHECK(full == 6 && log.dropped == 6);
+    CHECK(eha_rt_log_close(&log) == 0);
+    row_t rows[8];
+    CHECK(read_log(path, rows, 8) == 4);
+    CHECK(rows[0].k == 0 && rows[3].k == 3);
+    remove(path);
+    CHECK(eha_rt_log_open(&log, "no_such_dir/x.csv", 4, 0.1) == EHA_ERR_VALUE);
+    CHECK(eha_rt_log_open(&log, path, 4, 2.0) == EHA_ERR_ARG); /* flushes at least once a second */
+}
+
 int main(void)
 {
+    test_log_ring();
     test_blocks();
     test_equals_batch();
     test_faults();

@@ -38,7 +38,19 @@ OK, BUSY, BAD_VALUE, NO_SESSION = 0, 1, 2, 3
 def encode(
     kind: int, session: int = 0, seq: int = 0, value: float = 0.0, status: int = 0, sample: int = 0, time_s: float = 0.0
 ) -> bytes:
-    """One protocol v2 datagram."""
+    """One protocol v2 datagram.
+
+    Parameters
+    ----------
+    kind : int
+        Message type (OPEN, READ, WRITE, RESET, CLOSE; ``| REPLY`` for a reply).
+    session, seq, status, sample : int
+        Session id, the client's sample index, reply status, the plant's sample index.
+    value : float
+        Position (mm) or command (V).
+    time_s : float
+        The plant's time stamp, s.
+    """
     return PACKET.pack(MAGIC, VERSION, kind, session, status, seq, sample, value, time_s)
 
 

@@ -79,7 +79,21 @@ def write_json(path, doc: dict) -> Path:
 
 
 def write_figure(path, log: dict, title: str, fault: dict | None, ts: float) -> Path:
-    """Position, command and timing of a run (PNG, atomically)."""
+    """Position, command and timing of a run (PNG, atomically).
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    log : dict
+        Columns from :func:`read_log`.
+    title : str
+        Figure title.
+    fault : dict or None
+        The latched fault (``cause``, ``sample``, ``time``), marked on every panel.
+    ts : float
+        Sample time, s (one period is drawn on the timing panel).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
