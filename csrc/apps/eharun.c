@@ -22,7 +22,8 @@
  * Writes DIR/rt_log.csv (streamed) and DIR/rt_summary.json (atomically).
  * Exit status: 0 the run ended without a fault, 3 it ended on a fault,
  * 2 bad input or the plant could not be opened, 128 + signal when stopped
- * by SIGINT or SIGTERM (the safe command written in every case).
+ * by SIGINT or SIGTERM (the safe command written in every case).  SIGUSR1
+ * is an external e-stop: a latched fault.
  */
 #define _POSIX_C_SOURCE 200809L
 
@@ -170,10 +171,15 @@ static volatile sig_atomic_t g_signal;
 
 static void on_signal(int sig)
 {
-    g_signal = sig;
-    if (g_loop) {
-        eha_rt_request_stop(g_loop);
+    if (!g_loop) {
+        return;
     }
+    if (sig == SIGUSR1) {
+        eha_rt_estop(g_loop);
+        return;
+    }
+    g_signal = sig;
+    eha_rt_request_stop(g_loop);
 }
 
 static char *trim(char *s)
@@ -543,6 +549,7 @@ int main(int argc, char **argv)
     sigemptyset(&sa.sa_mask);
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    sigaction(SIGUSR1, &sa, NULL);
 
     const int stop = eha_rt_run(&loop);
     const int log_rc = eha_rt_log_close(&log);

@@ -21,7 +21,8 @@ def register(sub) -> None:
         "in-process plant (sim:twin, sim:linear) or a DAQ card (comedi:DEVICE).  Stroke guard, "
         "measurement plausibility, communication watchdog and a safe valve command on every way out are "
         "on; the log streams to OUT/rt_log.csv; OUT/run.json and OUT/run.png are written even when the "
-        "run ends on a fault.  Exit 0: no fault; 3: ended by a fault; 2: bad input; 128+N: signal N.",
+        "run ends on a fault.  SIGINT/SIGTERM stop it safe; SIGUSR1 is an e-stop (a fault).  "
+        "Exit 0: no fault; 3: ended by a fault; 2: bad input; 128+N: signal N.",
     )
     r.add_argument("spec", type=Path, help="controller spec (.toml/.json) from `ehatrack design`")
     r.add_argument("--io", required=True, metavar="udp:HOST:PORT|sim:twin|sim:linear|comedi:DEVICE")
@@ -33,6 +34,12 @@ def register(sub) -> None:
     r.add_argument("--seed", type=int, default=1, help="sensor-noise seed of a sim plant")
     r.add_argument("--json", action="store_true", help="print the run's JSON document")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument(
+        "--export-rt",
+        type=Path,
+        metavar="FILE",
+        help="do not run: write FILE (and FILE.ref.txt) for the standalone `eharun FILE` (no Python on the rig)",
+    )
     r.set_defaults(func=run)
 
 
@@ -74,6 +81,16 @@ def run(args) -> int:
     session = RigRun(spec, io, traj.r[:n], args.out, rig=rig, twin_params=twin_params, seed=args.seed)
     for note in [*notes, *session.notes]:
         print(f"ehatrack run: note: {note}", file=sys.stderr)
+    if args.export_rt:
+        from ehatrack.realtime.rtconf import write_rt_config
+        from ehatrack.twin import default_params
+
+        path = write_rt_config(
+            args.export_rt, session.spec, session.config, io, session.ref, twin_params or default_params(),
+            rig.comedi,
+        )  # fmt: skip
+        print(f"wrote {path} and {path.name}.ref.txt: run `eharun {path} --out DIR`")
+        return 0
     total = n * spec.ts
 
     def progress(k):
@@ -81,9 +98,10 @@ def run(args) -> int:
             print(f"run {min(k, n) * spec.ts:6.1f} / {total:.1f} s", file=sys.stderr, flush=True)
 
     # SIGINT / SIGTERM end the run in its safe state (the C loop writes the safe command)
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    for sig in previous:
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)}
+    for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _f: session.request_stop(signum, signal.Signals(signum).name))
+    signal.signal(signal.SIGUSR1, lambda *_: session.estop())  # an external e-stop
     try:
         res = session.run(progress=progress)
     finally:

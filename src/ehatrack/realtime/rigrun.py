@@ -194,18 +194,28 @@ class RigRun:
             else:
                 plant = build_plant(PlantConfig(kind="linear", seed=seed))
         self.log_path = self.out / LOG_NAME
-        self.loop = CLoop(
-            spec, io, self.ref, self.config, self.log_path, plant=plant, comedi=self.rig.comedi, inject=inject
-        )
+        self._plant, self._inject = plant, inject
+        self.loop: CLoop | None = None
         self.signal_name: str | None = None
         self.signal_number: int | None = None
+        self._stop_early = self._estop_early = False
 
     # --- supervision ------------------------------------------------------------
     def request_stop(self, signum: int | None = None, name: str | None = None) -> None:
         """Stop the run in its safe state (from a signal handler too)."""
         if signum is not None and self.signal_number is None:
             self.signal_number, self.signal_name = int(signum), name
-        self.loop.request_stop()
+        if self.loop is not None:
+            self.loop.request_stop()
+        else:
+            self._stop_early = True
+
+    def estop(self) -> None:
+        """Latch an e-stop fault: the run ends in its safe state with exit code 3."""
+        if self.loop is not None:
+            self.loop.estop()
+        else:
+            self._estop_early = True
 
     def run(self, progress=None, every: float = 1.0) -> RunResult:
         """Run to the end, a fault or a stop; then read the log back and write the report.
@@ -218,6 +228,20 @@ class RigRun:
             Seconds between progress calls.
         """
         t_start = time.time()
+        self.loop = CLoop(
+            self.spec,
+            self.io,
+            self.ref,
+            self.config,
+            self.log_path,
+            plant=self._plant,
+            comedi=self.rig.comedi,
+            inject=self._inject,
+        )
+        if self._estop_early:
+            self.loop.estop()
+        if self._stop_early:
+            self.loop.request_stop()
         self.loop.start()
         while not self.loop.join(timeout=every):
             if progress:
