@@ -243,7 +243,7 @@ static void test_safe_ramp(void)
 static void *stopper(void *arg)
 {
     eha_rt_loop_t *loop = arg;
-    while (eha_rt_progress(loop) < 50) {
+    for (int i = 0; i < 100000 && eha_rt_progress(loop) < 50; ++i) {
         struct timespec ts = { 0, 200000 };
         nanosleep(&ts, NULL);
     }
