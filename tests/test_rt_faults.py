@@ -32,7 +32,7 @@ TRAJ = point_to_point([40.0, 60.0], start=30.0, duration=4.0, transition=1.0, ts
 # as on a CI machine without privileges; a generous read deadline for a loaded machine
 NO_RT = dict(priority=0, lock_memory=False, read_timeout_ms=4.0)
 #: where the test is not about the watchdog: ride out a loaded machine's hiccups
-PATIENT = dict(NO_RT, watchdog_samples=20)
+PATIENT = dict(NO_RT, watchdog_samples=200)
 
 
 class Proxy:

@@ -59,7 +59,7 @@ def test_sim_twin_is_the_batch_run_and_the_json_has_the_interface(spec_file, tmp
 def test_free_running_hil_over_udp(tmp_path):
     spec = SPECS["LQR"]
     with PlantServer(TwinPlant(seed=2)) as server:
-        rig = RigConfig(watchdog_samples=20, read_timeout_ms=4.0)  # a loaded CI machine: not what is tested
+        rig = RigConfig(watchdog_samples=200, read_timeout_ms=4.0)  # a loaded CI machine: not what is tested
         res = RigRun(spec, parse_io(f"udp:127.0.0.1:{server.port}"), TRAJ.r[:300], tmp_path, rig=rig).run()
         held = server.command
     assert res.exit_code == 0, res.doc
