@@ -84,11 +84,12 @@ def test_make_targets_shown_exist(command):
 
 
 def test_hil_protocol_documented_as_coded():
-    from ehatrack.realtime.loop import PACKET, RESET_SEQ
+    from ehatrack.realtime.loop import MAGIC, PACKET, VERSION
 
     text = README.read_text().split("### Hardware-in-the-loop protocol")[1].split("\n### ")[0]
-    assert f"`{PACKET.format}`" in text and f"({PACKET.size} bytes)" in text
-    assert RESET_SEQ == 2**64 - 1 and "2^64 - 1" in text
+    assert f"`{PACKET.format}`" in text and f"{PACKET.size}-byte" in text
+    v2 = README.read_text().split("### HIL protocol v2")[1].split("\n## ")[0]
+    assert f"`{MAGIC.decode()}`" in v2 and f"version, {VERSION}" in v2
 
 
 def test_twin_params_prints_the_shipped_file(capsys, tmp_path):

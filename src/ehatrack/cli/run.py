@@ -25,7 +25,12 @@ def register(sub) -> None:
         "Exit 0: no fault; 3: ended by a fault; 2: bad input; 128+N: signal N.",
     )
     r.add_argument("spec", type=Path, help="controller spec (.toml/.json) from `ehatrack design`")
-    r.add_argument("--io", required=True, metavar="udp:HOST:PORT|sim:twin|sim:linear|comedi:DEVICE")
+    r.add_argument(
+        "--io",
+        required=True,
+        metavar="udp:HOST:PORT|sim:twin|sim:linear|comedi:DEVICE",
+        help="the I/O driver: a HIL server, an in-process plant, or a Comedi DAQ device",
+    )
     r.add_argument("--duration", type=float, help="seconds to run (default: the whole reference)")
     r.add_argument("--out", type=Path, default=Path("out/run"), help="folder for the log and report (out/run)")
     r.add_argument("--rig", type=Path, help="rig file (TOML): stroke, watchdog, safe command, DAQ channels")
