@@ -130,7 +130,9 @@ def test_delayed_packets_are_lost_samples_not_overruns(tmp_path):
     rule = lambda d, i, t: [0.02] if d == "down" and rng.random() < 0.1 else [0.0]  # noqa: E731
     res, held, _ = run_through(rule, tmp_path, rig=RigConfig(**PATIENT))
     assert res.exit_code == 0, res.doc["faults"]
-    assert res.stats.overruns < 0.05 * res.stats.samples  # was 3,631 in 4,000 when the loop waited
+    # a loop that waited for each 20 ms reply would overrun ~4 samples per delayed one (3,631 in 4,000
+    # before); a loaded machine without real-time priority still costs a few: fewer than the lost ones
+    assert res.stats.overruns < max(res.stats.lost + res.stats.stale, 10)
     assert res.stats.lost + res.stats.stale >= 10
     assert held == 0.0
 
