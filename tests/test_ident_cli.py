@@ -120,7 +120,7 @@ def test_missing_data_and_both_sources(tmp_path, capsys):
     assert main(["identify"]) == 2
     assert "either a data file or --from-twin" in capsys.readouterr().err
     assert main(["identify", str(tmp_path / "none.csv")]) == 2
-    assert "no such file" in capsys.readouterr().err
+    assert "no such data file" in capsys.readouterr().err
 
 
 def test_subprocess_no_traceback(tmp_path):
@@ -221,7 +221,7 @@ def test_subspace_from_the_cli_and_as_a_start(tmp_path, capsys):
         (["--r0", "-5"], "--r0 must be at least 0 and at most 300 mm, got -5"),
         (["--r0", "299", "--amplitude", "2"], "--r0 299 mm +- --amplitude 2 mm leaves the twin's stroke [0, 300] mm"),
         (["--seed", "-1"], "--seed must be between 0 and 18446744073709551615, got -1"),
-        (["--params", "missing.toml"], "cannot read twin parameters missing.toml"),
+        (["--params", "missing.toml"], "no such twin parameter file: missing.toml"),
         (["--params", "bad.toml"], "not a valid TOML file"),
     ],
 )

@@ -70,7 +70,7 @@ def test_bad_values_are_rejected(tmp_path, cell, msg):
 def test_missing_column_and_missing_file(tmp_path):
     with pytest.raises(EhatrackError, match=r"no column 'y'.*columns: t, u, z"):
         load_data(_csv(tmp_path, "t,u,z\n0,1,2\n0.1,1,2\n"))
-    with pytest.raises(EhatrackError, match="no such file"):
+    with pytest.raises(EhatrackError, match="no such data file"):
         load_data(tmp_path / "missing.csv")
     with pytest.raises(EhatrackError, match="first row must name"):
         load_data(_csv(tmp_path, "0,1,2\n0.1,1,2\n"))

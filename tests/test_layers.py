@@ -14,12 +14,13 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "src" / "ehatrack"
 
-_BASE = {"errors", "jsonutil", "schema"}
+_BASE = {"errors", "jsonutil", "schema", "readfile"}
 #: stage -> the stages it may import (besides itself).
 ALLOWED = {
     "errors": set(),
     "jsonutil": {"errors"},
     "schema": {"errors"},
+    "readfile": {"errors"},
     "reporting": _BASE,
     "model": _BASE,
     "ident": _BASE | {"model", "reporting"},

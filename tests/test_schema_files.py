@@ -225,7 +225,7 @@ def test_twin_file_typos_name_the_nearest_key(tmp_path):
     p.write_bytes(b"\xef\xbb\xbf" + tomli_w.dumps(TWIN).encode())
     assert load_params(p) == default_params()
     p.write_bytes(b"\x00\xff\xfe junk")
-    with pytest.raises(EhatrackError, match="not UTF-8 text"):
+    with pytest.raises(EhatrackError, match="not a UTF-8 text file"):
         load_params(p)
 
 

@@ -76,7 +76,7 @@ def test_not_toml_and_missing_file(tmp_path):
     bad.write_text("[valve\nx = ")
     with pytest.raises(EhatrackError, match="not a valid TOML file"):
         load_params(bad)
-    with pytest.raises(EhatrackError, match="cannot read twin parameters"):
+    with pytest.raises(EhatrackError, match="no such twin parameter file"):
         load_params(tmp_path / "nope.toml")
 
 

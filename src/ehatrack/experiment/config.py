@@ -221,8 +221,6 @@ def load_config(path, plant_kind: str | None = None) -> ExperimentConfig:
     path = Path(path)
     if path.suffix.lower() != ".toml":
         raise EhatrackError(f"{path}: experiment configs are TOML files (.toml)")
-    if not path.is_file() and not path.is_dir():
-        raise EhatrackError(f"no such config file: {path}")
     d = read_document(path, "config")
     other = what_file(d)
     if other not in (None, "an experiment config", "a campaign file"):

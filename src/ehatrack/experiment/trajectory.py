@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ehatrack.errors import EhatrackError
+from ehatrack.readfile import MAX_DATA_BYTES, open_text
 from ehatrack.schema import MAX_POINTS, MAX_SAMPLES
 
 __all__ = ["Trajectory", "point_to_point", "paper_trajectory", "from_csv", "check_samples", "PAPER_POINTS"]
@@ -200,10 +201,8 @@ def from_csv(
         :data:`~ehatrack.schema.MAX_SAMPLES` rows or positions outside the stroke.
     """
     path = Path(path)
-    if not path.is_file():
-        raise EhatrackError(f"no such reference file: {path}")
     try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:
+        with open_text(path, "reference", MAX_DATA_BYTES) as fh:
             reader = csv.reader(fh)
             header = [h.strip() for h in next(reader, [])]
             if not header or not all(header) or any(_is_number(h) for h in header):

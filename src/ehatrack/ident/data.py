@@ -11,6 +11,7 @@ here depends on them.
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ehatrack.errors import EhatrackError
+from ehatrack.readfile import MAX_DATA_BYTES, open_text, read_bytes, regular_file
 from ehatrack.schema import MAX_SAMPLES
 
 __all__ = ["IOData", "from_arrays", "load_csv", "load_mat", "load_data", "detrend", "split", "check_sample_time"]
@@ -244,7 +246,7 @@ def _read_rows(path: Path) -> list[list[str]]:
     """The rows of a CSV text file (comment lines dropped), at most MAX_SAMPLES + 1 of them."""
     rows: list[list[str]] = []
     try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:  # a byte-order mark is not part of the header
+        with open_text(path, "data", MAX_DATA_BYTES) as fh:  # a byte-order mark is not part of the header
             for row in csv.reader(fh):
                 if not row or row[0].lstrip().startswith("#"):
                     continue
@@ -343,12 +345,13 @@ def load_mat(
     from scipy.io import loadmat
 
     path = Path(path)
-    if path.stat().st_size == 0:
+    raw_bytes = read_bytes(path, "data", MAX_DATA_BYTES)
+    if not raw_bytes:
         raise EhatrackError(f"{path}: the file is empty")
-    if path.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n" or b"MATLAB 7.3" in path.read_bytes()[:128]:
+    if raw_bytes[:8] == b"\x89HDF\r\n\x1a\n" or b"MATLAB 7.3" in raw_bytes[:128]:
         raise EhatrackError(f"{path}: a MATLAB v7.3 (HDF5) file: save it with save(..., '-v7') or export a CSV")
     try:
-        raw = loadmat(path, squeeze_me=True)
+        raw = loadmat(io.BytesIO(raw_bytes), squeeze_me=True)
     except NotImplementedError as exc:
         raise EhatrackError(f"{path}: a MATLAB file this reader cannot open ({exc})") from None
     except Exception as exc:  # any failure to parse a foreign binary format means the same to the user
@@ -374,9 +377,7 @@ def load_mat(
 
 def load_data(path, **kw) -> IOData:
     """Read CSV or ``.mat`` data, chosen by the file extension (see :func:`load_csv`)."""
-    path = Path(path)
-    if not path.exists():
-        raise EhatrackError(f"{path}: no such file")
+    path = regular_file(path, "data")
     if path.suffix.lower() == ".mat":
         return load_mat(path, **kw)
     return load_csv(path, **kw)

@@ -34,6 +34,7 @@ import tomli_w
 
 from ehatrack.errors import EhatrackError
 from ehatrack.model.discrete import DiscreteModel, as_model
+from ehatrack.readfile import read_text, regular_file
 from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show, what_file
 
 __all__ = ["save_model", "load_model", "model_to_zinv", "FORMAT", "MODEL_SCHEMA", "MAX_COEFFICIENTS", "MAX_DELAY"]
@@ -245,26 +246,17 @@ def load_model(path) -> DiscreteModel:
     Raises
     ------
     EhatrackError
-        If the file is missing or unreadable, a key is missing or unknown, a
+        If the file is missing, unreadable or not a regular file (a FIFO, a
+        device), larger than ``MAX_FILE_BYTES``, a key is missing or unknown, a
         coefficient is not a finite number, ``a[0] != 1``, ``nk`` is not in
         ``1..MAX_DELAY``, there are more than ``MAX_COEFFICIENTS``
         coefficients, or ``ts <= 0``.
     """
-    path = Path(path)
+    path = regular_file(path, "model")
     ext = path.suffix.lower()
     if ext not in (".toml", ".json"):
         raise EhatrackError(f"{path}: a model file must end in .toml or .json")
-    if path.is_dir():
-        raise EhatrackError(f"{path}: is a folder, not a model file")
-    if not path.exists():
-        raise EhatrackError(f"{path}: no such model file")
-    if path.stat().st_size > MAX_FILE_BYTES:
-        raise EhatrackError(f"{path}: too large for a model file (at most {MAX_FILE_BYTES} bytes)")
-    raw = path.read_bytes()
-    try:
-        text = raw.decode("utf-8-sig")  # a byte-order mark is not part of the text
-    except UnicodeDecodeError as exc:
-        raise EhatrackError(f"{path}: not a model file (not UTF-8 text at byte {exc.start})") from None
+    text = read_text(path, "model", MAX_FILE_BYTES)
     try:
         doc = tomllib.loads(text) if ext == ".toml" else json.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:

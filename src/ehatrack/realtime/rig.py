@@ -49,6 +49,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from ehatrack.errors import EhatrackError
+from ehatrack.readfile import read_text
 
 __all__ = ["RigConfig", "load_rig", "rig_from_dict", "valve_reach_mm_s"]
 
@@ -226,9 +227,9 @@ def rig_from_dict(d: dict, source: str = "rig") -> RigConfig:
 def load_rig(path) -> RigConfig:
     """Read a rig file (TOML)."""
     path = Path(path)
+    text = read_text(path, "rig", 1 << 20)
     try:
-        with open(path, "rb") as f:
-            d = tomllib.load(f)
+        d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise EhatrackError(f"{path}: not valid TOML: {exc}") from None
     return rig_from_dict(d, str(path))

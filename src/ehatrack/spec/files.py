@@ -15,6 +15,7 @@ import tomli_w
 
 from ehatrack.errors import EhatrackError
 from ehatrack.jsonutil import to_plain
+from ehatrack.readfile import read_text, regular_file
 from ehatrack.schema import what_file
 from ehatrack.spec.controller_spec import ControllerSpec
 from ehatrack.spec.schema import SPEC_SCHEMA
@@ -45,28 +46,18 @@ def read_document(path, what: str = "spec", max_bytes: int = MAX_FILE_BYTES) -> 
     what : str
         What the file is, for messages ("spec", "model", ...).
     max_bytes : int
-        Larger files are refused before they are read.
+        Larger files are refused (the read stops there).
 
     Raises
     ------
     EhatrackError
-        If the file is missing, a folder, too large, not UTF-8 text, not valid
+        If the file is missing, not a regular file (a folder, a FIFO, a
+        device), too large (checked while reading), not UTF-8 text, not valid
         TOML/JSON, or its top level is not a table.
     """
-    path = Path(path)
+    path = regular_file(path, what)
     ext = _suffix(path, what)
-    if path.is_dir():
-        raise EhatrackError(f"{path}: is a folder, not a {what} file")
-    if not path.is_file():
-        raise EhatrackError(f"no such {what} file: {path}")
-    size = path.stat().st_size
-    if size > max_bytes:
-        raise EhatrackError(f"{path}: {size} bytes is too large for a {what} file (at most {max_bytes})")
-    raw = path.read_bytes()
-    try:
-        text = raw.decode("utf-8-sig")  # a byte-order mark from Windows editors is not part of the text
-    except UnicodeDecodeError as exc:
-        raise EhatrackError(f"{path}: not a UTF-8 text file (byte {exc.start} is 0x{raw[exc.start]:02x})") from None
+    text = read_text(path, what, max_bytes)
     try:
         if ext == ".toml":
             doc = tomllib.loads(text)

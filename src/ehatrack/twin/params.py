@@ -21,6 +21,7 @@ from pathlib import Path
 import tomli_w
 
 from ehatrack.errors import EhatrackError
+from ehatrack.readfile import read_text
 from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show, what_file
 
 __all__ = [
@@ -658,19 +659,11 @@ def load_params(path) -> TwinParams:
     Raises
     ------
     EhatrackError
-        If the file is missing, not TOML, or any value is missing or invalid.
+        If the file is missing, not a regular file (a FIFO, a device), larger
+        than 1 MiB, not TOML, or any value is missing or invalid.
     """
     path = Path(path)
-    if path.is_dir():
-        raise EhatrackError(f"cannot read twin parameters {path}: it is a folder")
-    try:
-        if path.stat().st_size > _MAX_FILE_BYTES:
-            raise EhatrackError(f"{path}: too large for a twin parameter file (at most {_MAX_FILE_BYTES} bytes)")
-        text = path.read_bytes().decode("utf-8-sig")  # a byte-order mark is not part of the text
-    except OSError as exc:
-        raise EhatrackError(f"cannot read twin parameters {path}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise EhatrackError(f"{path}: not a twin parameter file (not UTF-8 text at byte {exc.start})") from None
+    text = read_text(path, "twin parameter", _MAX_FILE_BYTES)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
