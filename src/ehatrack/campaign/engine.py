@@ -197,6 +197,8 @@ def run_plan(
     t0 = time.perf_counter()
     executor = executor or SerialExecutor()
     schema = columns(plan)
+    for note in store.notes if store is not None else ():
+        print(f"{label}: {note}", file=sys.stderr)
     stored = store.stored_ids() if store is not None else set()
     todo = [r for r in plan.runs if r.run_id not in stored]
     skipped = len(plan.runs) - len(todo)
@@ -305,15 +307,27 @@ def run_campaign(
     CampaignResult
     """
     plan = make_plan(campaign)
-    store = RunStore(out, resume) if out is not None else None
-    executor = executor or SerialExecutor()
-    frame, done, skipped, wall = run_plan(plan, executor, store, progress, campaign.name)
-    failed = int(frame["error"].notna().sum()) if "error" in frame else 0
-    result = CampaignResult(
-        campaign, frame, len(plan.runs), done, failed, skipped, wall, executor.description, Path(out) if out else None
-    )
-    if out is not None and report:
-        from ehatrack.campaign.report import write_report
+    store = RunStore(out, resume) if out is not None else None  # the folder's one writer until the report is out
+    try:
+        executor = executor or SerialExecutor()
+        frame, done, skipped, wall = run_plan(plan, executor, store, progress, campaign.name)
+        failed = int(frame["error"].notna().sum()) if "error" in frame else 0
+        result = CampaignResult(
+            campaign,
+            frame,
+            len(plan.runs),
+            done,
+            failed,
+            skipped,
+            wall,
+            executor.description,
+            Path(out) if out else None,
+        )
+        if out is not None and report:
+            from ehatrack.campaign.report import write_report
 
-        result.files = write_report(result, Path(out))
+            result.files = write_report(result, Path(out))
+    finally:
+        if store is not None:
+            store.close()
     return result

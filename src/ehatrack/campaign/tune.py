@@ -455,6 +455,8 @@ def tune(
     # the comparison is as many runs as several trials: it shows its own progress
     title = f"{campaign.name}: baselines" if progress else None
     frame, n, k = _evaluate(campaign, base, {}, executor, store, f"{campaign.name}-compare", title)
+    if store is not None:
+        store.close()  # the last runs are stored: another writer may have the folder
     total_runs, skipped = total_runs + n + k, skipped + k
     cmp = _aggregate(frame, list(base), settings)
     comparison = [{"controller": k, **v} for k, v in cmp.items()]
