@@ -99,7 +99,17 @@ class _CappedReader(io.RawIOBase):
 
 
 def open_binary(path, what: str, max_bytes: int) -> BinaryIO:
-    """A binary stream of a regular file that raises EhatrackError past ``max_bytes`` (see :func:`regular_file`)."""
+    """A binary stream of a regular file that raises EhatrackError once more than ``max_bytes`` are read.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (see :func:`regular_file` for what is refused).
+    what : str
+        What the file should be, for messages.
+    max_bytes : int
+        The cap, bytes.
+    """
     path = regular_file(path, what)
     try:
         fd = os.open(path, _FLAGS)
@@ -116,12 +126,27 @@ def open_binary(path, what: str, max_bytes: int) -> BinaryIO:
 
 
 def open_text(path, what: str, max_bytes: int, encoding: str = "utf-8-sig", newline: str | None = "") -> TextIO:
-    """A text stream of a regular file, capped like :func:`open_binary` (a byte-order mark dropped)."""
+    """A text stream of a regular file, capped like :func:`open_binary` (a byte-order mark dropped).
+
+    Parameters
+    ----------
+    path, what, max_bytes
+        As for :func:`open_binary`.
+    encoding : str
+        Text encoding (UTF-8; a byte-order mark is not part of the text).
+    newline : str or None
+        As for :func:`open` (``""`` for the csv module).
+    """
     return io.TextIOWrapper(open_binary(path, what, max_bytes), encoding=encoding, newline=newline)
 
 
 def read_bytes(path, what: str, max_bytes: int) -> bytes:
     """The whole content of a regular file of at most ``max_bytes`` bytes.
+
+    Parameters
+    ----------
+    path, what, max_bytes
+        As for :func:`open_binary`.
 
     Raises
     ------
@@ -139,6 +164,11 @@ def read_bytes(path, what: str, max_bytes: int) -> bytes:
 
 def read_text(path, what: str, max_bytes: int) -> str:
     """The content of a regular UTF-8 text file (see :func:`read_bytes`; a byte-order mark is dropped).
+
+    Parameters
+    ----------
+    path, what, max_bytes
+        As for :func:`open_binary`.
 
     Raises
     ------
