@@ -9,7 +9,7 @@ BUILD := build/csrc
 BUILD_SAN := build/csrc-sanitize
 OUT ?= out
 
-.PHONY: demo readme test test-python test-c test-c-sanitize lint bench clean
+.PHONY: demo readme test test-python test-c test-c-sanitize target-tools lint bench clean
 
 # pip's own output is the install feedback: each package as it is collected, a bar per download
 # (on a terminal), the C runtime's build; the steps around it say what is happening and for how long.
@@ -32,7 +32,23 @@ readme: $(STAMP)
 
 test: test-c test-c-sanitize test-python
 
-test-python: $(STAMP)
+# The emulated Cortex-M4F tests (tests/test_cortex_m.py, the firmware export) need the Debian
+# cross toolchain and QEMU: installed here when missing and we are root with apt-get; otherwise
+# those tests say they were skipped and why.  Quiet when they are present.
+TARGET_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
+target-tools:
+	@if ! command -v arm-none-eabi-gcc >/dev/null || ! command -v qemu-system-arm >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "==> installing $(TARGET_PACKAGES) (apt-get, for the emulated Cortex-M tests)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      --no-install-recommends $(TARGET_PACKAGES) >/dev/null \
+	    || echo "==> apt-get could not install them: the emulated Cortex-M tests will be skipped"; \
+	  else \
+	    echo "==> $(TARGET_PACKAGES) missing and not root: the emulated Cortex-M tests will be skipped"; \
+	  fi; \
+	fi
+
+test-python: $(STAMP) target-tools
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 test-c:

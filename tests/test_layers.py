@@ -32,6 +32,7 @@ ALLOWED = {
     "realtime": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "experiment", "reporting"},
     "campaign": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "experiment", "reporting"},
     "study": _BASE | {"model", "ident", "spec", "design", "runtime", "twin", "experiment", "campaign", "reporting"},
+    "deploy": _BASE | {"model", "spec", "runtime", "twin", "reporting"},
     "cli": set(),  # the top: anything
 }
 

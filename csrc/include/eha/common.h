@@ -15,6 +15,21 @@
 extern "C" {
 #endif
 
+/**
+ * The arithmetic type of the controller chain's run-time state and step (observer, feedforward,
+ * state feedback, PID, safety): double, or float where the runtime is built with EHA_REAL_FLOAT
+ * defined, for a target whose FPU is single precision only (Cortex-M4F), on which every double
+ * operation is a library routine of tens of instructions.  Configurations, init and reset stay
+ * double: init checks the numbers as designed and rounds them once to eha_real_t.
+ */
+#ifdef EHA_REAL_FLOAT
+typedef float eha_real_t;
+#else
+typedef double eha_real_t;
+#endif
+/** A constant of the run-time type (no double arithmetic where eha_real_t is float). */
+#define EHA_REAL(x) ((eha_real_t)(x))
+
 /** Largest plant / observer state order a block accepts. */
 #define EHA_MAX_ORDER 8
 /** Largest number of coefficients of a feedforward numerator or denominator. */
@@ -34,6 +49,9 @@ typedef enum {
 double eha_deadzone(double u, double db);
 /** Clamp u to [lo, hi]. */
 double eha_clamp(double u, double lo, double hi);
+
+/** Bytes of eha_real_t (8, or 4 in an EHA_REAL_FLOAT build), for bindings that check it. */
+int eha_real_bytes(void);
 
 /** Library version, "major.minor.patch". */
 const char *eha_version(void);

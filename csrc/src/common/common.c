@@ -21,6 +21,11 @@ double eha_deadzone(double u, double db)
     return a + b; /* at most one is non-zero for db >= 0 */
 }
 
+int eha_real_bytes(void)
+{
+    return (int)sizeof(eha_real_t);
+}
+
 int eha_max_order(void)
 {
     return EHA_MAX_ORDER;

@@ -56,7 +56,8 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
     eha_safety_reset(&ctl->safety, u0);
     if (ctl->kind == EHA_CTRL_PID) {
         /* At rest the integral alone holds the command that keeps y0. */
-        const double integ0 = ctl->pid.ki != 0.0 ? u0 / ctl->pid.ki : 0.0;
+        const double ki = (double)ctl->pid.ki;
+        const double integ0 = ki != 0.0 ? u0 / ki : 0.0;
         eha_pid_reset(&ctl->pid, integ0, r0 - y0);
     } else {
         double x[EHA_MAX_ORDER];
@@ -70,18 +71,18 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
         }
         eha_sfb_reset(&ctl->sfb, x);
     }
-    ctl->r = r0;
-    ctl->v = ctl->ff.dc_gain * r0;
-    ctl->s = 0.0;
-    ctl->u_raw = ctl->u = u0;
+    ctl->r = (eha_real_t)r0;
+    ctl->v = (eha_real_t)(ctl->ff.dc_gain * r0);
+    ctl->s = 0;
+    ctl->u_raw = ctl->u = (eha_real_t)u0;
 }
 
 /* The state-feedback chain with the order n: a constant in the cases below, so that the
  * block kernels unroll and fuse into one body per order. */
-EHA_INLINE double state_step(eha_controller_t *ctl, double y, double r_preview, int n)
+EHA_INLINE eha_real_t state_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview, int n)
 {
     ctl->v = eha_ff_step_k(&ctl->ff, r_preview, &ctl->r);
-    const double *xhat = eha_observer_step_k(&ctl->obs, y, n);
+    const eha_real_t *xhat = eha_observer_step_k(&ctl->obs, y, n);
     ctl->u_raw = eha_sfb_step_k(&ctl->sfb, xhat, ctl->v, n);
     ctl->s = ctl->sfb.s;
     ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
@@ -89,12 +90,12 @@ EHA_INLINE double state_step(eha_controller_t *ctl, double y, double r_preview, 
     return ctl->u;
 }
 
-double eha_controller_step(eha_controller_t *ctl, double y, double r_preview)
+eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview)
 {
     if (ctl->kind == EHA_CTRL_PID) {
         ctl->v = eha_ff_step_k(&ctl->ff, r_preview, &ctl->r);
         ctl->u_raw = eha_pid_step(&ctl->pid, ctl->r - y);
-        ctl->s = 0.0;
+        ctl->s = 0;
         ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
         return ctl->u;
     }

@@ -31,10 +31,11 @@ eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na, const do
     ff->nb = nb;
     ff->na = na;
     ff->preview = preview;
-    memcpy(ff->b, b, sizeof(double) * (size_t)nb);
-    memcpy(ff->a, a, sizeof(double) * (size_t)na);
+    if (!eha_to_real(ff->b, b, nb) || !eha_to_real(ff->a, a, na)) {
+        return EHA_ERR_VALUE;
+    }
     ff->dc_gain = bsum / asum;
-    ff->inv_a0 = 1.0 / a[0];
+    ff->inv_a0 = (eha_real_t)(1.0 / a[0]);
     ff->rlen = (nb > preview + 1) ? nb : preview + 1;
     ff->vlen = (na > 1) ? na - 1 : 1;
     return EHA_OK;
@@ -43,16 +44,16 @@ eha_status_t eha_ff_init(eha_ff_t *ff, int nb, const double *b, int na, const do
 void eha_ff_reset(eha_ff_t *ff, double r0)
 {
     for (int i = 0; i < 2 * EHA_FF_HIST; ++i) {
-        ff->rbuf[i] = r0;
+        ff->rbuf[i] = (eha_real_t)r0;
     }
     for (int j = 0; j < 2 * EHA_MAX_FF_COEFS; ++j) {
-        ff->vbuf[j] = ff->dc_gain * r0;
+        ff->vbuf[j] = (eha_real_t)(ff->dc_gain * r0);
     }
     ff->rpos = 0;
     ff->vpos = 0;
 }
 
-double eha_ff_step(eha_ff_t *ff, double r_ahead, double *r_now)
+eha_real_t eha_ff_step(eha_ff_t *ff, eha_real_t r_ahead, eha_real_t *r_now)
 {
     return eha_ff_step_k(ff, r_ahead, r_now);
 }

@@ -17,38 +17,38 @@ eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi, co
     }
     memset(obs, 0, sizeof(*obs));
     obs->n = n;
-    memcpy(obs->phi, phi, sizeof(double) * (size_t)(n * n));
-    memcpy(obs->gamma, gamma, sizeof(double) * (size_t)n);
-    memcpy(obs->psi, psi, sizeof(double) * (size_t)n);
-    memcpy(obs->m, m, sizeof(double) * (size_t)n);
+    if (!eha_to_real(obs->phi, phi, n * n) || !eha_to_real(obs->gamma, gamma, n) ||
+        !eha_to_real(obs->psi, psi, n) || !eha_to_real(obs->m, m, n)) {
+        return EHA_ERR_VALUE;
+    }
     return EHA_OK;
 }
 
 void eha_observer_reset(eha_observer_t *obs, const double *x0, double u0)
 {
     for (int i = 0; i < obs->n; ++i) {
-        obs->xhat[i] = x0 ? x0[i] : 0.0;
+        obs->xhat[i] = x0 ? (eha_real_t)x0[i] : 0;
     }
-    obs->u_prev = u0;
-    obs->innovation = 0.0;
+    obs->u_prev = (eha_real_t)u0;
+    obs->innovation = 0;
 }
 
-const double *eha_observer_step(eha_observer_t *obs, double y)
+const eha_real_t *eha_observer_step(eha_observer_t *obs, eha_real_t y)
 {
     return eha_observer_step_k(obs, y, obs->n);
 }
 
-void eha_observer_commit(eha_observer_t *obs, double u_applied)
+void eha_observer_commit(eha_observer_t *obs, eha_real_t u_applied)
 {
     obs->u_prev = u_applied;
 }
 
-double eha_observer_predict(const eha_observer_t *obs)
+eha_real_t eha_observer_predict(const eha_observer_t *obs)
 {
-    double xbar[EHA_MAX_ORDER] = { 0.0 };
-    eha_matvec(obs->n, obs->phi, obs->xhat, xbar);
+    eha_real_t xbar[EHA_MAX_ORDER] = { 0 };
+    eha_matvec_r(obs->n, obs->phi, obs->xhat, xbar);
     for (int i = 0; i < obs->n; ++i) {
         xbar[i] += obs->gamma[i] * obs->u_prev;
     }
-    return eha_dot(obs->n, obs->psi, xbar);
+    return eha_dot_r(obs->n, obs->psi, xbar);
 }

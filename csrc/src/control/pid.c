@@ -16,32 +16,38 @@ eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd, doubl
         return EHA_ERR_VALUE;
     }
     memset(pid, 0, sizeof(*pid));
-    pid->kp = kp;
-    pid->ki = ki;
-    pid->kd = kd;
-    pid->alpha = alpha;
-    pid->u_min = u_min;
-    pid->u_max = u_max;
+    const double gains[4] = { kp, ki, kd, alpha };
+    eha_real_t g[4];
+    if (!eha_to_real(g, gains, 4)) {
+        return EHA_ERR_VALUE;
+    }
+    pid->kp = g[0];
+    pid->ki = g[1];
+    pid->kd = g[2];
+    pid->alpha = g[3];
+    pid->u_min = (eha_real_t)u_min;
+    pid->u_max = (eha_real_t)u_max;
     return EHA_OK;
 }
 
 void eha_pid_reset(eha_pid_t *pid, double integ0, double e0)
 {
-    pid->integ = integ0;
-    pid->e_prev = e0;
-    pid->d = 0.0;
+    pid->integ = (eha_real_t)integ0;
+    pid->e_prev = (eha_real_t)e0;
+    pid->d = 0;
 }
 
-double eha_pid_step(eha_pid_t *pid, double e)
+eha_real_t eha_pid_step(eha_pid_t *pid, eha_real_t e)
 {
-    pid->d = pid->alpha * pid->d + (1.0 - pid->alpha) * (e - pid->e_prev);
+    const eha_real_t zero = 0, one = 1;
+    pid->d = pid->alpha * pid->d + (one - pid->alpha) * (e - pid->e_prev);
     pid->e_prev = e;
-    const double u_pd = pid->kp * e + pid->kd * pid->d;
-    const double integ_new = pid->integ + e;
-    const double u_try = u_pd + pid->ki * integ_new;
+    const eha_real_t u_pd = pid->kp * e + pid->kd * pid->d;
+    const eha_real_t integ_new = pid->integ + e;
+    const eha_real_t u_try = u_pd + pid->ki * integ_new;
     /* Clamping anti-windup: do not integrate further into a saturated side. */
     const int windup =
-        (u_try > pid->u_max && pid->ki * e > 0.0) || (u_try < pid->u_min && pid->ki * e < 0.0);
+        (u_try > pid->u_max && pid->ki * e > zero) || (u_try < pid->u_min && pid->ki * e < zero);
     if (!windup) {
         pid->integ = integ_new;
     }

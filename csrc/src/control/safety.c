@@ -3,6 +3,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "common/internal.h"
+
 eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max, double du_max,
                              double y_min, double y_max, double u_fault)
 {
@@ -15,31 +17,36 @@ eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max, doubl
         return EHA_ERR_VALUE;
     }
     memset(sf, 0, sizeof(*sf));
-    sf->u_min = u_min;
-    sf->u_max = u_max;
-    sf->du_max = du_max;
-    sf->y_min = y_min;
-    sf->y_max = y_max;
-    sf->u_fault = u_fault;
+    sf->u_min = (eha_real_t)u_min;
+    sf->u_max = (eha_real_t)u_max;
+    sf->du_max = (eha_real_t)du_max;
+    sf->y_min = (eha_real_t)y_min;
+    sf->y_max = (eha_real_t)y_max;
+    sf->u_fault = (eha_real_t)u_fault;
+    /* The limits as eha_real_t keep their order (a float build rounds them). */
+    if (!isfinite(sf->u_min) || !isfinite(sf->u_max) || !(sf->u_min < sf->u_max) ||
+        !(sf->y_min < sf->y_max)) {
+        return EHA_ERR_VALUE;
+    }
     return EHA_OK;
 }
 
 void eha_safety_reset(eha_safety_t *sf, double u0)
 {
-    sf->u_prev = u0;
+    sf->u_prev = (eha_real_t)u0;
     sf->fault = 0;
 }
 
-double eha_safety_step(eha_safety_t *sf, double u_raw, double y)
+eha_real_t eha_safety_step(eha_safety_t *sf, eha_real_t u_raw, eha_real_t y)
 {
     if (!(y >= sf->y_min && y <= sf->y_max) || !isfinite(u_raw)) {
         sf->fault = 1;
     }
-    double u = sf->fault ? sf->u_fault : u_raw;
-    if (sf->du_max > 0.0) {
-        u = eha_clamp(u, sf->u_prev - sf->du_max, sf->u_prev + sf->du_max);
+    eha_real_t u = sf->fault ? sf->u_fault : u_raw;
+    if (sf->du_max > 0) {
+        u = eha_clamp_r(u, sf->u_prev - sf->du_max, sf->u_prev + sf->du_max);
     }
-    u = eha_clamp(u, sf->u_min, sf->u_max);
+    u = eha_clamp_r(u, sf->u_min, sf->u_max);
     sf->u_prev = u;
     return u;
 }

@@ -29,25 +29,31 @@ eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k, const double *
     }
     memset(law, 0, sizeof(*law));
     law->n = n;
-    memcpy(law->k, k, sizeof(double) * (size_t)n);
-    memcpy(law->c, c, sizeof(double) * (size_t)n);
-    memcpy(law->phi_cl, phi_cl, sizeof(double) * (size_t)(n * n));
-    memcpy(law->gamma, gamma, sizeof(double) * (size_t)n);
-    law->k_sw = (mode == EHA_SWITCH_NONE) ? 0.0 : k_sw;
+    const double k_sw_used = (mode == EHA_SWITCH_NONE) ? 0.0 : k_sw;
+    if (!eha_to_real(law->k, k, n) || !eha_to_real(law->c, c, n) ||
+        !eha_to_real(law->phi_cl, phi_cl, n * n) || !eha_to_real(law->gamma, gamma, n) ||
+        !eha_to_real(&law->k_sw, &k_sw_used, 1)) {
+        return EHA_ERR_VALUE;
+    }
+    law->phi_bl = (eha_real_t)phi_bl;
+    /* The width or exponent must survive the rounding to eha_real_t (a float build). */
+    if ((mode == EHA_SWITCH_BOUNDARY || mode == EHA_SWITCH_POWER) &&
+        !(law->phi_bl > 0 && isfinite(law->phi_bl))) {
+        return EHA_ERR_VALUE;
+    }
     law->mode = mode;
-    law->phi_bl = phi_bl;
     return EHA_OK;
 }
 
 void eha_sfb_reset(eha_sfb_t *law, const double *xd0)
 {
     for (int i = 0; i < law->n; ++i) {
-        law->xd[i] = xd0 ? xd0[i] : 0.0;
+        law->xd[i] = xd0 ? (eha_real_t)xd0[i] : 0;
     }
-    law->s = 0.0;
+    law->s = 0;
 }
 
-double eha_sfb_step(eha_sfb_t *law, const double *xhat, double v)
+eha_real_t eha_sfb_step(eha_sfb_t *law, const eha_real_t *xhat, eha_real_t v)
 {
     return eha_sfb_step_k(law, xhat, v, law->n);
 }

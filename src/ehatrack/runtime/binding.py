@@ -164,6 +164,9 @@ def lib() -> ctypes.CDLL:
     so.eha_run.restype = ctypes.c_int
     if so.eha_sizeof_controller_config() != ctypes.sizeof(ControllerConfig):
         raise EhatrackError("the C runtime does not match this ehatrack version (config layout); reinstall")
+    if so.eha_real_bytes() != ctypes.sizeof(ctypes.c_double):
+        # a library built with EHA_REAL_FLOAT (for a target) steps in float: this binding passes doubles
+        raise EhatrackError("the C runtime was built with EHA_REAL_FLOAT (float steps): rebuild it without")
     for name, value in (("order", MAX_ORDER), ("ff_coefs", MAX_FF_COEFS), ("preview", MAX_PREVIEW)):
         getter = getattr(so, f"eha_max_{name}")
         getter.restype = ctypes.c_int

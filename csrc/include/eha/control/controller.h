@@ -65,7 +65,7 @@ typedef struct {
     eha_pid_t pid;
     eha_safety_t safety;
     /* signals of the last step, for logging */
-    double r, v, s, u_raw, u;
+    eha_real_t r, v, s, u_raw, u;
 } eha_controller_t;
 
 eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg);
@@ -74,7 +74,7 @@ eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_con
 void eha_controller_reset(eha_controller_t *ctl, double y0, double r0);
 
 /** One sample: measured y(k), reference r(k+P); returns the applied u(k), V. */
-double eha_controller_step(eha_controller_t *ctl, double y, double r_preview);
+eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview);
 
 /** Size of the structs, so that bindings can check their layout. */
 size_t eha_sizeof_controller_config(void);

@@ -22,19 +22,19 @@ extern "C" {
 #define EHA_FF_HIST (EHA_MAX_FF_COEFS + EHA_MAX_PREVIEW)
 
 typedef struct {
-    int nb, na;                 /**< coefficient counts */
-    int preview;                /**< P, samples */
-    double b[EHA_MAX_FF_COEFS]; /**< numerator, z^-1 powers */
-    double a[EHA_MAX_FF_COEFS]; /**< denominator, a[0] != 0 */
-    double dc_gain;             /**< b(1)/a(1), for reset */
-    double inv_a0;              /**< 1 / a[0] */
+    int nb, na;                     /**< coefficient counts */
+    int preview;                    /**< P, samples */
+    eha_real_t b[EHA_MAX_FF_COEFS]; /**< numerator, z^-1 powers */
+    eha_real_t a[EHA_MAX_FF_COEFS]; /**< denominator, a[0] != 0 */
+    double dc_gain;                 /**< b(1)/a(1), for reset */
+    eha_real_t inv_a0;              /**< 1 / a[0] */
     /* Histories as rings stored twice over (slot i and i + len hold the same value), so that
      * the newest-first window starting at pos is contiguous and a step writes two slots
      * instead of shifting the whole history. */
-    int rlen, rpos;                    /**< max(nb, P + 1); r(k+P-i) is rbuf[rpos + i] */
-    int vlen, vpos;                    /**< max(na - 1, 1); v(k-1-j) is vbuf[vpos + j] */
-    double rbuf[2 * EHA_FF_HIST];      /**< reference history */
-    double vbuf[2 * EHA_MAX_FF_COEFS]; /**< output history */
+    int rlen, rpos;                        /**< max(nb, P + 1); r(k+P-i) is rbuf[rpos + i] */
+    int vlen, vpos;                        /**< max(na - 1, 1); v(k-1-j) is vbuf[vpos + j] */
+    eha_real_t rbuf[2 * EHA_FF_HIST];      /**< reference history */
+    eha_real_t vbuf[2 * EHA_MAX_FF_COEFS]; /**< output history */
 } eha_ff_t;
 
 /** Check and copy the filter; the filter must have a(1) != 0. */
@@ -47,7 +47,7 @@ void eha_ff_reset(eha_ff_t *ff, double r0);
 /**
  * Take r(k+P), return v(k).  If r_now is not NULL it receives r(k).
  */
-double eha_ff_step(eha_ff_t *ff, double r_ahead, double *r_now);
+eha_real_t eha_ff_step(eha_ff_t *ff, eha_real_t r_ahead, eha_real_t *r_now);
 
 #ifdef __cplusplus
 }

@@ -20,14 +20,14 @@ extern "C" {
 #endif
 
 typedef struct {
-    int n;                                     /**< state order */
-    double phi[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< row-major n x n */
-    double gamma[EHA_MAX_ORDER];
-    double psi[EHA_MAX_ORDER];
-    double m[EHA_MAX_ORDER];    /**< innovation gain */
-    double xhat[EHA_MAX_ORDER]; /**< estimate x(k|k) */
-    double u_prev;              /**< applied u(k-1), V */
-    double innovation;          /**< y(k) - Psi xbar, mm */
+    int n;                                         /**< state order */
+    eha_real_t phi[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< row-major n x n */
+    eha_real_t gamma[EHA_MAX_ORDER];
+    eha_real_t psi[EHA_MAX_ORDER];
+    eha_real_t m[EHA_MAX_ORDER];    /**< innovation gain */
+    eha_real_t xhat[EHA_MAX_ORDER]; /**< estimate x(k|k) */
+    eha_real_t u_prev;              /**< applied u(k-1), V */
+    eha_real_t innovation;          /**< y(k) - Psi xbar, mm */
 } eha_observer_t;
 
 /** Copy and check the model and gain.  Leaves the estimate at zero. */
@@ -38,10 +38,10 @@ eha_status_t eha_observer_init(eha_observer_t *obs, int n, const double *phi, co
 void eha_observer_reset(eha_observer_t *obs, const double *x0, double u0);
 
 /** Take y(k), return a pointer to xhat(k|k) (valid until the next call). */
-const double *eha_observer_step(eha_observer_t *obs, double y);
+const eha_real_t *eha_observer_step(eha_observer_t *obs, eha_real_t y);
 
 /** Record the command actually applied at this sample. */
-void eha_observer_commit(eha_observer_t *obs, double u_applied);
+void eha_observer_commit(eha_observer_t *obs, eha_real_t u_applied);
 
 /**
  * One-step output prediction y(k|k-1) = Psi (Phi xhat(k-1) + Gamma u(k-1)), mm.
@@ -51,7 +51,7 @@ void eha_observer_commit(eha_observer_t *obs, double u_applied);
  * innovation.  A real-time loop feeds it to the controller in place of a lost
  * or late sample.  Reads the observer only; no side effect.
  */
-double eha_observer_predict(const eha_observer_t *obs);
+eha_real_t eha_observer_predict(const eha_observer_t *obs);
 
 #ifdef __cplusplus
 }

@@ -19,11 +19,11 @@ extern "C" {
 #endif
 
 typedef struct {
-    double kp, ki, kd;   /**< gains, V/mm, V/(mm sample), V sample/mm */
-    double alpha;        /**< derivative filter pole in [0, 1) */
-    double u_min, u_max; /**< limits used by the anti-windup, V */
-    double integ;        /**< sum of e, mm sample */
-    double e_prev, d;    /**< previous error, filtered difference */
+    eha_real_t kp, ki, kd;   /**< gains, V/mm, V/(mm sample), V sample/mm */
+    eha_real_t alpha;        /**< derivative filter pole in [0, 1) */
+    eha_real_t u_min, u_max; /**< limits used by the anti-windup, V */
+    eha_real_t integ;        /**< sum of e, mm sample */
+    eha_real_t e_prev, d;    /**< previous error, filtered difference */
 } eha_pid_t;
 
 eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd, double alpha,
@@ -33,7 +33,7 @@ eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd, doubl
 void eha_pid_reset(eha_pid_t *pid, double integ0, double e0);
 
 /** u(k) from e(k) = r(k) - y(k). */
-double eha_pid_step(eha_pid_t *pid, double e);
+eha_real_t eha_pid_step(eha_pid_t *pid, eha_real_t e);
 
 #ifdef __cplusplus
 }

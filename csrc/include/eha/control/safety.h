@@ -21,11 +21,11 @@ extern "C" {
 #endif
 
 typedef struct {
-    double u_min, u_max; /**< V */
-    double du_max;       /**< V per sample, 0 = off */
-    double y_min, y_max; /**< mm */
-    double u_fault;      /**< V, command while faulted */
-    double u_prev;
+    eha_real_t u_min, u_max; /**< V */
+    eha_real_t du_max;       /**< V per sample, 0 = off */
+    eha_real_t y_min, y_max; /**< mm */
+    eha_real_t u_fault;      /**< V, command while faulted */
+    eha_real_t u_prev;
     int fault; /**< latched: 1 after a stroke violation */
 } eha_safety_t;
 
@@ -33,7 +33,7 @@ eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max, doubl
                              double y_min, double y_max, double u_fault);
 void eha_safety_reset(eha_safety_t *sf, double u0);
 /** Limited command from the raw command and the measured position. */
-double eha_safety_step(eha_safety_t *sf, double u_raw, double y);
+eha_real_t eha_safety_step(eha_safety_t *sf, eha_real_t u_raw, eha_real_t y);
 
 /** Causes a plausibility check reports (0: plausible). */
 typedef enum {

@@ -29,15 +29,15 @@ typedef enum {
 
 typedef struct {
     int n;
-    double k[EHA_MAX_ORDER]; /**< state gain K, V per state unit */
-    double c[EHA_MAX_ORDER]; /**< sliding surface C */
-    double k_sw;             /**< switching gain, V */
-    double phi_bl;           /**< boundary width, or power-law exponent */
+    eha_real_t k[EHA_MAX_ORDER]; /**< state gain K, V per state unit */
+    eha_real_t c[EHA_MAX_ORDER]; /**< sliding surface C */
+    eha_real_t k_sw;             /**< switching gain, V */
+    eha_real_t phi_bl;           /**< boundary width, or power-law exponent */
     eha_switch_t mode;
-    double phi_cl[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< Phi - Gamma K, row-major */
-    double gamma[EHA_MAX_ORDER];
-    double xd[EHA_MAX_ORDER]; /**< x_d(k) */
-    double s;                 /**< last sliding variable */
+    eha_real_t phi_cl[EHA_MAX_ORDER * EHA_MAX_ORDER]; /**< Phi - Gamma K, row-major */
+    eha_real_t gamma[EHA_MAX_ORDER];
+    eha_real_t xd[EHA_MAX_ORDER]; /**< x_d(k) */
+    eha_real_t s;                 /**< last sliding variable */
 } eha_sfb_t;
 
 eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k, const double *c, double k_sw,
@@ -48,7 +48,7 @@ eha_status_t eha_sfb_init(eha_sfb_t *law, int n, const double *k, const double *
 void eha_sfb_reset(eha_sfb_t *law, const double *xd0);
 
 /** u(k) from xhat(k) and v(k); advances x_d. */
-double eha_sfb_step(eha_sfb_t *law, const double *xhat, double v);
+eha_real_t eha_sfb_step(eha_sfb_t *law, const eha_real_t *xhat, eha_real_t v);
 
 #ifdef __cplusplus
 }
