@@ -28,6 +28,7 @@ _COMMANDS = (
     "reproduce",
     "design",
     "export",
+    "fmu",
     "robustness",
     "variants",
     "campaign",
