@@ -21,7 +21,11 @@ eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_con
     if (st != EHA_OK) {
         return st;
     }
+    const int comp_on = cfg->comp_db != 0.0 || cfg->comp_fc != 0.0;
     if (cfg->kind == EHA_CTRL_PID) {
+        if (comp_on || cfg->ilc_gain != 0.0) {
+            return EHA_ERR_VALUE; /* both act on the state chain's feedforward and observer */
+        }
         if (!isfinite(cfg->u_eq)) {
             return EHA_ERR_VALUE; /* as for state feedback: never replace a given number */
         }
@@ -45,6 +49,24 @@ eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_con
     if (st != EHA_OK) {
         return st;
     }
+    if (cfg->obs_dist != 0 && cfg->obs_dist != 1) {
+        return EHA_ERR_ARG;
+    }
+    ctl->obs_dist = cfg->obs_dist;
+    if (comp_on) {
+        st = eha_comp_init(&ctl->comp, cfg->comp_db, cfg->comp_db_width, cfg->comp_fc,
+                           cfg->comp_v_width);
+        if (st != EHA_OK) {
+            return st;
+        }
+        ctl->comp_on = 1;
+    }
+    if (cfg->ilc_gain != 0.0 &&
+        !(cfg->ilc_gain > 0.0 && cfg->ilc_gain < 2.0 && cfg->ilc_q >= 0.0 && cfg->ilc_q < 1.0)) {
+        return EHA_ERR_VALUE;
+    }
+    ctl->ilc_gain = cfg->ilc_gain;
+    ctl->ilc_q = cfg->ilc_q;
     return eha_sfb_init(&ctl->sfb, n, cfg->k, cfg->c, cfg->k_sw, (eha_switch_t)cfg->switch_mode,
                         cfg->phi_bl, cfg->phi_cl, cfg->gamma);
 }
@@ -70,10 +92,17 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
             x[i] = ctl->x_eq[i] * r0;
         }
         eha_sfb_reset(&ctl->sfb, x);
+        if (ctl->comp_on) {
+            eha_comp_reset(&ctl->comp, r0);
+        }
+        if (ctl->ilc_on) {
+            eha_ilc_start(&ctl->ilc);
+        }
     }
     ctl->r = (eha_real_t)r0;
     ctl->v = (eha_real_t)(ctl->ff.dc_gain * r0);
     ctl->s = 0;
+    ctl->c = 0;
     ctl->u_raw = ctl->u = (eha_real_t)u0;
 }
 
@@ -82,11 +111,28 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
 EHA_INLINE eha_real_t state_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview, int n)
 {
     ctl->v = eha_ff_step_k(&ctl->ff, r_preview, &ctl->r);
+    if (ctl->ilc_on) {
+        ctl->v += (eha_real_t)eha_ilc_step(&ctl->ilc, (double)(ctl->r - y));
+    }
     const eha_real_t *xhat = eha_observer_step_k(&ctl->obs, y, n);
-    ctl->u_raw = eha_sfb_step_k(&ctl->sfb, xhat, ctl->v, n);
+    if (!ctl->comp_on) {
+        ctl->u_raw = eha_sfb_step_k(&ctl->sfb, xhat, ctl->v, n);
+        ctl->s = ctl->sfb.s;
+        ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
+        eha_observer_commit(&ctl->obs, ctl->u);
+        return ctl->u;
+    }
+    /* the command the model asks for without feedback on the estimation error (x_d(k), before
+     * the law advances it), less the disturbance estimate the law cancels */
+    double u_nom = (double)(ctl->v - eha_dot(n, ctl->sfb.k, ctl->sfb.xd));
+    if (ctl->obs_dist) {
+        u_nom -= (double)(ctl->sfb.k[n - 1] * xhat[n - 1]);
+    }
+    ctl->c = (eha_real_t)eha_comp_step(&ctl->comp, u_nom, (double)r_preview);
+    ctl->u_raw = eha_sfb_step_k(&ctl->sfb, xhat, ctl->v, n) + ctl->c;
     ctl->s = ctl->sfb.s;
     ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
-    eha_observer_commit(&ctl->obs, ctl->u);
+    eha_observer_commit(&ctl->obs, ctl->u - ctl->c);
     return ctl->u;
 }
 
@@ -109,6 +155,26 @@ eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r
     default:
         return state_step(ctl, y, r_preview, ctl->obs.n);
     }
+}
+
+eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, double *err, size_t len)
+{
+    if (!ctl || ctl->kind != EHA_CTRL_STATE || ctl->ilc_gain == 0.0) {
+        return EHA_ERR_ARG;
+    }
+    const eha_ff_t *ff = &ctl->ff;
+    const eha_status_t st = eha_ilc_init(&ctl->ilc, corr, err, len, ctl->ilc_gain, ctl->ilc_q,
+                                         ff->nb, ff->b, ff->na, ff->a, ff->preview);
+    ctl->ilc_on = st == EHA_OK;
+    return st;
+}
+
+eha_status_t eha_controller_learn(eha_controller_t *ctl)
+{
+    if (!ctl || !ctl->ilc_on) {
+        return EHA_ERR_ARG;
+    }
+    return eha_ilc_update(&ctl->ilc);
 }
 
 size_t eha_sizeof_controller_config(void)

@@ -108,7 +108,16 @@ def _one(ctx: RunContext, spec, run) -> dict:
     from ehatrack.runtime.simulate import simulate
 
     traj = ctx.trajectories[run.trajectory]
-    res = simulate(spec, build_plant(plant_config(ctx, run.plant, run.seed)), traj.r, y0=traj.r[0])
+    if spec.ilc.gain > 0 and spec.ilc.trials > 0:
+        from ehatrack.runtime.simulate import simulate_learning
+
+        # the same bench repeats the trajectory; each trial has its own sensor noise
+        def plants(j: int):
+            return build_plant(plant_config(ctx, run.plant, (run.seed + 0x9E3779B1 * j) % 2**63))
+
+        res = simulate_learning(spec, plants, traj.r, y0=traj.r[0])[-1]
+    else:
+        res = simulate(spec, build_plant(plant_config(ctx, run.plant, run.seed)), traj.r, y0=traj.r[0])
     return compute_metrics(res, traj, ctx.metrics, ctx.rmse_window)
 
 

@@ -8,6 +8,8 @@
     seed = 0                 # the optimiser's seed (with the campaign's seed: a reproducible tuning)
     metric = "rmse"          # the metric the cost aggregates
     cost = "max"             # over the runs of a trial: "max" (worst case), "p95" or "mean"
+    # metrics = ["rmse_true", "max_error_true"]   # instead of metric: a weighted sum of
+    # weights = [1.0, 0.1]                       # aggregates (each over the trial's runs)
     tv_weight = 0.0          # cost += tv_weight * mean control total variation (metric unit per V)
     parallel = 0             # trials evaluated at once (0: enough to keep every worker busy)
 
@@ -22,7 +24,11 @@ be asked at once and evaluated as one batch of campaign runs on the campaign's
 executor (``constant_liar`` keeps trials of a round apart), it works with the
 few tens of evaluations an expensive robust cost allows, and it takes float,
 log-scale and categorical parameters.  The first trial is the campaign's own
-design, so the best is never worse than where the tuning started.  The cost is
+design, so the best is never worse than where the tuning started.  A trial whose
+design the design rules refuse (an unstable loop, a boundary layer thinner than
+``rho Ts / (2 - q Ts)``, ...) is not run and does not count against ``trials``:
+the sampler is told it failed, so it learns to avoid the region, and another
+trial is asked (at most ``10 x trials`` refusals in all).  The cost is
 non-smooth (a maximum over plants), which rules out gradient methods; CMA-ES
 needs more evaluations than 50 for this.
 
@@ -116,7 +122,11 @@ class TuneSettings:
     seed : int
         Sampler seed.
     metric : str
-        Metric the cost aggregates.
+        Metric the cost aggregates (the first of ``metrics``).
+    metrics : tuple of str
+        Metrics the cost adds up, each aggregated and weighted by ``weights``.
+    weights : tuple of float
+        Their weights.
     cost : {"max", "p95", "mean"}
         Aggregate over the trial's runs.
     tv_weight : float
@@ -133,11 +143,23 @@ class TuneSettings:
     cost: str = "max"
     tv_weight: float = 0.0
     parallel: int = 0
+    metrics: tuple = ()
+    weights: tuple = ()
+
+    def __post_init__(self):
+        if not self.metrics:
+            object.__setattr__(self, "metrics", (self.metric,))
+        if not self.weights:
+            object.__setattr__(self, "weights", (1.0,) * len(self.metrics))
+        object.__setattr__(self, "metric", self.metrics[0])
 
     def describe(self) -> str:
         """``"max rmse + 0.001 x mean control_tv"``."""
         tv = f" + {self.tv_weight:g} x mean control_tv" if self.tv_weight else ""
-        return f"{self.cost} {self.metric}{tv}"
+        terms = [
+            f"{'' if w == 1 else f'{w:g} x '}{self.cost} {m}" for m, w in zip(self.metrics, self.weights, strict=True)
+        ]
+        return " + ".join(terms) + tv
 
 
 def tune_settings(table: dict, campaign: Campaign, source: str = "campaign") -> TuneSettings:
@@ -220,9 +242,20 @@ def tune_settings(table: dict, campaign: Campaign, source: str = "campaign") -> 
         except EhatrackError as exc:
             fail(str(exc))
         params.append(Param(p, low, high, log))
-    metric = t.get("metric", "rmse")
-    if metric not in campaign.metrics:
-        fail(f"tune.metric = {metric!r} is not among the campaign's metrics.names ({', '.join(campaign.metrics)})")
+    if "metrics" in t and "metric" in t:
+        fail("give tune.metric or tune.metrics, not both")
+    metrics = tuple(t.get("metrics", [t.get("metric", "rmse")]))
+    for metric in metrics:
+        if metric not in campaign.metrics:
+            at = f"tune.metrics: {metric!r}" if "metrics" in t else f"tune.metric = {metric!r}"
+            fail(f"{at} is not among the campaign's metrics.names ({', '.join(campaign.metrics)})")
+    if len(set(metrics)) != len(metrics):
+        fail("tune.metrics names a metric twice")
+    weights = tuple(t.get("weights", [1.0] * len(metrics)))
+    if len(weights) != len(metrics):
+        fail(f"tune.weights has {len(weights)} entries; tune.metrics has {len(metrics)}")
+    if any(not (math.isfinite(w) and w >= 0) for w in weights) or not any(weights):
+        fail("tune.weights must be non-negative numbers, at least one of them > 0")
     tv = t.get("tv_weight", 0.0)
     if tv and "control_tv" not in campaign.metrics:
         fail("tune.tv_weight needs control_tv among the campaign's metrics.names")
@@ -231,10 +264,12 @@ def tune_settings(table: dict, campaign: Campaign, source: str = "campaign") -> 
         tuple(params),
         t.get("trials", 50),
         t.get("seed", 0),
-        metric,
+        metrics[0],
         t.get("cost", "max"),
         tv,
         t.get("parallel", 0),
+        metrics,
+        tuple(float(w) for w in weights),
     )
 
 
@@ -281,6 +316,8 @@ class TuneResult:
         Where they ran.
     files : list of Path
         Written files.
+    refused : list of dict
+        Proposed designs the design rules refused, never run: the parameters and ``error``.
     """
 
     settings: TuneSettings
@@ -293,6 +330,7 @@ class TuneResult:
     skipped: int
     executor: str
     files: list = field(default_factory=list)
+    refused: list = field(default_factory=list)
 
     def summary(self) -> dict:
         """Plain summary (``ehatrack tune --json``)."""
@@ -301,6 +339,7 @@ class TuneResult:
             "cost": self.settings.describe(),
             "trials": len(self.trials),
             "failed_trials": sum(1 for t in self.trials if not math.isfinite(t["cost"])),
+            "refused_designs": len(self.refused),
             "best": self.best,
             "comparison": self.comparison,
             "runs": self.runs,
@@ -316,21 +355,25 @@ def _aggregate(frame, names, s: TuneSettings) -> dict[str, dict]:
     for name in names:
         g = frame[frame["controller"] == name]
         ok = g[g["error"].isna()]
-        v = ok[s.metric].to_numpy(float)
-        v = v[np.isfinite(v)]
-        if v.size == 0:
+        finite = np.all(np.isfinite(ok[list(s.metrics)].to_numpy(float)), axis=1) if len(ok) else np.zeros(0, bool)
+        ok = ok[finite]
+        if len(ok) == 0:
             out[name] = {"cost": math.nan, "failed_runs": len(g), "error": _first_error(g)}
             continue
         tv = float(ok["control_tv"].mean()) if "control_tv" in ok else math.nan
-        cost = COSTS[s.cost](v) + (s.tv_weight * tv if s.tv_weight else 0.0)
-        out[name] = {
-            "cost": cost,
-            f"max {s.metric}": float(v.max()),
-            f"p95 {s.metric}": float(np.percentile(v, 95)),
-            f"mean {s.metric}": float(v.mean()),
-            "mean control_tv": tv,
-            "failed_runs": int(len(g) - len(v)),
-        }
+        row: dict = {"cost": s.tv_weight * tv if s.tv_weight else 0.0}
+        for metric, w in zip(s.metrics, s.weights, strict=True):
+            v = ok[metric].to_numpy(float)
+            row["cost"] += w * COSTS[s.cost](v)
+            row.update(
+                {
+                    f"max {metric}": float(v.max()),
+                    f"p95 {metric}": float(np.percentile(v, 95)),
+                    f"mean {metric}": float(v.mean()),
+                }
+            )
+        row.update({"mean control_tv": tv, "failed_runs": int(len(g) - len(ok))})
+        out[name] = row
     return out
 
 
@@ -411,19 +454,31 @@ def tune(
     trials: list[dict] = []
     total_runs = skipped = 0
     best_cost = math.inf
+    refused: list[dict] = []
     while len(trials) < settings.trials:
-        batch = [study.ask(dists) for _ in range(min(parallel, settings.trials - len(trials)))]
+        batch: list = []
         specs: dict = {}
         values: dict = {}
-        for tr in batch:
-            name = f"{settings.controller}#{tr.number:03d}"
-            values[name] = dict(tr.params)
+        want = min(parallel, settings.trials - len(trials))
+        while len(batch) < want:
+            if len(refused) >= 10 * settings.trials:
+                raise EhatrackError(
+                    f"the design rules refused {len(refused)} proposed designs (e.g. {refused[0]['error']}); "
+                    "narrow tune.params to designs that can run"
+                )
+            tr = study.ask(dists)
             try:
-                params = replace(start, **tr.params)
-                specs[name] = design(campaign.model, entry.design, params, settings.controller)
+                spec = design(campaign.model, entry.design, replace(start, **tr.params), settings.controller)
             except EhatrackError as exc:
-                specs[name] = f"design failed: {exc}"
-        ok_specs = {n: s for n, s in specs.items() if isinstance(s, ControllerSpec)}
+                # refused before any run: the sampler learns the region is infeasible, the budget is kept
+                study.tell(tr, state=optuna.trial.TrialState.FAIL)
+                refused.append({"number": tr.number, **tr.params, "error": str(exc)})
+                continue
+            name = f"{settings.controller}#{tr.number:03d}"
+            batch.append(tr)
+            values[name] = dict(tr.params)
+            specs[name] = spec
+        ok_specs = specs
         agg: dict = {}
         if ok_specs:
             frame, n, k = _evaluate(campaign, ok_specs, values, executor, store, f"{campaign.name}-tune")
@@ -431,7 +486,7 @@ def tune(
             agg = _aggregate(frame, list(ok_specs), settings)
         for tr in batch:
             name = f"{settings.controller}#{tr.number:03d}"
-            a = agg.get(name) or {"cost": math.nan, "error": specs[name]}
+            a = agg.get(name) or {"cost": math.nan, "error": "no run finished"}
             if math.isfinite(a["cost"]):
                 study.tell(tr, a["cost"])
                 best_cost = min(best_cost, a["cost"])
@@ -470,6 +525,7 @@ def tune(
         total_runs,
         skipped,
         executor.description,
+        refused=refused,
     )
     if out is not None:
         result.files = write_tune(result, campaign, Path(out))
@@ -522,6 +578,7 @@ def write_tune(result: TuneResult, campaign: Campaign, out: Path) -> list[Path]:
                 for p in s.params
             ),
             "trials": len(result.trials),
+            "designs refused by the design rules (not run)": len(result.refused),
             "optimiser": f"Optuna TPE (multivariate, constant liar), seed {s.seed}",
             "runs": result.runs,
             "executor": result.executor,

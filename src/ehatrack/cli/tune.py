@@ -24,6 +24,12 @@ def register(sub) -> None:
     p.add_argument(
         "--workers", type=int, metavar="N", help="local worker processes (default: all cores; 0: this process)"
     )
+    p.add_argument(
+        "--draws",
+        type=int,
+        metavar="N",
+        help="tune on the first N random draws of the campaign (default: all; draw d is the same bench either way)",
+    )
     p.add_argument("--resume", action="store_true", help="continue a tuning stored in DIR (its runs are skipped)")
     p.add_argument("--out", type=Path, default=Path("out/tune"), metavar="DIR", help="output folder (default out/tune)")
     p.add_argument("--json", action="store_true", help="print a JSON summary (best, comparison, trials, runs)")
@@ -40,6 +46,13 @@ def run(args) -> int:
     if args.workers is not None and args.workers < 0:
         raise EhatrackError(f"--workers must be >= 0, got {args.workers}")
     campaign, settings = load_tune(args.file)  # every check before any worker starts
+    if args.draws is not None:
+        from dataclasses import replace
+
+        from ehatrack.campaign.schema import MAX_DRAWS
+        from ehatrack.cli.common import bounded_int
+
+        campaign = replace(campaign, draws=bounded_int(args.draws, "--draws", 1, MAX_DRAWS))
     entry = next(c for c in campaign.controllers if c.name == settings.controller)
     # the baselines: the paper's designs, the default extensions, and the tuning's starting point
     paper = DesignParams(limits=entry.params.limits)
@@ -55,7 +68,12 @@ def run(args) -> int:
         print(dumps(s))
     else:
         best = next(r for r in s["comparison"] if "(tuned)" in r["controller"])
-        print(f"{s['controller']}: {s['trials']} trials, {s['runs']} runs on {s['executor']} in {s['wall_s']:.1f} s")
+        n = s["refused_designs"]
+        refused = f" ({n} designs refused by the design rules, not run)" if n else ""
+        print(
+            f"{s['controller']}: {s['trials']} trials{refused}, {s['runs']} runs on {s['executor']} "
+            f"in {s['wall_s']:.1f} s"
+        )
         print(
             "best: "
             + ", ".join(
@@ -65,12 +83,12 @@ def run(args) -> int:
         )
         from ehatrack.reporting.tables import format_table
 
-        metric = settings.metric
+        cols = [f"{a} {m}" for m in settings.metrics for a in ("max", "mean")]
         rows = [
-            [r["controller"], r["cost"], r[f"max {metric}"], r[f"mean {metric}"], r["mean control_tv"]]
+            [r["controller"], r["cost"], *(r.get(c, float("nan")) for c in cols), r["mean control_tv"]]
             for r in s["comparison"]
         ]
-        header = ["controller", "cost", f"max {metric}", f"mean {metric}", "mean control_tv"]
+        header = ["controller", "cost", *cols, "mean control_tv"]
         print(format_table(header, rows, title=f"on the same plants; cost = {s['cost']}", digits=4))
         print(f"wrote {', '.join(s['files'])} (best cost {best['cost']:.5g})")
     return 0

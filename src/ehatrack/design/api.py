@@ -18,7 +18,7 @@ by default) since the canonical state is not measured.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -36,7 +36,7 @@ from ehatrack.errors import EhatrackError
 from ehatrack.model import paper
 from ehatrack.model.discrete import as_model, paper_model
 from ehatrack.schema import Field, Table
-from ehatrack.spec.controller_spec import ControllerSpec, Limits
+from ehatrack.spec.controller_spec import Compensation, ControllerSpec, Learning, Limits
 from ehatrack.spec.vocabulary import MAX_ORDER
 
 __all__ = [
@@ -134,6 +134,30 @@ DESIGN_TABLE = Table(
             10.0,
         ),
         Field(
+            "deadband_comp",
+            "float",
+            "V",
+            "valve overlap the command bridges (compensation.deadband; 0: off)",
+            0.0,
+            0.0,
+            5.0,
+        ),
+        Field("deadband_width", "float", "V", "ramp width of the overlap offset", 0.05, 0.0, 10.0, lo_open=True),
+        Field("friction_comp", "float", "V", "Coulomb friction offset (compensation.friction; 0: off)", 0.0, 0.0, 5.0),
+        Field(
+            "friction_speed",
+            "float",
+            "mm/s",
+            "reference speed of the full friction offset",
+            1.0,
+            0.0,
+            1e5,
+            lo_open=True,
+        ),
+        Field("ilc_gain", "float", "-", "iterative learning gain (ilc.gain; 0: off)", 0.0, 0.0, 2.0, hi_open=True),
+        Field("ilc_cutoff_hz", "float", "Hz", "corner of the learning's zero-phase low-pass (0: none)", 0.0, 0.0, 1e6),
+        Field("ilc_trials", "int", "-", "learning trials before the measured run", 0, 0, 1000),
+        Field(
             "pid",
             "choice",
             "",
@@ -187,6 +211,12 @@ class DesignParams:
         If > 0 the Kalman observer also estimates a constant input
         disturbance (random walk, V per sample) that the law cancels:
         offset-free tracking despite model error (not in the paper).
+    deadband_comp, deadband_width : float
+        Valve overlap compensation (:class:`~ehatrack.spec.controller_spec.Compensation`), V.
+    friction_comp : float
+        Coulomb friction offset, V; ``friction_speed`` (mm/s) the reference speed of its full value.
+    ilc_gain, ilc_cutoff_hz, ilc_trials
+        Iterative learning on the feedforward (:class:`~ehatrack.spec.controller_spec.Learning`).
     pid : str
         ``"paper"`` (Table I gains), ``"given"`` (``pid_gains``) or a
         Ziegler-Nichols rule name.
@@ -212,6 +242,13 @@ class DesignParams:
     input_noise: float = 0.05
     sensor_noise: float = 0.05
     disturbance_noise: float = 0.0
+    deadband_comp: float = 0.0
+    deadband_width: float = 0.05
+    friction_comp: float = 0.0
+    friction_speed: float = 1.0
+    ilc_gain: float = 0.0
+    ilc_cutoff_hz: float = 0.0
+    ilc_trials: int = 0
     pid: str = "paper"
     pid_gains: PIDGains | None = None
     limits: Limits = field(default_factory=Limits)
@@ -231,6 +268,8 @@ class DesignParams:
             raise EhatrackError("design.pid = 'given' needs the gains (pid_kp, pid_ki, pid_kd)")
         if not isinstance(self.limits, Limits):
             raise EhatrackError("design limits must be Limits")
+        if self.ilc_gain == 0 and (self.ilc_cutoff_hz or self.ilc_trials):
+            raise EhatrackError("design.ilc_cutoff_hz and design.ilc_trials need design.ilc_gain > 0")
         if self.disturbance_noise > 0 and self.observer != "kalman":
             raise EhatrackError("design.disturbance_noise (the disturbance estimate) needs observer = 'kalman'")
 
@@ -439,7 +478,12 @@ def design(
     fb = _state_feedback(model, controller, params)
     ff = design_feedforward(fb.closed_loop(), params.feedforward, params.zero_radius)
     obs = design_observer(model, params)
-    return state_feedback_spec(fb, ff, obs, name, params.limits)
+    spec = state_feedback_spec(fb, ff, obs, name, params.limits)
+    comp = Compensation(params.deadband_comp, params.deadband_width, params.friction_comp, params.friction_speed)
+    ilc = Learning(params.ilc_gain, params.ilc_cutoff_hz, params.ilc_trials)
+    if comp.active or ilc.gain:
+        spec = replace(spec, compensation=comp, ilc=ilc)
+    return spec
 
 
 def design_all(model=None, params: DesignParams | None = None) -> dict[str, ControllerSpec]:

@@ -72,6 +72,13 @@ class ControllerConfig(ctypes.Structure):
         ("ff_preview", ctypes.c_int),
         ("ff_b", ctypes.c_double * MAX_FF_COEFS),
         ("ff_a", ctypes.c_double * MAX_FF_COEFS),
+        ("obs_dist", ctypes.c_int),
+        ("comp_db", ctypes.c_double),
+        ("comp_db_width", ctypes.c_double),
+        ("comp_fc", ctypes.c_double),
+        ("comp_v_width", ctypes.c_double),
+        ("ilc_gain", ctypes.c_double),
+        ("ilc_q", ctypes.c_double),
         ("kp", ctypes.c_double),
         ("ki", ctypes.c_double),
         ("kd", ctypes.c_double),
@@ -142,6 +149,10 @@ def lib() -> ctypes.CDLL:
     so.eha_controller_reset.restype = None
     so.eha_controller_step.argtypes = [vp, ctypes.c_double, ctypes.c_double]
     so.eha_controller_step.restype = ctypes.c_double
+    so.eha_controller_attach_ilc.argtypes = [vp, _dbl_p, _dbl_p, ctypes.c_size_t]
+    so.eha_controller_attach_ilc.restype = ctypes.c_int
+    so.eha_controller_learn.argtypes = [vp]
+    so.eha_controller_learn.restype = ctypes.c_int
     so.eha_plant_linear_init.argtypes = [
         vp,
         ctypes.c_int,

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import ctypes
 
+import numpy as np
+
+from ehatrack.errors import EhatrackError
 from ehatrack.runtime import binding
 from ehatrack.spec.controller_spec import ControllerSpec
 
@@ -49,3 +52,34 @@ class Controller:
     def step(self, y: float, r_preview: float) -> float:
         """Apply one sample: measured ``y(k)`` and ``r(k + preview)`` (mm) -> ``u(k)`` (V)."""
         return binding.lib().eha_controller_step(self._buf, float(y), float(r_preview))
+
+    def attach_learning(self, samples: int) -> None:
+        """Give the controller's ILC (``spec.ilc``) storage for trials of ``samples`` samples.
+
+        The storage (two arrays, what was learned and the present trial's error) belongs to
+        this object and lives as long as it; a reset starts a trial and keeps what was learned.
+        """
+        if self.spec.ilc.gain <= 0:
+            raise EhatrackError(f"controller {self.spec.name!r} has no iterative learning (ilc.gain = 0)")
+        samples = int(samples)
+        if samples < 1:
+            raise EhatrackError(f"a learning trial needs at least one sample, got {samples}")
+        self._ilc_corr = np.zeros(samples)
+        self._ilc_err = np.zeros(samples)
+        dp = ctypes.POINTER(ctypes.c_double)
+        code = binding.lib().eha_controller_attach_ilc(
+            self._buf, self._ilc_corr.ctypes.data_as(dp), self._ilc_err.ctypes.data_as(dp), samples
+        )
+        binding.check_status(code, f"controller {self.spec.name!r}: learning storage")
+
+    def learn(self) -> None:
+        """Between trials: learn from the trial since the last reset."""
+        if getattr(self, "_ilc_corr", None) is None:
+            raise EhatrackError("no learning storage: call attach_learning first")
+        binding.check_status(binding.lib().eha_controller_learn(self._buf), "learning update")
+
+    @property
+    def learned(self) -> np.ndarray:
+        """The learned feedforward correction dv(k), V (a copy)."""
+        corr = getattr(self, "_ilc_corr", None)
+        return np.zeros(0) if corr is None else corr.copy()

@@ -11,7 +11,7 @@ from ehatrack.runtime import binding
 from ehatrack.runtime.controller import Controller
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["SimulationResult", "simulate"]
+__all__ = ["SimulationResult", "simulate", "simulate_learning"]
 
 
 @dataclass
@@ -56,7 +56,9 @@ class SimulationResult:
         return self.r - self.y
 
 
-def simulate(spec: ControllerSpec, plant: binding.Plant, ref, y0: float | None = None) -> SimulationResult:
+def simulate(
+    spec: ControllerSpec, plant: binding.Plant, ref, y0: float | None = None, controller: Controller | None = None
+) -> SimulationResult:
     """Run ``spec`` against ``plant`` over the reference samples ``ref``.
 
     Parameters
@@ -71,6 +73,9 @@ def simulate(spec: ControllerSpec, plant: binding.Plant, ref, y0: float | None =
         the controller ``r(k + preview)`` (held at the last value at the end).
     y0 : float, optional
         Initial position, mm, at rest; ``ref[0]`` if omitted.
+    controller : Controller, optional
+        The C instance to run (built from ``spec`` if None); it is reset first, so a
+        controller that learns keeps what it learned.
 
     Returns
     -------
@@ -86,8 +91,47 @@ def simulate(spec: ControllerSpec, plant: binding.Plant, ref, y0: float | None =
         raise EhatrackError(f"the controller runs at Ts = {spec.ts} s but the plant at {plant_ts} s")
     y0 = float(ref[0] if y0 is None else y0)
     plant.reset(y0)
-    ctl = Controller(spec)
+    ctl = Controller(spec) if controller is None else controller
     ctl.reset(y0, ref[0])
     log = binding.run_loop(ctl.handle, plant, ref)
     time = np.arange(ref.size) * spec.ts
     return SimulationResult(time, log.r, log.y_meas, log.y_true, log.u, log.u_raw, log.v, log.s, spec.name)
+
+
+def simulate_learning(
+    spec: ControllerSpec, plants, ref, trials: int | None = None, y0: float | None = None
+) -> list[SimulationResult]:
+    """Repeat the trajectory ``ref`` with iterative learning between the trials.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        A controller with iterative learning (``spec.ilc.gain > 0``).
+    plants : callable
+        ``plants(j)`` returns the plant of trial ``j`` (0, 1, ...): the same bench, each
+        trial with its own sensor-noise sequence (a rig's noise does not repeat).
+    ref : array_like
+        Reference, mm, one sample per Ts.
+    trials : int, optional
+        Learning trials before the last run (``spec.ilc.trials`` if None).
+    y0 : float, optional
+        Initial position of every trial, mm.
+
+    Returns
+    -------
+    list of SimulationResult
+        ``trials + 1`` runs: the first without learned correction, the last the one that
+        counts; between two runs the controller learned from the first of them.
+    """
+    trials = spec.ilc.trials if trials is None else int(trials)
+    if trials < 0:
+        raise EhatrackError(f"trials must be >= 0, got {trials}")
+    ref = np.array(ref, dtype=float).ravel()
+    ctl = Controller(spec)
+    ctl.attach_learning(ref.size)
+    out = []
+    for j in range(trials + 1):
+        if j:
+            ctl.learn()
+        out.append(simulate(spec, plants(j), ref, y0, controller=ctl))
+    return out

@@ -16,6 +16,9 @@ File layout (TOML; JSON has the same nesting)::
                   boundary (layer width, or the power-rate exponent in (0, 1))
     [feedforward] method, b, a (z^-1), preview (samples)
     [pid]         kp, ki, kd, alpha   per-sample gains
+    [compensation] deadband, deadband_width (V), friction (V), speed_width (mm/s):
+                  valve overlap and friction offsets added to the law's command (optional)
+    [ilc]         gain, cutoff_hz, trials: iterative learning on the feedforward (optional)
     [limits]      u_min, u_max (V), du_max (V/sample, 0 = off),
                   y_min, y_max (mm, optional stroke guard), u_fault (V)
     [info]        free-form design notes (not used at run time)
@@ -34,7 +37,7 @@ from ehatrack.spec import vocabulary
 from ehatrack.spec.dynamics import check_dynamics
 from ehatrack.spec.schema import LIMITS_TABLE, SPEC_SCHEMA, SPEC_TABLES_BY_KIND
 
-__all__ = ["ControllerSpec", "Limits"]
+__all__ = ["ControllerSpec", "Limits", "Compensation", "Learning"]
 
 
 def _check(table: str, key: str, value):
@@ -87,6 +90,83 @@ class Limits:
     def to_dict(self) -> dict:
         """The ``[limits]`` table (sides of the stroke guard that are off are left out)."""
         return {f.name: getattr(self, f.name) for f in LIMITS_TABLE.fields if getattr(self, f.name) is not None}
+
+
+@dataclass(frozen=True)
+class Compensation:
+    """Valve overlap and Coulomb friction compensation (``eha/control/compensation.h``).
+
+    The runtime adds ``deadband sat(u_nom / deadband_width) + friction sat(dr / (speed_width Ts))``
+    to the law's command, where ``u_nom`` is the noise-free command the design model asks for
+    (feedforward, desired state and disturbance estimate; no feedback on the estimation error)
+    and ``dr`` the previewed reference step; the observer is handed the command without it.
+
+    Attributes
+    ----------
+    deadband : float
+        Overlap half-width to bridge, V (0: off).
+    deadband_width : float
+        Ramp width of ``u_nom``, V: the offset turns over ``|u_nom| < deadband_width``.
+    friction : float
+        Coulomb friction offset, V (0: off).
+    speed_width : float
+        Reference speed at which the friction offset is complete, mm/s.
+    """
+
+    deadband: float = 0.0
+    deadband_width: float = 0.05
+    friction: float = 0.0
+    speed_width: float = 1.0
+
+    def __post_init__(self):
+        for f in SPEC_SCHEMA.table("compensation").fields:
+            object.__setattr__(self, f.name, _check("compensation", f.name, getattr(self, f.name)))
+
+    @property
+    def active(self) -> bool:
+        """True if it adds anything."""
+        return self.deadband > 0 or self.friction > 0
+
+    def to_dict(self) -> dict:
+        """The ``[compensation]`` table."""
+        return {f.name: getattr(self, f.name) for f in SPEC_SCHEMA.table("compensation").fields}
+
+
+@dataclass(frozen=True)
+class Learning:
+    """Iterative learning control on the feedforward (``eha/control/ilc.h``).
+
+    Between trials of a repeated trajectory the runtime learns
+    ``dv <- Q[dv + gain L e]`` with ``L`` the spec's feedforward filter (with its preview as
+    lead) and ``Q`` a zero-phase first-order low-pass with corner ``cutoff_hz``.
+
+    Attributes
+    ----------
+    gain : float
+        Learning gain in [0, 2); 0: no learning.
+    cutoff_hz : float
+        Corner of Q, Hz (0: no filter); below the Nyquist frequency.
+    trials : int
+        Learning trials a simulation or campaign runs before the run it measures.
+    """
+
+    gain: float = 0.0
+    cutoff_hz: float = 0.0
+    trials: int = 0
+
+    def __post_init__(self):
+        for f in SPEC_SCHEMA.table("ilc").fields:
+            object.__setattr__(self, f.name, _check("ilc", f.name, getattr(self, f.name)))
+        if self.gain == 0 and (self.cutoff_hz or self.trials):
+            raise EhatrackError("ilc.cutoff_hz and ilc.trials have no effect with ilc.gain = 0")
+
+    def pole(self, ts: float) -> float:
+        """Pole ``exp(-2 pi cutoff Ts)`` of each pass of Q (0 without a filter)."""
+        return float(np.exp(-2.0 * np.pi * self.cutoff_hz * ts)) if self.cutoff_hz > 0 else 0.0
+
+    def to_dict(self) -> dict:
+        """The ``[ilc]`` table."""
+        return {f.name: getattr(self, f.name) for f in SPEC_SCHEMA.table("ilc").fields}
 
 
 #: ControllerSpec attribute -> (table, key) of the file.
@@ -148,6 +228,8 @@ class ControllerSpec:
     ki: float = 0.0
     kd: float = 0.0
     alpha: float = 0.0
+    compensation: Compensation = field(default_factory=Compensation)
+    ilc: Learning = field(default_factory=Learning)
     limits: Limits = field(default_factory=Limits)
     info: dict = field(default_factory=dict, compare=False)
 
@@ -171,6 +253,16 @@ class ControllerSpec:
             object.__setattr__(self, name, _check(table, key, getattr(self, name)))
         if not isinstance(self.limits, Limits):
             raise EhatrackError("limits must be a Limits")
+        if not isinstance(self.compensation, Compensation) or not isinstance(self.ilc, Learning):
+            raise EhatrackError("compensation must be a Compensation and ilc a Learning")
+        if self.kind == "pid" and (self.compensation.active or self.ilc.gain):
+            raise EhatrackError(
+                "[compensation] and [ilc] act on the state-feedback chain (kind = 'state'); a PID spec has neither"
+            )
+        if self.ilc.cutoff_hz >= 0.5 / self.ts:
+            raise EhatrackError(
+                f"ilc.cutoff_hz = {self.ilc.cutoff_hz:g} Hz must lie below the Nyquist frequency {0.5 / self.ts:g} Hz"
+            )
         if self.model is not None and not isinstance(self.model, DiscreteModel):
             raise EhatrackError("model must be a DiscreteModel")
         if self.model is not None and abs(self.model.ts - self.ts) > 1e-12 * max(1.0, self.ts):
@@ -299,6 +391,10 @@ class ControllerSpec:
         }
         if self.kind == "pid":
             d["pid"] = {"kp": self.kp, "ki": self.ki, "kd": self.kd, "alpha": self.alpha}
+        if self.compensation.active:
+            d["compensation"] = self.compensation.to_dict()
+        if self.ilc.gain:
+            d["ilc"] = self.ilc.to_dict()
         d["limits"] = self.limits.to_dict()
         if self.info:
             d["info"] = to_plain(self.info, nonfinite="keep")
@@ -363,6 +459,10 @@ class ControllerSpec:
                 )
             if "limits" in v:
                 kw["limits"] = Limits(**v["limits"])
+            if "compensation" in v:
+                kw["compensation"] = Compensation(**v["compensation"])
+            if "ilc" in v:
+                kw["ilc"] = Learning(**v["ilc"])
             kw["info"] = v.get("info", {})
             return cls(**kw)
         except EhatrackError as exc:

@@ -37,6 +37,13 @@ CONFIG_FIELDS = (
     "ff_preview",
     "ff_b",
     "ff_a",
+    "obs_dist",
+    "comp_db",
+    "comp_db_width",
+    "comp_fc",
+    "comp_v_width",
+    "ilc_gain",
+    "ilc_q",
     "kp",
     "ki",
     "kd",
@@ -112,7 +119,20 @@ def config_numbers(spec) -> dict:
         y_min=-math.inf if lim.y_min is None else lim.y_min,
         y_max=math.inf if lim.y_max is None else lim.y_max,
     )
-    ints = {"kind", "n", "switch_mode", "ff_nb", "ff_na", "ff_preview"}
+    d.update(obs_dist=0, comp_db=0.0, comp_db_width=0.0, comp_fc=0.0, comp_v_width=0.0, ilc_gain=0.0, ilc_q=0.0)
+    if spec.kind == "state":
+        d["obs_dist"] = int(spec.disturbance)
+        comp = spec.compensation
+        if comp.active:
+            d.update(
+                comp_db=comp.deadband,
+                comp_db_width=comp.deadband_width,
+                comp_fc=comp.friction,
+                comp_v_width=comp.speed_width * spec.ts,
+            )
+        if spec.ilc.gain > 0:
+            d.update(ilc_gain=spec.ilc.gain, ilc_q=spec.ilc.pole(spec.ts))
+    ints = {"kind", "n", "switch_mode", "ff_nb", "ff_na", "ff_preview", "obs_dist"}
     return {
         key: (int(v) if key in ints else np.asarray(v, dtype=float).ravel() if isinstance(v, np.ndarray) else float(v))
         for key, v in d.items()

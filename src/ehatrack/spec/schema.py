@@ -201,6 +201,90 @@ SPEC_SCHEMA = Schema(
             "filter b/a fed with r(k + preview) (left out: v = r)",
         ),
         Table(
+            "compensation",
+            (
+                Field(
+                    "deadband",
+                    "float",
+                    "V",
+                    "valve overlap half-width the command bridges, d_db sat(u_nom / width) (0: off)",
+                    0.0,
+                    0.0,
+                    5.0,
+                    reason="an overlap of more than half the command range does not control",
+                ),
+                Field(
+                    "deadband_width",
+                    "float",
+                    "V",
+                    "ramp width of the nominal command over which the overlap offset turns",
+                    0.05,
+                    0.0,
+                    10.0,
+                    lo_open=True,
+                    reason=_VALVE,
+                ),
+                Field(
+                    "friction",
+                    "float",
+                    "V",
+                    "Coulomb friction offset f_c sat(reference speed / speed_width) (0: off)",
+                    0.0,
+                    0.0,
+                    5.0,
+                    reason="an offset of more than half the command range is not friction",
+                ),
+                Field(
+                    "speed_width",
+                    "float",
+                    "mm/s",
+                    "reference speed at which the friction offset is complete",
+                    1.0,
+                    0.0,
+                    1e5,
+                    lo_open=True,
+                    reason="at most 100 m/s",
+                ),
+            ),
+            "valve overlap and friction compensation added to the law's command (kind = 'state')",
+        ),
+        Table(
+            "ilc",
+            (
+                Field(
+                    "gain",
+                    "float",
+                    "-",
+                    "learning gain gamma of dv <- Q[dv + gamma L e] (0: no learning)",
+                    0.0,
+                    0.0,
+                    2.0,
+                    hi_open=True,
+                    reason="gamma >= 2 diverges even on the design model",
+                ),
+                Field(
+                    "cutoff_hz",
+                    "float",
+                    "Hz",
+                    "corner of the zero-phase low-pass Q (0: no filter)",
+                    0.0,
+                    0.0,
+                    1e6,
+                ),
+                Field(
+                    "trials",
+                    "int",
+                    "-",
+                    "learning trials a simulation or campaign runs before the run it measures",
+                    0,
+                    0,
+                    1000,
+                    reason="at most 1000 repetitions",
+                ),
+            ),
+            "iterative learning control on the feedforward, for a rig that repeats a trajectory (kind = 'state')",
+        ),
+        Table(
             "pid",
             (
                 Field("kp", "float", "V/mm", "proportional gain", REQUIRED, -1e6, 1e6),
@@ -223,6 +307,6 @@ SPEC_SCHEMA = Schema(
 
 #: The tables each controller kind reads (others are refused, not ignored).
 SPEC_TABLES_BY_KIND = {
-    "state": ("controller", "model", "observer", "law", "feedforward", "limits", "info"),
+    "state": ("controller", "model", "observer", "law", "feedforward", "compensation", "ilc", "limits", "info"),
     "pid": ("controller", "model", "feedforward", "pid", "limits", "info"),
 }

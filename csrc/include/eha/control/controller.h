@@ -11,12 +11,23 @@
  *     every Ts:  u = eha_controller_step(&ctl, y_measured, r_preview);
  *
  * r_preview is r(k + P): the reference P samples ahead (P = ff_preview).
+ *
+ * The state chain, at sample k (blocks in their headers):
+ *   v     = feedforward(r(k+P))  [+ dv(k) learned by the ILC, if one is attached]
+ *   xhat  = observer(y(k))
+ *   u_raw = law(xhat, v)  [+ c(k), the overlap and friction compensation, if configured]
+ *   u     = safety(u_raw, y);  the observer is handed u - c(k)
+ * A rig that repeats a trajectory attaches the ILC's storage once
+ * (eha_controller_attach_ilc), runs a trial from each reset and calls
+ * eha_controller_learn between trials.
  */
 #ifndef EHA_CONTROL_CONTROLLER_H
 #define EHA_CONTROL_CONTROLLER_H
 
 #include "eha/common.h"
+#include "eha/control/compensation.h"
 #include "eha/control/feedforward.h"
+#include "eha/control/ilc.h"
 #include "eha/control/sfb.h"
 #include "eha/control/pid.h"
 #include "eha/control/observer.h"
@@ -50,6 +61,10 @@ typedef struct {
     int ff_nb, ff_na, ff_preview;
     double ff_b[EHA_MAX_FF_COEFS];
     double ff_a[EHA_MAX_FF_COEFS];
+    int obs_dist; /**< 1: the observer's last state is an input disturbance (V) the law cancels */
+    double comp_db, comp_db_width; /**< overlap compensation amplitude and ramp width, V (0: off) */
+    double comp_fc, comp_v_width;  /**< friction offset V, ramp width mm/sample (0: off) */
+    double ilc_gain, ilc_q;       /**< learning gain in (0, 2) and low-pass pole (0 gain: no ILC) */
     double kp, ki, kd, alpha;     /**< PID kind */
     double u_min, u_max, du_max;  /**< V, V per sample */
     double y_min, y_max, u_fault; /**< stroke guard, mm; V */
@@ -64,8 +79,12 @@ typedef struct {
     eha_sfb_t sfb;
     eha_pid_t pid;
     eha_safety_t safety;
+    eha_comp_t comp;
+    eha_ilc_t ilc;
+    int obs_dist, comp_on, ilc_on;
+    double ilc_gain, ilc_q;
     /* signals of the last step, for logging */
-    eha_real_t r, v, s, u_raw, u;
+    eha_real_t r, v, s, u_raw, u, c;
 } eha_controller_t;
 
 eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg);
@@ -75,6 +94,17 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0);
 
 /** One sample: measured y(k), reference r(k+P); returns the applied u(k), V. */
 eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview);
+
+/**
+ * Give a controller configured with ilc_gain > 0 the storage of its learning (two arrays of
+ * len samples, the caller's, kept across resets); the learning filter is the controller's
+ * feedforward.  EHA_ERR_ARG for a controller without ILC or bad storage.
+ */
+eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, double *err,
+                                       size_t len);
+
+/** Between trials: learn from the trial since the last reset (eha_ilc_update). */
+eha_status_t eha_controller_learn(eha_controller_t *ctl);
 
 /** Size of the structs, so that bindings can check their layout. */
 size_t eha_sizeof_controller_config(void);
