@@ -42,9 +42,20 @@ def _load(kind: str, path: Path):
         from ehatrack.campaign.tune import load_tune
 
         return load_tune(path) if "tune" in path.stem else load_campaign(path)
+    if kind == "rig":
+        from ehatrack.realtime.rig import load_rig
+
+        return load_rig(path)
     from ehatrack.ident.data import load_data
 
     return load_data(path)
+
+
+def _spec_file(tmp: Path) -> Path:
+    from ehatrack.design.api import design_all
+    from ehatrack.spec.files import save_spec
+
+    return save_spec(design_all()["PID"], tmp / "pid.toml")
 
 
 _COMMAND = {
@@ -53,6 +64,7 @@ _COMMAND = {
     "twin": lambda p, tmp: ["twin", "check", str(p)],
     "model": lambda p, tmp: ["design", "dsmc", "--model", str(p)],
     "data": lambda p, tmp: ["identify", str(p)],
+    "rig": lambda p, tmp: ["run", str(_spec_file(tmp)), "--io", "sim:twin", "--rig", str(p), "--out", str(tmp / "o")],
     "campaign": lambda p, tmp: [
         "tune" if "tune" in p.stem else "campaign",
         str(p),

@@ -96,24 +96,27 @@ def test_bad_input_is_one_line_and_exit_2(spec_file, tmp_path, capsys):
     assert p.returncode == 2 and "--out" in p.stderr and "Traceback" not in p.stderr
 
 
-def test_rig_comedi_keys_are_the_c_driver_fields():
-    # The rig file is checked without loading the C library, against its own list of [comedi]
-    # keys; the executor then sets them on the ctypes mirror of eha_comedi_config_t, where a name
-    # the mirror lacks would become a Python attribute and never reach the driver.
+def test_rig_keys_are_the_c_declaration():
+    # The rig file's [comedi] keys and the C loop's settings come from the library's one declaration
+    # (eha/rt/config.h, io_comedi.h); the ctypes mirrors are generated from it and checked there.
     from ehatrack.realtime import rig, rtlib
 
-    fields = [name for name, _ in rtlib.ComediConfig._fields_ if name != "device"]
-    assert sorted(rig._COMEDI_KEYS) == sorted(fields)
+    schema = rig.rig_schema()
+    c_keys = {f.file_key for f in rtlib.rt_config_fields() + rtlib.comedi_config_fields() if f.file_key}
+    file_keys = {f"{t.name}.{k}" for t in schema.tables for k in t.by_name}
+    assert c_keys <= file_keys
+    assert {k for k in file_keys if k.startswith("comedi.")} == {k for k in c_keys if k.startswith("comedi.")}
+    assert {f.name for f in rtlib.comedi_config_fields()} == {n for n, _ in rtlib.comedi_config_type()._fields_}
 
 
 def test_rig_file_is_validated(tmp_path):
     with pytest.raises(EhatrackError, match="unknown table"):
         rig_from_dict({"plnt": {}})
-    with pytest.raises(EhatrackError, match=r"unknown key watchdog\.sample"):
+    with pytest.raises(EhatrackError, match=r"unknown key \[watchdog\] sample \(did you mean \[watchdog\] samples\?\)"):
         rig_from_dict({"watchdog": {"sample": 3}})
-    with pytest.raises(EhatrackError, match="watchdog_samples must be an integer"):
+    with pytest.raises(EhatrackError, match=r"\[watchdog\] samples must be an integer"):
         rig_from_dict({"watchdog": {"samples": 2.5}})
-    with pytest.raises(EhatrackError, match=r"0\.\.99"):
+    with pytest.raises(EhatrackError, match=r"0 <= x <= 99"):
         RigConfig(priority=120)
     with pytest.raises(EhatrackError, match="below the sample time"):
         RigRun(SPECS["PID"], parse_io("sim:twin"), TRAJ.r[:10], tmp_path, rig=RigConfig(read_timeout_ms=6.0))

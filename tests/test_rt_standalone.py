@@ -54,7 +54,7 @@ def test_exported_config_runs_standalone_like_the_batch_runner(tmp_path, capsys)
     bad = tmp_path / "bad.conf"
     bad.write_text(conf.read_text().replace("watchdog = 4", "watchdog = four"))
     proc = subprocess.run([str(exe), str(bad), "--out", str(out)], capture_output=True, text=True)
-    assert proc.returncode == 2 and "watchdog" in proc.stderr and "not a number" in proc.stderr
+    assert proc.returncode == 2 and "watchdog" in proc.stderr and "not an integer" in proc.stderr
     bad.write_text(conf.read_text().replace("ref = run.conf.ref.txt", "ref = missing.txt"))
     proc = subprocess.run([str(exe), str(bad), "--out", str(out)], capture_output=True, text=True)
     assert proc.returncode == 2 and "missing.txt" in proc.stderr

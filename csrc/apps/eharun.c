@@ -6,14 +6,24 @@
  *
  * CONFIG is plain text, one "key = value" per line (# starts a comment,
  * arrays are numbers separated by spaces or commas), as written by
- * `ehatrack run SPEC --io ... --write-config CONFIG`:
+ * `ehatrack run SPEC --io ... --export-rt CONFIG`:
  *
  *   io = udp:HOST:PORT | comedi:DEVICE | sim:twin
  *   ref = FILE                      reference, one position (mm) per line,
  *                                   relative to CONFIG's folder
+ *   the fields of eha_rt_config_t (eha/rt/config.h: ts, read_timeout,
+ *   watchdog, y_lo, ..., with the ranges `ehatrack schema rig` shows),
  *   the fields of eha_controller_config_t (kind, n, phi, ..., u_fault),
- *   the fields of eha_rt_config_t (ts, read_timeout, watchdog, y_lo, ...),
  *   comedi.<field> (eha_comedi_config_t) and twin.<field> (eha_twin_params_t).
+ *
+ * Every safety setting must be given (no default stands in for a forgotten
+ * watchdog or stroke guard), each key once; numbers must lie in their ranges
+ * and fit their C types; arrays must have the length their sizes say; ts
+ * must be the twin's (sim:twin) or the compiled-in controller's; every
+ * reference sample must lie within the stroke guard [y_min, y_max]; the safe
+ * command within the valve's null band unless safe_open = 1.  CONFIG and the
+ * reference must be regular files (not a FIFO or a device), and no line may
+ * be longer than the buffer that reads it.
  *
  * Built with -DEHA_SPEC_HEADER=... -DEHA_SPEC_SYMBOL=... (a header from
  * `ehatrack export`), the controller is compiled in and CONFIG must not
@@ -32,14 +42,19 @@
 #include <signal.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "eha/control/controller.h"
+#include "eha/fields.h"
 #include "eha/plant/twin.h"
 #include "eha/rt/io_comedi.h"
 #include "eha/rt/io_sim.h"
+#include "eha/rt/config.h"
 #include "eha/rt/io_udp.h"
 #include "eha/rt/loop.h"
 
@@ -48,120 +63,130 @@
 #endif
 
 #define MAX_REF 20000000UL
+/** Largest configuration read, bytes (a configuration is a few kB). */
+#define MAX_CONFIG_BYTES (1L << 20)
+/** Longest line of the reference (a number and a comment). */
+#define REF_LINE 256
 
-enum { T_INT, T_DBL, T_U64, T_STR };
+/* The configuration's keys: eha_rt_config_t (declared once in eha/rt/config.h, with the ranges
+ * and units the rig file's schema shows), eha_comedi_config_t (io_comedi.h), and, until they
+ * are declared the same way, the controller's and the twin's fields below: their ranges are
+ * their C types' (eha_controller_init and eha_twin_init check the values), except for the
+ * limits and sizes, which eharun needs before it can check anything else. */
+#define REQ EHA_FIELD_REQUIRED
+#define CF(name, kind, count, lo, hi, flags)                                                       \
+    { #name,                                                                                       \
+      EHA_FIELD_##kind,                                                                            \
+      offsetof(eha_controller_config_t, name),                                                     \
+      count,                                                                                       \
+      lo,                                                                                          \
+      hi,                                                                                          \
+      flags,                                                                                       \
+      NAN,                                                                                         \
+      "",                                                                                          \
+      "",                                                                                          \
+      "",                                                                                          \
+      1.0,                                                                                         \
+      "",                                                                                          \
+      "" }
+#define CA(name, kind, count, flags) CF(name, kind, count, -INFINITY, INFINITY, flags)
+#define TF(name, kind)                                                                             \
+    { #name,                                                                                       \
+      EHA_FIELD_##kind,                                                                            \
+      offsetof(eha_twin_params_t, name),                                                           \
+      1,                                                                                           \
+      -INFINITY,                                                                                   \
+      INFINITY,                                                                                    \
+      REQ,                                                                                         \
+      NAN,                                                                                         \
+      "",                                                                                          \
+      "",                                                                                          \
+      "",                                                                                          \
+      1.0,                                                                                         \
+      "",                                                                                          \
+      "" }
+#define TU(name)                                                                                   \
+    { #name,                                                                                       \
+      EHA_FIELD_U64,                                                                               \
+      offsetof(eha_twin_params_t, name),                                                           \
+      1,                                                                                           \
+      0,                                                                                           \
+      1.8446744073709552e19,                                                                       \
+      REQ,                                                                                         \
+      NAN,                                                                                         \
+      "",                                                                                          \
+      "",                                                                                          \
+      "",                                                                                          \
+      1.0,                                                                                         \
+      "",                                                                                          \
+      "" }
 
-typedef struct {
-    const char *key;
-    int type;
-    size_t offset;
-    int count; /* array length (doubles) or string size */
-    int where; /* 0 controller, 1 rt, 2 comedi, 3 twin */
-} field_t;
-
-#define CF(name, type, count) { #name, type, offsetof(eha_controller_config_t, name), count, 0 }
-#define RF(name, type)        { #name, type, offsetof(eha_rt_config_t, name), 1, 1 }
-#define MF(name, type)        { "comedi." #name, type, offsetof(eha_comedi_config_t, name), 1, 2 }
-#define TF(name, type)        { "twin." #name, type, offsetof(eha_twin_params_t, name), 1, 3 }
-
-static const field_t FIELDS[] = {
-    CF(kind, T_INT, 1),
-    CF(n, T_INT, 1),
-    CF(phi, T_DBL, EHA_MAX_ORDER *EHA_MAX_ORDER),
-    CF(gamma, T_DBL, EHA_MAX_ORDER),
-    CF(psi, T_DBL, EHA_MAX_ORDER),
-    CF(obs_gain, T_DBL, EHA_MAX_ORDER),
-    CF(x_eq, T_DBL, EHA_MAX_ORDER),
-    CF(u_eq, T_DBL, 1),
-    CF(k, T_DBL, EHA_MAX_ORDER),
-    CF(c, T_DBL, EHA_MAX_ORDER),
-    CF(phi_cl, T_DBL, EHA_MAX_ORDER *EHA_MAX_ORDER),
-    CF(k_sw, T_DBL, 1),
-    CF(switch_mode, T_INT, 1),
-    CF(phi_bl, T_DBL, 1),
-    CF(ff_nb, T_INT, 1),
-    CF(ff_na, T_INT, 1),
-    CF(ff_preview, T_INT, 1),
-    CF(ff_b, T_DBL, EHA_MAX_FF_COEFS),
-    CF(ff_a, T_DBL, EHA_MAX_FF_COEFS),
-    CF(obs_dist, T_INT, 1),
-    CF(comp_db, T_DBL, 1),
-    CF(comp_db_width, T_DBL, 1),
-    CF(comp_fc, T_DBL, 1),
-    CF(comp_v_width, T_DBL, 1),
-    CF(ilc_gain, T_DBL, 1),
-    CF(ilc_q, T_DBL, 1),
-    CF(kp, T_DBL, 1),
-    CF(ki, T_DBL, 1),
-    CF(kd, T_DBL, 1),
-    CF(alpha, T_DBL, 1),
-    CF(u_min, T_DBL, 1),
-    CF(u_max, T_DBL, 1),
-    CF(du_max, T_DBL, 1),
-    CF(y_min, T_DBL, 1),
-    CF(y_max, T_DBL, 1),
-    CF(u_fault, T_DBL, 1),
-    RF(ts, T_DBL),
-    RF(read_timeout, T_DBL),
-    RF(watchdog, T_INT),
-    RF(y_lo, T_DBL),
-    RF(y_hi, T_DBL),
-    RF(rate_max, T_DBL),
-    RF(u_safe, T_DBL),
-    RF(safe_ramp, T_DBL),
-    RF(priority, T_INT),
-    RF(lock_memory, T_INT),
-    RF(start_tolerance, T_DBL),
-    RF(frozen_time, T_DBL),
-    RF(frozen_tol, T_DBL),
-    RF(frozen_u, T_DBL),
-    { "comedi.device", T_STR, offsetof(eha_comedi_config_t, device), 64, 2 },
-    MF(ai_subdevice, T_INT),
-    MF(ai_channel, T_INT),
-    MF(ai_range, T_INT),
-    MF(ai_aref, T_INT),
-    MF(ao_subdevice, T_INT),
-    MF(ao_channel, T_INT),
-    MF(ao_range, T_INT),
-    MF(ao_aref, T_INT),
-    MF(mm_per_volt, T_DBL),
-    MF(mm_offset, T_DBL),
-    MF(estop_subdevice, T_INT),
-    MF(estop_channel, T_INT),
-    MF(estop_active, T_INT),
-    TF(ts, T_DBL),
-    TF(tau_d, T_DBL),
-    TF(n_sub, T_INT),
-    TF(w_v, T_DBL),
-    TF(zeta_v, T_DBL),
-    TF(overlap, T_DBL),
-    TF(q_n, T_DBL),
-    TF(dp_n, T_DBL),
-    TF(dp_tr, T_DBL),
-    TF(g_v, T_DBL),
-    TF(p_s, T_DBL),
-    TF(p_t, T_DBL),
-    TF(a_a, T_DBL),
-    TF(a_b, T_DBL),
-    TF(stroke, T_DBL),
-    TF(v0_a, T_DBL),
-    TF(v0_b, T_DBL),
-    TF(beta, T_DBL),
-    TF(c_in, T_DBL),
-    TF(c_ex, T_DBL),
-    TF(mass, T_DBL),
-    TF(f_c, T_DBL),
-    TF(f_s, T_DBL),
-    TF(v_s, T_DBL),
-    TF(v_eps, T_DBL),
-    TF(b_v, T_DBL),
-    TF(f_load, T_DBL),
-    TF(k_es, T_DBL),
-    TF(c_es, T_DBL),
-    TF(noise_std, T_DBL),
-    TF(quant, T_DBL),
-    TF(seed, T_U64),
+static const eha_field_t CTL_FIELDS[] = {
+    CF(kind, INT, 1, 0, 1, REQ),
+    CF(n, INT, 1, 0, EHA_MAX_ORDER, REQ),
+    CA(phi, DOUBLE, EHA_MAX_ORDER *EHA_MAX_ORDER, 0),
+    CA(gamma, DOUBLE, EHA_MAX_ORDER, 0),
+    CA(psi, DOUBLE, EHA_MAX_ORDER, 0),
+    CA(obs_gain, DOUBLE, EHA_MAX_ORDER, 0),
+    CA(x_eq, DOUBLE, EHA_MAX_ORDER, 0),
+    CA(u_eq, DOUBLE, 1, REQ),
+    CA(k, DOUBLE, EHA_MAX_ORDER, 0),
+    CA(c, DOUBLE, EHA_MAX_ORDER, 0),
+    CA(phi_cl, DOUBLE, EHA_MAX_ORDER *EHA_MAX_ORDER, 0),
+    CA(k_sw, DOUBLE, 1, 0),
+    CF(switch_mode, INT, 1, 0, 3, 0),
+    CA(phi_bl, DOUBLE, 1, 0),
+    CF(ff_nb, INT, 1, 0, EHA_MAX_FF_COEFS, REQ),
+    CF(ff_na, INT, 1, 0, EHA_MAX_FF_COEFS, REQ),
+    CF(ff_preview, INT, 1, 0, EHA_MAX_PREVIEW, REQ),
+    CA(ff_b, DOUBLE, EHA_MAX_FF_COEFS, 0),
+    CA(ff_a, DOUBLE, EHA_MAX_FF_COEFS, 0),
+    CA(obs_dist, INT, 1, 0),
+    CA(comp_db, DOUBLE, 1, 0),
+    CA(comp_db_width, DOUBLE, 1, 0),
+    CA(comp_fc, DOUBLE, 1, 0),
+    CA(comp_v_width, DOUBLE, 1, 0),
+    CA(ilc_gain, DOUBLE, 1, 0),
+    CA(ilc_q, DOUBLE, 1, 0),
+    CA(kp, DOUBLE, 1, REQ),
+    CA(ki, DOUBLE, 1, REQ),
+    CA(kd, DOUBLE, 1, REQ),
+    CA(alpha, DOUBLE, 1, REQ),
+    CF(u_min, DOUBLE, 1, -10.0, 10.0, REQ),
+    CF(u_max, DOUBLE, 1, -10.0, 10.0, REQ),
+    CF(du_max, DOUBLE, 1, 0.0, INFINITY, REQ),
+    CF(y_min, DOUBLE, 1, -1e5, 1e5, REQ), /* a finite stroke guard */
+    CF(y_max, DOUBLE, 1, -1e5, 1e5, REQ),
+    CF(u_fault, DOUBLE, 1, -10.0, 10.0, REQ),
 };
+
+#ifndef EHA_SPEC_HEADER
+/* Arrays whose length another field gives ("k = 0.61" with n = 3 is refused). */
+static const struct {
+    const char *array, *length;
+    int square;
+} LENGTHS[] = {
+    { "phi", "n", 1 },      { "gamma", "n", 0 },    { "psi", "n", 0 }, { "obs_gain", "n", 0 },
+    { "x_eq", "n", 0 },     { "k", "n", 0 },        { "c", "n", 0 },   { "phi_cl", "n", 1 },
+    { "ff_b", "ff_nb", 0 }, { "ff_a", "ff_na", 0 },
+};
+/* Fields a state-feedback controller (kind = 0) needs besides the always-required ones. */
+static const char *const STATE_FIELDS[] = { "k_sw", "switch_mode", "phi_bl" };
+#endif
+
+static const eha_field_t TWIN_FIELDS[] = {
+    TF(ts, DOUBLE),     TF(tau_d, DOUBLE),     TF(n_sub, INT),     TF(w_v, DOUBLE),
+    TF(zeta_v, DOUBLE), TF(overlap, DOUBLE),   TF(q_n, DOUBLE),    TF(dp_n, DOUBLE),
+    TF(dp_tr, DOUBLE),  TF(g_v, DOUBLE),       TF(p_s, DOUBLE),    TF(p_t, DOUBLE),
+    TF(a_a, DOUBLE),    TF(a_b, DOUBLE),       TF(stroke, DOUBLE), TF(v0_a, DOUBLE),
+    TF(v0_b, DOUBLE),   TF(beta, DOUBLE),      TF(c_in, DOUBLE),   TF(c_ex, DOUBLE),
+    TF(mass, DOUBLE),   TF(f_c, DOUBLE),       TF(f_s, DOUBLE),    TF(v_s, DOUBLE),
+    TF(v_eps, DOUBLE),  TF(b_v, DOUBLE),       TF(f_load, DOUBLE), TF(k_es, DOUBLE),
+    TF(c_es, DOUBLE),   TF(noise_std, DOUBLE), TF(quant, DOUBLE),  TU(seed),
+};
+
+#define NF(a)            (sizeof(a) / sizeof((a)[0]))
+#define MAX_GROUP_FIELDS 64
 
 typedef struct {
     eha_controller_config_t ctl;
@@ -170,8 +195,20 @@ typedef struct {
     eha_twin_params_t twin;
     char io[160];
     char ref[512];
-    int have_ctl;
+    int io_line, ref_line;
 } app_config_t;
+
+/* One group of keys: its prefix, descriptors, struct and the line each field was given on. */
+typedef struct {
+    const char *prefix;
+    const eha_field_t *fields;
+    size_t n;
+    void *base;
+    int line[MAX_GROUP_FIELDS];
+    int count[MAX_GROUP_FIELDS];
+} group_t;
+
+enum { G_RT, G_CTL, G_COMEDI, G_TWIN, N_GROUPS };
 
 static eha_rt_loop_t *g_loop; /* for the signal handler only */
 static volatile sig_atomic_t g_signal;
@@ -201,74 +238,115 @@ static char *trim(char *s)
     return s;
 }
 
-static int set_field(app_config_t *cfg, const field_t *f, char *val, const char *path, int line)
+/* A message of the library names fields as {name}: here they are the keys themselves. */
+static void say(const char *path, int line, const char *msg)
 {
-    char *base = f->where == 0   ? (char *)&cfg->ctl
-                 : f->where == 1 ? (char *)&cfg->rt
-                 : f->where == 2 ? (char *)&cfg->comedi
-                                 : (char *)&cfg->twin;
-    char *dst = base + f->offset;
-    if (f->type == T_STR) {
-        if (strlen(val) >= (size_t)f->count) {
-            fprintf(stderr, "eharun: %s:%d: %s is too long\n", path, line, f->key);
-            return -1;
-        }
-        strcpy(dst, val);
-        return 0;
+    fprintf(stderr, "eharun: %s", path);
+    if (line > 0) {
+        fprintf(stderr, ":%d", line);
     }
-    int got = 0;
-    char *p = val;
-    while (*p) {
-        while (*p == ' ' || *p == ',' || *p == '\t') {
-            ++p;
+    fputs(": ", stderr);
+    for (const char *p = msg; *p; ++p) {
+        if (*p != '{' && *p != '}') {
+            fputc(*p, stderr);
         }
-        if (!*p) {
-            break;
-        }
-        if (got >= f->count) {
-            fprintf(stderr, "eharun: %s:%d: %s takes at most %d value(s)\n", path, line, f->key,
-                    f->count);
-            return -1;
-        }
-        char *end = NULL;
-        errno = 0;
-        if (f->type == T_DBL) {
-            const double v = strtod(p, &end);
-            memcpy(dst + sizeof(double) * (size_t)got, &v, sizeof(v));
-        } else if (f->type == T_U64) {
-            const unsigned long long v = strtoull(p, &end, 10);
-            const uint64_t u = (uint64_t)v;
-            memcpy(dst, &u, sizeof(u));
-        } else {
-            const long v = strtol(p, &end, 10);
-            const int iv = (int)v;
-            memcpy(dst, &iv, sizeof(iv));
-        }
-        if (end == p || errno != 0 || (*end && *end != ' ' && *end != ',' && *end != '\t')) {
-            fprintf(stderr, "eharun: %s:%d: %s: not a number: %s\n", path, line, f->key, p);
-            return -1;
-        }
-        ++got;
-        p = end;
     }
-    if (got == 0) {
-        fprintf(stderr, "eharun: %s:%d: %s has no value\n", path, line, f->key);
-        return -1;
-    }
-    return 0;
+    fputc('\n', stderr);
 }
 
-static int read_config(const char *path, app_config_t *cfg)
+static const char *file_kind(mode_t m)
 {
-    FILE *f = fopen(path, "r");
+    return S_ISDIR(m)    ? "a folder"
+           : S_ISFIFO(m) ? "a named pipe (FIFO)"
+           : S_ISCHR(m)  ? "a character device"
+           : S_ISBLK(m)  ? "a block device"
+           : S_ISSOCK(m) ? "a socket"
+                         : "a special file";
+}
+
+/* Open a regular file only: a FIFO would block the open, /dev/zero would never end. */
+static FILE *open_regular(const char *path, const char *what)
+{
+    struct stat st;
+    if (stat(path, &st) != 0) {
+        fprintf(stderr, "eharun: cannot read the %s %s: %s\n", what, path, strerror(errno));
+        return NULL;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        fprintf(stderr, "eharun: %s: is %s, not a %s file\n", path, file_kind(st.st_mode), what);
+        return NULL;
+    }
+    const int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY);
+    if (fd < 0 || fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        fprintf(stderr, "eharun: cannot read the %s %s: %s\n", what, path,
+                fd < 0 ? strerror(errno) : "not a regular file");
+        if (fd >= 0) {
+            close(fd);
+        }
+        return NULL;
+    }
+    FILE *f = fdopen(fd, "r");
     if (!f) {
-        fprintf(stderr, "eharun: cannot read %s: %s\n", path, strerror(errno));
+        close(fd);
+    }
+    return f;
+}
+
+/* One line into buf; 1 read, 0 end of file, -1 too long (the rest of it is not taken as
+ * another line: a 300-character position would otherwise become two samples). */
+static int read_line(FILE *f, char *buf, int size, long *bytes)
+{
+    if (!fgets(buf, size, f)) {
+        return 0;
+    }
+    const size_t len = strlen(buf);
+    *bytes += (long)len;
+    if (len > 0 && buf[len - 1] != '\n' && !feof(f)) {
         return -1;
     }
-    char buf[8192];
-    int line = 0, rc = 0;
-    while (rc == 0 && fgets(buf, sizeof(buf), f)) {
+    return 1;
+}
+
+static int find_key(group_t *g, const char *key, int *gi, int *fi)
+{
+    for (int i = 0; i < N_GROUPS; ++i) {
+        const size_t pl = strlen(g[i].prefix);
+        if (pl ? strncmp(key, g[i].prefix, pl) != 0 : strchr(key, '.') != NULL) {
+            continue;
+        }
+        const eha_field_t *f = eha_field_find(g[i].fields, g[i].n, key + pl);
+        if (f) {
+            *gi = i;
+            *fi = (int)(f - g[i].fields);
+            return 0;
+        }
+    }
+    return -1;
+}
+
+static int read_config(const char *path, app_config_t *cfg, group_t *g)
+{
+    FILE *f = open_regular(path, "config");
+    if (!f) {
+        return -1;
+    }
+    char buf[8192], err[512];
+    int line = 0, rc = 0, got;
+    long bytes = 0;
+    while (rc == 0 && (got = read_line(f, buf, sizeof(buf), &bytes)) != 0) {
         ++line;
+        if (got < 0) {
+            fprintf(stderr, "eharun: %s:%d: the line is longer than %d characters\n", path, line,
+                    (int)sizeof(buf) - 2);
+            rc = -1;
+            break;
+        }
+        if (bytes > MAX_CONFIG_BYTES) {
+            fprintf(stderr, "eharun: %s: larger than %ld bytes: not a configuration\n", path,
+                    MAX_CONFIG_BYTES);
+            rc = -1;
+            break;
+        }
         char *hash = strchr(buf, '#');
         if (hash) {
             *hash = '\0';
@@ -286,55 +364,140 @@ static int read_config(const char *path, app_config_t *cfg)
         *eq = '\0';
         char *key = trim(s), *val = trim(eq + 1);
         if (strcmp(key, "io") == 0 || strcmp(key, "ref") == 0) {
-            char *dst = key[0] == 'i' ? cfg->io : cfg->ref;
-            const size_t cap = key[0] == 'i' ? sizeof(cfg->io) : sizeof(cfg->ref);
-            if (strlen(val) >= cap) {
-                fprintf(stderr, "eharun: %s:%d: %s is too long\n", path, line, key);
+            const int is_io = key[0] == 'i';
+            int *seen = is_io ? &cfg->io_line : &cfg->ref_line;
+            char *dst = is_io ? cfg->io : cfg->ref;
+            const size_t cap = is_io ? sizeof(cfg->io) : sizeof(cfg->ref);
+            if (*seen) {
+                fprintf(stderr, "eharun: %s:%d: %s is given twice (first on line %d)\n", path, line,
+                        key, *seen);
+                rc = -1;
+            } else if (!*val || strlen(val) >= cap) {
+                fprintf(stderr, "eharun: %s:%d: %s is %s\n", path, line, key,
+                        *val ? "too long" : "empty");
                 rc = -1;
             } else {
-                strcpy(dst, val);
+                memcpy(dst, val, strlen(val) + 1);
+                *seen = line;
             }
             continue;
         }
-        const field_t *fd = NULL;
-        for (size_t i = 0; i < sizeof(FIELDS) / sizeof(FIELDS[0]); ++i) {
-            if (strcmp(FIELDS[i].key, key) == 0) {
-                fd = &FIELDS[i];
-            }
-        }
-        if (!fd) {
-            fprintf(stderr, "eharun: %s:%d: unknown key %s\n", path, line, key);
+        int gi, fi;
+        if (find_key(g, key, &gi, &fi) != 0) {
+            fprintf(stderr, "eharun: %s:%d: unknown key %.80s\n", path, line, key);
             rc = -1;
             break;
         }
 #ifdef EHA_SPEC_HEADER
-        if (fd->where == 0) {
+        if (gi == G_CTL) {
             fprintf(stderr, "eharun: %s:%d: %s: this eharun has its controller compiled in\n", path,
                     line, key);
             rc = -1;
             break;
         }
 #endif
-        cfg->have_ctl |= fd->where == 0;
-        rc = set_field(cfg, fd, val, path, line);
+        if (g[gi].line[fi]) {
+            fprintf(stderr, "eharun: %s:%d: %s is given twice (first on line %d)\n", path, line,
+                    key, g[gi].line[fi]);
+            rc = -1;
+            break;
+        }
+        if (eha_field_parse(&g[gi].fields[fi], g[gi].base, val, &g[gi].count[fi], err,
+                            sizeof(err)) != 0) {
+            say(path, line, err);
+            rc = -1;
+            break;
+        }
+        g[gi].line[fi] = line;
     }
     fclose(f);
     return rc;
 }
 
-static double *read_ref(const char *path, uint64_t *n)
+#ifndef EHA_SPEC_HEADER
+static int given(const group_t *g, const char *name)
 {
-    FILE *f = fopen(path, "r");
+    const eha_field_t *f = eha_field_find(g->fields, g->n, name);
+    return f && g->line[f - g->fields];
+}
+#endif
+
+/* Every required key given, arrays of the length their sizes say, the driver's own keys. */
+static int check_config(const char *path, const app_config_t *cfg, const group_t *g)
+{
+    const int io_sim = strcmp(cfg->io, "sim:twin") == 0;
+    for (int i = 0; i < N_GROUPS; ++i) {
+#ifdef EHA_SPEC_HEADER
+        if (i == G_CTL) {
+            continue;
+        }
+#endif
+        if ((i == G_TWIN && !io_sim) || i == G_COMEDI) {
+            continue;
+        }
+        for (size_t j = 0; j < g[i].n; ++j) {
+            if ((g[i].fields[j].flags & EHA_FIELD_REQUIRED) && !g[i].line[j]) {
+                fprintf(stderr, "eharun: %s: missing key %s%s%s%s%s\n", path, g[i].prefix,
+                        g[i].fields[j].name, g[i].fields[j].doc[0] ? " (" : "", g[i].fields[j].doc,
+                        g[i].fields[j].doc[0] ? ")" : "");
+                return -1;
+            }
+        }
+    }
+    if (!cfg->io_line || !cfg->ref_line) {
+        fprintf(stderr, "eharun: %s: missing key %s\n", path, cfg->io_line ? "ref" : "io");
+        return -1;
+    }
+#ifndef EHA_SPEC_HEADER
+    const group_t *c = &g[G_CTL];
+    if (cfg->ctl.kind == 0) {
+        for (size_t j = 0; j < NF(STATE_FIELDS); ++j) {
+            if (!given(c, STATE_FIELDS[j])) {
+                fprintf(stderr,
+                        "eharun: %s: missing key %s (a state-feedback controller needs it)\n", path,
+                        STATE_FIELDS[j]);
+                return -1;
+            }
+        }
+    }
+    for (size_t j = 0; j < NF(LENGTHS); ++j) {
+        const eha_field_t *a = eha_field_find(c->fields, c->n, LENGTHS[j].array);
+        const eha_field_t *l = eha_field_find(c->fields, c->n, LENGTHS[j].length);
+        int len;
+        memcpy(&len, (const char *)c->base + l->offset, sizeof(len));
+        const int want = LENGTHS[j].square ? len * len : len;
+        const int have = c->count[a - c->fields];
+        if (have != want) {
+            fprintf(stderr, "eharun: %s: %s has %d value%s; %s = %d needs %d%s\n", path, a->name,
+                    have, have == 1 ? "" : "s", l->name, len, want,
+                    LENGTHS[j].square ? " (row-major)" : "");
+            return -1;
+        }
+    }
+#endif
+    return 0;
+}
+
+static double *read_ref(const char *path, uint64_t *n, double lo, double hi)
+{
+    FILE *f = open_regular(path, "reference");
     if (!f) {
-        fprintf(stderr, "eharun: cannot read the reference %s: %s\n", path, strerror(errno));
         return NULL;
     }
     size_t cap = 4096, len = 0;
     double *r = malloc(cap * sizeof(double));
-    char buf[256];
-    int line = 0;
-    while (r && fgets(buf, sizeof(buf), f)) {
+    char buf[REF_LINE];
+    int line = 0, got;
+    long bytes = 0;
+    while (r && (got = read_line(f, buf, sizeof(buf), &bytes)) != 0) {
         ++line;
+        if (got < 0) {
+            fprintf(stderr, "eharun: %s:%d: the line is longer than %d characters\n", path, line,
+                    REF_LINE - 2);
+            free(r);
+            r = NULL;
+            break;
+        }
         char *s = trim(buf);
         if (!*s || *s == '#') {
             continue;
@@ -342,7 +505,16 @@ static double *read_ref(const char *path, uint64_t *n)
         char *end = NULL;
         const double v = strtod(s, &end);
         if (end == s || *trim(end) || !isfinite(v)) {
-            fprintf(stderr, "eharun: %s:%d: not a finite position: %s\n", path, line, s);
+            fprintf(stderr, "eharun: %s:%d: not a finite position: %.40s\n", path, line, s);
+            free(r);
+            r = NULL;
+            break;
+        }
+        if (!(v >= lo && v <= hi)) {
+            fprintf(stderr,
+                    "eharun: %s:%d: %.9g mm is outside the stroke guard [%.9g, %.9g] mm (y_min, "
+                    "y_max)\n",
+                    path, line, v, lo, hi);
             free(r);
             r = NULL;
             break;
@@ -350,7 +522,8 @@ static double *read_ref(const char *path, uint64_t *n)
         if (len == cap) {
             double *g = cap < MAX_REF ? realloc(r, 2 * cap * sizeof(double)) : NULL;
             if (!g) {
-                fprintf(stderr, "eharun: %s: reference too long\n", path);
+                fprintf(stderr, "eharun: %s: reference too long (at most %lu samples)\n", path,
+                        MAX_REF);
                 free(r);
                 r = NULL;
                 break;
@@ -377,6 +550,22 @@ static void json_double(FILE *f, double v)
     } else {
         fputs("null", f);
     }
+}
+
+/* A JSON string: quotes, backslashes and control characters escaped. */
+static void json_string(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (const unsigned char *p = (const unsigned char *)s; *p; ++p) {
+        if (*p == '"' || *p == '\\') {
+            fprintf(f, "\\%c", *p);
+        } else if (*p < 0x20 || *p == 0x7f) {
+            fprintf(f, "\\u%04x", *p);
+        } else {
+            fputc(*p, f);
+        }
+    }
+    fputc('"', f);
 }
 
 static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char *log_path)
@@ -408,15 +597,21 @@ static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char 
             s->sched.locked ? "true" : "false");
     fprintf(f, "  \"faults\": [");
     if (s->fault.cause) {
-        fprintf(f, "{\"cause\": \"%s\", \"sample\": %llu, \"time\": ",
-                eha_rt_fault_name(s->fault.cause), (unsigned long long)s->fault.sample);
+        fprintf(f, "{\"cause\": ");
+        json_string(f, eha_rt_fault_name(s->fault.cause));
+        fprintf(f, ", \"sample\": %llu, \"time\": ", (unsigned long long)s->fault.sample);
         json_double(f, s->fault.time);
         fprintf(f, "}");
     }
-    fprintf(f, "],\n  \"stop\": \"%s\",\n  \"safe_command\": ", eha_rt_stop_name(s->stop));
+    fprintf(f, "],\n  \"stop\": ");
+    json_string(f, eha_rt_stop_name(s->stop));
+    fprintf(f, ",\n  \"safe_command\": ");
     json_double(f, loop->cfg.u_safe);
-    fprintf(f, ",\n  \"log\": \"%s\",\n  \"log_dropped\": %llu\n}\n", log_path,
-            (unsigned long long)s->log_dropped);
+    fprintf(f, ",\n  \"io_error\": ");
+    json_string(f, s->io_error);
+    fprintf(f, ",\n  \"log\": ");
+    json_string(f, log_path);
+    fprintf(f, ",\n  \"log_dropped\": %llu\n}\n", (unsigned long long)s->log_dropped);
     if (fclose(f) != 0) {
         return -1;
     }
@@ -448,25 +643,48 @@ int main(int argc, char **argv)
     }
     static app_config_t cfg; /* large: keep it off the stack */
     memset(&cfg, 0, sizeof(cfg));
+    eha_rt_config_default(&cfg.rt);
     eha_comedi_config_default(&cfg.comedi, NULL);
-    cfg.rt.read_timeout = 0.002;
-    cfg.rt.watchdog = 4;
-    cfg.rt.y_lo = -1e9;
-    cfg.rt.y_hi = 1e9;
-    cfg.rt.rate_max = INFINITY;
-    cfg.rt.start_tolerance = 5.0;
-    cfg.rt.priority = 80;
-    cfg.rt.lock_memory = 1;
-    if (read_config(conf, &cfg) != 0) {
+    size_t n_rt, n_cm;
+    const eha_field_t *rt_fields = eha_rt_config_fields(&n_rt);
+    const eha_field_t *cm_fields = eha_comedi_config_fields(&n_cm);
+    static group_t groups[N_GROUPS];
+    groups[G_RT] = (group_t){ "", rt_fields, n_rt, &cfg.rt, { 0 }, { 0 } };
+    groups[G_CTL] = (group_t){ "", CTL_FIELDS, NF(CTL_FIELDS), &cfg.ctl, { 0 }, { 0 } };
+    groups[G_COMEDI] = (group_t){ "comedi.", cm_fields, n_cm, &cfg.comedi, { 0 }, { 0 } };
+    groups[G_TWIN] = (group_t){ "twin.", TWIN_FIELDS, NF(TWIN_FIELDS), &cfg.twin, { 0 }, { 0 } };
+    if (read_config(conf, &cfg, groups) != 0 || check_config(conf, &cfg, groups) != 0) {
         return 2;
     }
 #ifdef EHA_SPEC_HEADER
     cfg.ctl = EHA_SPEC_SYMBOL;
-    cfg.have_ctl = 1;
 #endif
-    if (!cfg.have_ctl || !cfg.io[0] || !cfg.ref[0] || !(cfg.rt.ts > 0)) {
-        fprintf(stderr, "eharun: %s needs io, ref, ts and the controller's fields\n", conf);
+    char err[512];
+    if (eha_rt_config_check(&cfg.rt, err, sizeof(err)) != 0) {
+        say(conf, 0, err);
         return 2;
+    }
+#ifdef EHA_SPEC_HEADER
+#define EHA_PASTE_(a, b) a##b
+#define EHA_PASTE(a, b)  EHA_PASTE_(a, b)
+    if (fabs(cfg.rt.ts - EHA_PASTE(EHA_SPEC_SYMBOL, _TS)) > 1e-9 * cfg.rt.ts) {
+        fprintf(stderr, "eharun: %s: ts = %.9g s is not the compiled-in controller's (%.9g s)\n",
+                conf, cfg.rt.ts, (double)EHA_PASTE(EHA_SPEC_SYMBOL, _TS));
+        return 2;
+    }
+#endif
+    if (strcmp(cfg.io, "sim:twin") == 0 && fabs(cfg.rt.ts - cfg.twin.ts) > 1e-9 * cfg.rt.ts) {
+        fprintf(stderr,
+                "eharun: %s: ts = %.9g s is not the plant's sample time (twin.ts = %.9g s)\n", conf,
+                cfg.rt.ts, cfg.twin.ts);
+        return 2;
+    }
+    if (cfg.rt.safe_open && !(fabs(cfg.rt.u_safe) <= cfg.rt.null_band)) {
+        fprintf(
+            stderr,
+            "eharun: warning: the safe command u_safe = %.9g V is outside the valve's null band "
+            "+-%.9g V (safe_open = 1): every way out leaves the valve open\n",
+            cfg.rt.u_safe, cfg.rt.null_band);
     }
     struct stat st;
     if (stat(out, &st) != 0 || !S_ISDIR(st.st_mode)) {
@@ -482,7 +700,7 @@ int main(int argc, char **argv)
         snprintf(ref_path, sizeof(ref_path), "%.*s/%s", dl, slash ? conf : ".", cfg.ref);
     }
     uint64_t n = 0;
-    double *ref = read_ref(ref_path, &n);
+    double *ref = read_ref(ref_path, &n, cfg.ctl.y_min, cfg.ctl.y_max);
     if (!ref) {
         return 2;
     }

@@ -51,13 +51,17 @@ static void pid_config(eha_controller_config_t *c)
 
 static void rt_config(eha_rt_config_t *c, double ts)
 {
-    memset(c, 0, sizeof(*c));
+    eha_rt_config_default(c); /* then what these tests need: no frozen check, normal scheduling */
+    c->frozen_time = 0.0;
+    c->priority = 0;
+    c->lock_memory = 0;
     c->ts = ts;
     c->read_timeout = 0.6 * ts;
     c->watchdog = 3;
     c->y_lo = -10;
     c->y_hi = 310;
-    c->rate_max = INFINITY;
+    c->rate_max = 1e4;
+    c->u_safe = 0.0;
     c->start_tolerance = 1.0;
 }
 

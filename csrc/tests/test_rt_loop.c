@@ -37,13 +37,16 @@ static void pid_config(eha_controller_config_t *c)
 
 static void rt_config(eha_rt_config_t *c)
 {
-    memset(c, 0, sizeof(*c));
+    eha_rt_config_default(c); /* then what these tests need: no frozen check, normal scheduling */
+    c->frozen_time = 0.0;
+    c->priority = 0;
+    c->lock_memory = 0;
     c->ts = 0.001;
     c->read_timeout = 0.0005;
     c->watchdog = 3;
     c->y_lo = -10;
     c->y_hi = 310;
-    c->rate_max = 20000; /* mm/s: 20 mm per 1 ms sample */
+    c->rate_max = 1e4; /* mm/s: 10 mm per 1 ms sample */
     c->u_safe = 0.0;
     c->start_tolerance = 1.0;
 }
@@ -223,7 +226,7 @@ static void test_safe_ramp(void)
     pid_config(&cc);
     rt_config(&rc);
     rc.safe_ramp = 250.0;
-    rc.rate_max = INFINITY;
+    rc.rate_max = 1e4;
     for (int k = 0; k < N; ++k) {
         G.ref[k] = 10.0 + 0.8 * k;
     }

@@ -146,6 +146,8 @@ def nearest(word: str, candidates) -> str | None:
 
 
 def _fmt(x: float) -> str:
+    if isinstance(x, int) and not isinstance(x, bool) and abs(x) < 10**18:
+        return str(x)  # 4294967296, not 4.29497e+09: a wrapped integer shows as typed
     if isinstance(x, int) and abs(x) >= 10**18:
         try:
             return f"{float(x):.4g}"

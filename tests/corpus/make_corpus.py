@@ -19,7 +19,7 @@ specs = {
     "BL": design(None, "dsmc", DesignParams(switching="boundary", boundary=2.0), "BL"),
     "DOB": design(None, "dsmc", DesignParams(disturbance_noise=0.01), "DOB"),
 }
-expected = {"spec": {}, "config": {}, "twin": {}, "model": {}, "data": {}, "campaign": {}}
+expected = {"spec": {}, "config": {}, "twin": {}, "model": {}, "data": {}, "campaign": {}, "rig": {}}
 
 
 def spec(name, which, change, fragment, ext="toml"):
@@ -242,6 +242,68 @@ raw(
     "spec-as-campaign.toml",
     "[controller]\nkind = 'pid'\nts = 0.005\n[pid]\nkp = 1.0\n",
     "this is a controller spec, not a campaign file",
+)
+
+# rig files (issue 17): numbers that wrapped, or switched a check off, on their way to C
+raw("rig", "comedi-typo.toml", "[comedi]\nai_chanel = 2\n", "did you mean [comedi] ai_channel?")
+raw(
+    "rig",
+    "comedi-wraps.toml",
+    "[comedi]\nao_subdevice = 4294967297\n",
+    "[comedi] ao_subdevice = 4294967297 is outside the admissible range 0 <= x <= 255",
+)
+raw("rig", "duplicate-key.toml", "[watchdog]\nsamples = 4\nsamples = 5\n", "not valid TOML")
+raw(
+    "rig",
+    "freeze-1e300.toml",
+    "[inject]\nfreeze_at_s = 1e300\n",
+    "[inject] freeze_at_s = 1e+300 s is outside the admissible range",
+)
+raw("rig", "frozen-command-1e308.toml", "[frozen]\ncommand_v = 1e308\n", "the check would be off")
+raw(
+    "rig",
+    "frozen-tol-1e308.toml",
+    "[frozen]\ntol_mm = 1e308\n",
+    "[frozen] tol_mm = 1e+308 mm is outside the admissible range 0 <= x <= 10 mm",
+)
+raw(
+    "rig",
+    "margin-wider-than-stroke.toml",
+    "[plant]\nstroke_mm = 50.0\nrange_margin_mm = 60.0\n",
+    "is wider than the stroke (50 mm): it would switch the range check off",
+)
+raw(
+    "rig",
+    "priority-wraps.toml",
+    "[scheduling]\npriority = 4294967376\n",
+    "[scheduling] priority = 4294967376 is outside the admissible range 0 <= x <= 99",
+)
+raw("rig", "ramp-inf.toml", "[safe]\nramp_v_s = inf\n", "[safe] ramp_v_s must be a finite number")
+raw(
+    "rig",
+    "range-margin-1e308.toml",
+    "[plant]\nrange_margin_mm = 1e308\n",
+    "[plant] range_margin_mm = 1e+308 mm is outside the admissible range 0 <= x <= 1000 mm",
+)
+raw(
+    "rig",
+    "rate-1e308.toml",
+    "[plant]\nrate_max_mm_s = 1e308\n",
+    "[plant] rate_max_mm_s = 1e+308 mm/s is outside the admissible range 1 <= x <= 10000 mm/s",
+)
+raw("rig", "spec-as-rig.toml", "[spec]\nx=1\n[law]\nk=[1]\n", "this is a controller spec, not a rig file")
+raw("rig", "wachdog.toml", "[wachdog]\nsamples = 3\n", "did you mean [watchdog]?")
+raw(
+    "rig",
+    "watchdog-2-32-plus-4.toml",
+    "[watchdog]\nsamples = 4294967300\n",
+    "[watchdog] samples = 4294967300 samples is outside the admissible range 0 <= x <= 1000",
+)
+raw(
+    "rig",
+    "watchdog-2-32.toml",
+    "[watchdog]\nsamples = 4294967296\n",
+    "[watchdog] samples = 4294967296 samples is outside the admissible range 0 <= x <= 1000",
 )
 
 (C / "expected.toml").write_text(

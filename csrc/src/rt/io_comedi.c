@@ -13,15 +13,22 @@
 #include <comedilib.h>
 #endif
 
+#define EHA_COMEDI_DESC(...) EHA_FIELD_DESC(eha_comedi_config_t, __VA_ARGS__)
+static const eha_field_t FIELDS[] = { EHA_COMEDI_CONFIG_FIELDS(EHA_COMEDI_DESC) };
+
+const eha_field_t *eha_comedi_config_fields(size_t *n)
+{
+    if (n) {
+        *n = sizeof(FIELDS) / sizeof(FIELDS[0]);
+    }
+    return FIELDS;
+}
+
 void eha_comedi_config_default(eha_comedi_config_t *cfg, const char *device)
 {
     memset(cfg, 0, sizeof(*cfg));
+    eha_fields_default(FIELDS, sizeof(FIELDS) / sizeof(FIELDS[0]), cfg);
     snprintf(cfg->device, sizeof(cfg->device), "%s", device ? device : "/dev/comedi0");
-    cfg->ai_subdevice = 0;
-    cfg->ao_subdevice = 1;
-    cfg->mm_per_volt = 1.0;
-    cfg->estop_subdevice = -1;
-    cfg->estop_active = 1;
 }
 
 int eha_io_comedi_available(void)

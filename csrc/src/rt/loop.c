@@ -32,6 +32,9 @@ eha_status_t eha_rt_init(eha_rt_loop_t *loop, const eha_rt_config_t *cfg, eha_co
         return EHA_ERR_ARG;
     }
     const eha_safety_t *sf = &ctl->safety;
+    if (eha_rt_config_check(cfg, NULL, 0) != 0) { /* every range, and the rules between them */
+        return EHA_ERR_VALUE;
+    }
     if (!isfinite(cfg->ts) || !(cfg->ts > 0.0) || !isfinite(cfg->read_timeout) ||
         !(cfg->read_timeout > 0.0) || !(cfg->read_timeout < cfg->ts) || cfg->watchdog < 0 ||
         !isfinite(cfg->u_safe) || !(cfg->u_safe >= sf->u_min && cfg->u_safe <= sf->u_max) ||

@@ -1,4 +1,4 @@
-"""``ehatrack schema KIND``: the file format of a spec, config, twin parameter, model or campaign file.
+"""``ehatrack schema KIND``: the file format of a spec, config, twin parameter, model, campaign or rig file.
 
 ``python -m ehatrack.cli.schema docs/file-formats.md`` writes every format into
 one markdown page (a test keeps that page equal to the declarations).
@@ -18,6 +18,7 @@ SCHEMAS = {
     "twin": ("ehatrack.twin.params", "TWIN_SCHEMA"),
     "model": ("ehatrack.ident.modelio", "MODEL_SCHEMA"),
     "campaign": ("ehatrack.campaign.schema", "CAMPAIGN_SCHEMA"),
+    "rig": ("ehatrack.realtime.rig", "rig_schema"),
 }
 
 _PAGE_HEAD = """# ehatrack file formats
@@ -46,7 +47,8 @@ def register(sub) -> None:
 def load(kind: str):
     """The schema of a file kind."""
     module, attr = SCHEMAS[kind]
-    return getattr(importlib.import_module(module), attr)
+    schema = getattr(importlib.import_module(module), attr)
+    return schema() if callable(schema) else schema  # the rig's is built from the C library's declaration
 
 
 def page() -> str:

@@ -199,7 +199,7 @@ class CLoop:
             self._keep.append(buf)
             iface = so.eha_io_inject_interface(buf)
         self.iface = iface
-        self.cfg = rtlib.RtConfig(ts=spec.ts, **config)
+        self.cfg = rtlib.rt_config({"ts": spec.ts, **config})
         self._log = binding.instance_buffer(so.eha_sizeof_rt_log())
         self.log_path = str(log_path)
         cap = 1 << 16  # 5.5 min of samples at 5 ms: the writer drains every 0.2 s
@@ -232,10 +232,7 @@ class CLoop:
                 raise EhatrackError(f"--io {io}: bad address")
             self._keep.append(buf)
             return so.eha_io_udp_interface(buf)
-        cfg = rtlib.ComediConfig()
-        so.eha_comedi_config_default(ctypes.byref(cfg), io.device.encode())
-        for k, v in comedi.items():
-            setattr(cfg, k, v)
+        cfg = rtlib.comedi_config(io.device, comedi)
         buf = binding.instance_buffer(so.eha_sizeof_io_comedi())
         code = so.eha_io_comedi_init(buf, ctypes.byref(cfg))
         iface = so.eha_io_comedi_interface(buf)

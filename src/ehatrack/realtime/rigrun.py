@@ -190,7 +190,10 @@ class RigRun:
             frozen_time=float(self.rig.frozen_time_s),
             frozen_tol=float(self.rig.frozen_tol_mm),
             frozen_u=float(self.rig.frozen_command_v),
+            null_band=float(self.rig.safe_null_band_v),
+            safe_open=int(self.rig.safe_allow_outside_null_band),
         )
+        self._check_config(spec.ts)
         inject = None
         if self.rig.inject_freeze_at_s >= 0 or self.rig.inject_glitch_at_s >= 0:
             at = [
@@ -213,6 +216,27 @@ class RigRun:
         self.signal_name: str | None = None
         self.signal_number: int | None = None
         self._stop_early = self._estop_early = False
+
+    def _check_config(self, ts: float) -> None:
+        """The C loop's own check of its settings (every range and rule), named as in the rig file."""
+        from ehatrack.realtime import rtlib
+        from ehatrack.realtime.rig import rig_key
+
+        def name(c_name: str) -> str:
+            if c_name == "u_safe" and self.rig.safe_command_v is None:
+                return "the safe command (the spec's limits.u_fault; the rig's [safe] command_v overrides it)"
+            return rig_key(c_name)
+
+        try:
+            rtlib.rt_config({"ts": ts, **self.config}, name)
+        except EhatrackError as exc:
+            raise EhatrackError(f"rig: {exc}") from None
+        if abs(self.u_safe) > self.config["null_band"]:
+            self.notes.append(
+                f"warning: the safe command {self.u_safe:g} V is outside the valve's null band "
+                f"+-{self.config['null_band']:g} V ([safe] allow_outside_null_band = true): "
+                "every way out leaves the valve open"
+            )
 
     # --- supervision ------------------------------------------------------------
     def request_stop(self, signum: int | None = None, name: str | None = None) -> None:

@@ -61,6 +61,9 @@ def write_rt_config(
         raise EhatrackError("eharun runs udp, comedi or sim:twin; sim:linear is for `ehatrack run` only")
     path = Path(path)
     ref_path = path.with_name(path.name + ".ref.txt")
+    for what, text in (("--io", str(io)), ("the reference's file name", ref_path.name)):
+        if any(not c.isprintable() for c in text):  # a line break would become a line of the config
+            raise EhatrackError(f"{what} {text!r} holds a line break or control character: eharun reads lines")
     lines = [
         "# ehatrack real-time configuration for eharun (csrc/apps/eharun.c)",
         f"# controller {spec.name!r}; units: mm, V, s",

@@ -12,15 +12,19 @@ import ctypes
 from functools import lru_cache
 
 from ehatrack.errors import EhatrackError
-from ehatrack.runtime import binding
+from ehatrack.runtime import binding, cfields
 
 __all__ = [
     "lib",
-    "RtConfig",
+    "rt_config",
+    "rt_config_fields",
+    "rt_config_type",
+    "comedi_config",
+    "comedi_config_fields",
+    "comedi_config_type",
     "RtStats",
     "IoInterface",
     "HilStats",
-    "ComediConfig",
     "HIST_US",
     "FAULT_NAMES",
     "STOP_NAMES",
@@ -41,25 +45,58 @@ _u64 = ctypes.c_uint64
 _dbl = ctypes.c_double
 
 
-class RtConfig(ctypes.Structure):
-    """Mirror of ``eha_rt_config_t`` (rt/loop.h)."""
+def rt_config_fields() -> tuple[cfields.CField, ...]:
+    """The fields of ``eha_rt_config_t`` as the library declares them (eha/rt/config.h)."""
+    return cfields.fields(binding.lib(), "eha_rt_config_fields")
 
-    _fields_ = [
-        ("ts", _dbl),
-        ("read_timeout", _dbl),
-        ("watchdog", ctypes.c_int),
-        ("y_lo", _dbl),
-        ("y_hi", _dbl),
-        ("rate_max", _dbl),
-        ("u_safe", _dbl),
-        ("safe_ramp", _dbl),
-        ("priority", ctypes.c_int),
-        ("lock_memory", ctypes.c_int),
-        ("start_tolerance", _dbl),
-        ("frozen_time", _dbl),
-        ("frozen_tol", _dbl),
-        ("frozen_u", _dbl),
-    ]
+
+def comedi_config_fields() -> tuple[cfields.CField, ...]:
+    """The fields of ``eha_comedi_config_t`` as the library declares them (eha/rt/io_comedi.h)."""
+    return cfields.fields(binding.lib(), "eha_comedi_config_fields")
+
+
+@lru_cache(maxsize=1)
+def rt_config_type() -> type[ctypes.Structure]:
+    """Mirror of ``eha_rt_config_t``, generated from its declaration."""
+    so = binding.lib()
+    so.eha_sizeof_rt_config.restype = ctypes.c_size_t
+    return cfields.structure("eha_rt_config_t", rt_config_fields(), so.eha_sizeof_rt_config())
+
+
+@lru_cache(maxsize=1)
+def comedi_config_type() -> type[ctypes.Structure]:
+    """Mirror of ``eha_comedi_config_t``, generated from its declaration."""
+    so = binding.lib()
+    so.eha_sizeof_comedi_config.restype = ctypes.c_size_t
+    return cfields.structure("eha_comedi_config_t", comedi_config_fields(), so.eha_sizeof_comedi_config())
+
+
+def rt_config(values: dict, names=None) -> ctypes.Structure:
+    """An ``eha_rt_config_t`` of ``values``, checked by the library (ranges and the rules between fields).
+
+    Parameters
+    ----------
+    values : dict
+        Field name -> value; left out: the declared default.
+    names : callable, optional
+        Field name -> how a message names it (a rig file's key).
+
+    Raises
+    ------
+    EhatrackError
+        A value of the wrong type, one that does not fit its C type, is outside
+        its range, or breaks a rule (``eha_rt_config_check``), in one line.
+    """
+    cfg = cfields.fill(rt_config_type(), rt_config_fields(), values, names)
+    err = ctypes.create_string_buffer(512)
+    if lib().eha_rt_config_check(ctypes.byref(cfg), err, len(err)) != 0:
+        raise EhatrackError(cfields.c_message(err.value.decode(errors="replace"), names or (lambda n: n)))
+    return cfg
+
+
+def comedi_config(device: str, values: dict, names=None) -> ctypes.Structure:
+    """An ``eha_comedi_config_t`` for ``device`` with ``values`` (field name -> value), each checked."""
+    return cfields.fill(comedi_config_type(), comedi_config_fields(), {"device": device, **values}, names)
 
 
 class _Sched(ctypes.Structure):
@@ -128,32 +165,6 @@ class HilStats(ctypes.Structure):
     ]
 
 
-class ComediConfig(ctypes.Structure):
-    """Mirror of ``eha_comedi_config_t`` (rt/io_comedi.h)."""
-
-    _fields_ = [
-        ("device", ctypes.c_char * 64),
-        *(
-            (name, ctypes.c_int)
-            for name in (
-                "ai_subdevice",
-                "ai_channel",
-                "ai_range",
-                "ai_aref",
-                "ao_subdevice",
-                "ao_channel",
-                "ao_range",
-                "ao_aref",
-            )
-        ),
-        ("mm_per_volt", _dbl),
-        ("mm_offset", _dbl),
-        ("estop_subdevice", ctypes.c_int),
-        ("estop_channel", ctypes.c_int),
-        ("estop_active", ctypes.c_int),
-    ]
-
-
 def _declare(so, name, restype, *argtypes):
     fn = getattr(so, name)
     fn.restype = restype
@@ -180,17 +191,16 @@ def lib() -> ctypes.CDLL:
         "hil_stats",
     ):
         _declare(so, f"eha_sizeof_{name}", sz)
+    rt_cfg, cm_cfg = rt_config_type(), comedi_config_type()  # checked against the library as they are built
     for struct, name in (
-        (RtConfig, "rt_config"),
         (RtStats, "rt_stats"),
         (IoInterface, "io"),
         (HilStats, "hil_stats"),
-        (ComediConfig, "comedi_config"),
     ):
         if getattr(so, f"eha_sizeof_{name}")() != ctypes.sizeof(struct):
             raise EhatrackError(f"the C runtime does not match this ehatrack version ({name} layout); reinstall")
     cstr = ctypes.c_char_p
-    _declare(so, "eha_rt_init", ctypes.c_int, _vp, ctypes.POINTER(RtConfig), _vp, IoInterface, _vp, _u64, _vp)
+    _declare(so, "eha_rt_init", ctypes.c_int, _vp, ctypes.POINTER(rt_cfg), _vp, IoInterface, _vp, _u64, _vp)
     _declare(so, "eha_rt_run", ctypes.c_int, _vp)
     _declare(so, "eha_rt_request_stop", None, _vp)
     _declare(so, "eha_rt_estop", None, _vp)
@@ -206,8 +216,9 @@ def lib() -> ctypes.CDLL:
     _declare(so, "eha_io_udp_init", ctypes.c_int, _vp, cstr, ctypes.c_int, _dbl)
     _declare(so, "eha_io_udp_interface", IoInterface, _vp)
     _declare(so, "eha_io_comedi_available", ctypes.c_int)
-    _declare(so, "eha_comedi_config_default", None, ctypes.POINTER(ComediConfig), cstr)
-    _declare(so, "eha_io_comedi_init", ctypes.c_int, _vp, ctypes.POINTER(ComediConfig))
+    _declare(so, "eha_rt_config_check", ctypes.c_int, ctypes.POINTER(rt_cfg), ctypes.c_char_p, sz)
+    _declare(so, "eha_comedi_config_default", None, ctypes.POINTER(cm_cfg), cstr)
+    _declare(so, "eha_io_comedi_init", ctypes.c_int, _vp, ctypes.POINTER(cm_cfg))
     _declare(so, "eha_io_comedi_interface", IoInterface, _vp)
     _declare(so, "eha_io_inject_init", None, _vp, IoInterface, ctypes.c_int64, ctypes.c_int64, _dbl)
     _declare(so, "eha_io_inject_interface", IoInterface, _vp)

@@ -17,20 +17,47 @@
 #ifndef EHA_RT_IO_COMEDI_H
 #define EHA_RT_IO_COMEDI_H
 
+#include <math.h>
+
 #include "eha/common.h"
+#include "eha/fields.h"
 #include "eha/rt/io.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
+/* The DAQ's channels and scaling, declared once (columns: eha/fields.h); a rig
+ * file's [comedi] table and eharun's comedi.<field> keys are these fields. */
+/* clang-format off */
+#define EHA_COMEDI_CONFIG_FIELDS(X) \
+    X(device, STR, 64, 0, 0, 0, NAN, "", "", "", 1.0, "the Comedi device, e.g. /dev/comedi0 (from --io comedi:DEVICE)", "") \
+    X(ai_subdevice, INT, 1, 0, 255, 0, 0, "", "comedi.ai_subdevice", "", 1.0, "analog input subdevice (position)", "") \
+    X(ai_channel, INT, 1, 0, 65535, 0, 0, "", "comedi.ai_channel", "", 1.0, "analog input channel", "") \
+    X(ai_range, INT, 1, 0, 255, 0, 0, "", "comedi.ai_range", "", 1.0, "analog input range index", "") \
+    X(ai_aref, INT, 1, 0, 3, 0, 0, "", "comedi.ai_aref", "", 1.0, \
+      "analog input reference: 0 ground, 1 common, 2 differential, 3 other", "Comedi's AREF_* values") \
+    X(ao_subdevice, INT, 1, 0, 255, 0, 1, "", "comedi.ao_subdevice", "", 1.0, "analog output subdevice (valve)", "") \
+    X(ao_channel, INT, 1, 0, 65535, 0, 0, "", "comedi.ao_channel", "", 1.0, "analog output channel", "") \
+    X(ao_range, INT, 1, 0, 255, 0, 0, "", "comedi.ao_range", "", 1.0, "analog output range index", "") \
+    X(ao_aref, INT, 1, 0, 3, 0, 0, "", "comedi.ao_aref", "", 1.0, "analog output reference (as ai_aref)", \
+      "Comedi's AREF_* values") \
+    X(mm_per_volt, DOUBLE, 1, -1e6, 1e6, 0, 1.0, "mm/V", "comedi.mm_per_volt", "mm/V", 1.0, \
+      "position = mm_offset + mm_per_volt * AI volts (not 0)", "") \
+    X(mm_offset, DOUBLE, 1, -1e6, 1e6, 0, 0.0, "mm", "comedi.mm_offset", "mm", 1.0, "position at 0 V", "") \
+    X(estop_subdevice, INT, 1, -1, 255, 0, -1, "", "comedi.estop_subdevice", "", 1.0, \
+      "digital input subdevice of an e-stop line (-1: none)", "") \
+    X(estop_channel, INT, 1, 0, 65535, 0, 0, "", "comedi.estop_channel", "", 1.0, "e-stop line's channel", "") \
+    X(estop_active, INT, 1, 0, 1, 0, 1, "", "comedi.estop_active", "", 1.0, "level of the e-stop line when pressed", "")
+/* clang-format on */
+
+/** Channels and scaling of a Comedi DAQ (generated from EHA_COMEDI_CONFIG_FIELDS). */
 typedef struct {
-    char device[64]; /**< e.g. /dev/comedi0 */
-    int ai_subdevice, ai_channel, ai_range, ai_aref;
-    int ao_subdevice, ao_channel, ao_range, ao_aref;
-    double mm_per_volt, mm_offset;
-    int estop_subdevice, estop_channel, estop_active;
+    EHA_COMEDI_CONFIG_FIELDS(EHA_FIELD_MEMBER)
 } eha_comedi_config_t;
+
+/** The descriptors of eha_comedi_config_t's fields (*n of them). */
+const eha_field_t *eha_comedi_config_fields(size_t *n);
 
 typedef struct {
     eha_comedi_config_t cfg;

@@ -28,6 +28,7 @@
 #include "eha/control/controller.h"
 #include "eha/control/safety.h"
 #include "eha/rt/clock.h"
+#include "eha/rt/config.h"
 #include "eha/rt/io.h"
 #include "eha/rt/log.h"
 
@@ -63,21 +64,8 @@ const char *eha_rt_fault_name(int cause);
 /** Name of a stop reason ("end", "fault", "request"). */
 const char *eha_rt_stop_name(int stop);
 
-typedef struct {
-    double ts;              /**< sample time, s */
-    double read_timeout;    /**< the read of sample k is due this long after its deadline, s */
-    int watchdog;           /**< consecutive lost / late / stale readings ridden out, >= 0 */
-    double y_lo, y_hi;      /**< plausible sensor range, mm */
-    double rate_max;        /**< plausible speed, mm/s (INFINITY: off) */
-    double u_safe;          /**< safe command, V */
-    double safe_ramp;       /**< V/s towards u_safe, 0: step */
-    int priority;           /**< SCHED_FIFO priority 1..99, 0: normal scheduling */
-    int lock_memory;        /**< 1: mlockall */
-    double start_tolerance; /**< largest |y(rest) - r(0)| to start from, mm */
-    double frozen_time; /**< s a reading may stay within frozen_tol with the valve open; 0: off */
-    double frozen_tol;  /**< mm */
-    double frozen_u;    /**< V: mean command beyond which the valve counts as open */
-} eha_rt_config_t;
+/* eha_rt_config_t, the loop's settings, is declared in eha/rt/config.h (one declaration
+ * that eharun and the Python binding read). */
 
 /** Latency histogram: 1 us bins up to EHA_RT_HIST_US, the last bin for beyond. */
 #define EHA_RT_HIST_US 20000

@@ -1,0 +1,94 @@
+/**
+ * @file config.h
+ * @brief The real-time loop's settings (eha_rt_config_t), declared once.
+ *
+ * EHA_RT_CONFIG_FIELDS is the one declaration of every setting (see
+ * eha/fields.h for the columns): the struct is generated from it, eharun
+ * parses its configuration with the exported table, and the Python binding
+ * builds its mirror and the rig file's schema (`ehatrack schema rig`) from
+ * the same table.  Ranges are chosen so that no value can wrap an integer or
+ * switch a check off without saying so (a margin of 1e308 is refused, a 0
+ * that means "off" is documented as such).
+ */
+#ifndef EHA_RT_CONFIG_H
+#define EHA_RT_CONFIG_H
+
+#include <math.h>
+#include <stddef.h>
+
+#include "eha/fields.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* clang-format off */
+#define EHA_RT_CONFIG_FIELDS(X) \
+    X(ts, DOUBLE, 1, 1e-4, 1.0, EHA_FIELD_REQUIRED, NAN, "s", "", "", 1.0, \
+      "sample time: the controller's and the plant's (from the spec)", "") \
+    X(read_timeout, DOUBLE, 1, 1e-5, 1.0, EHA_FIELD_REQUIRED, 0.002, "s", "watchdog.read_timeout_ms", "ms", 1e-3, \
+      "a reading is due this long after its sample instant (below the sample time)", "") \
+    X(watchdog, INT, 1, 0, 1000, EHA_FIELD_REQUIRED, 4, "samples", "watchdog.samples", "samples", 1.0, \
+      "consecutive lost, late or stale readings ridden out on the observer's prediction", \
+      "more would run the valve blind for seconds") \
+    X(y_lo, DOUBLE, 1, -1e5, 1e5, EHA_FIELD_REQUIRED, NAN, "mm", "", "", 1.0, \
+      "plausible sensor range, low end (a rig file sets -[plant] range_margin_mm)", \
+      "a finite range: beyond 100 m the range check would be off") \
+    X(y_hi, DOUBLE, 1, -1e5, 1e5, EHA_FIELD_REQUIRED, NAN, "mm", "", "", 1.0, \
+      "plausible sensor range, high end (a rig file sets stroke + [plant] range_margin_mm)", \
+      "a finite range: beyond 100 m the range check would be off") \
+    X(rate_max, DOUBLE, 1, 1.0, 1e4, EHA_FIELD_REQUIRED, NAN, "mm/s", "plant.rate_max_mm_s", "mm/s", 1.0, \
+      "plausible speed: a faster reading is a fault (a rig file's default: 1.5 x the valve's no-load reach)", \
+      "10 m/s is beyond any hydraulic cylinder: a larger limit would switch the rate check off") \
+    X(u_safe, DOUBLE, 1, -10.0, 10.0, EHA_FIELD_REQUIRED, NAN, "V", "safe.command_v", "V", 1.0, \
+      "safe valve command written on every way out (a rig file's default: the spec's limits.u_fault); " \
+      "within the null band unless allowed outside it", "the valve's command range") \
+    X(safe_ramp, DOUBLE, 1, 0.0, 1e4, EHA_FIELD_REQUIRED, 0.0, "V/s", "safe.ramp_v_s", "V/s", 1.0, \
+      "ramp rate towards the safe command; 0 steps to it", "") \
+    X(priority, INT, 1, 0, 99, 0, 80, "", "scheduling.priority", "", 1.0, \
+      "SCHED_FIFO priority where permitted (0: normal scheduling)", "Linux's real-time priorities") \
+    X(lock_memory, BOOL, 1, 0, 1, 0, 1, "", "scheduling.lock_memory", "", 1.0, \
+      "lock the process's memory (mlockall) where permitted", "") \
+    X(start_tolerance, DOUBLE, 1, 0.0, 1000.0, EHA_FIELD_REQUIRED, 5.0, "mm", "plant.start_tolerance_mm", "mm", 1.0, \
+      "the plant must rest this close to the reference's start", "") \
+    X(frozen_time, DOUBLE, 1, 0.0, 60.0, EHA_FIELD_REQUIRED, 0.5, "s", "frozen.time_s", "s", 1.0, \
+      "frozen sensor: a reading that stays within the tolerance this long while the mean command is beyond " \
+      "the open command is a fault (0: the check is off)", "") \
+    X(frozen_tol, DOUBLE, 1, 0.0, 10.0, EHA_FIELD_REQUIRED, 0.01, "mm", "frozen.tol_mm", "mm", 1.0, \
+      "movement within which a reading counts as frozen", \
+      "a reading that moves 10 mm is not frozen: a wider tolerance would switch the check off") \
+    X(frozen_u, DOUBLE, 1, 0.001, 10.0, EHA_FIELD_REQUIRED, 1.0, "V", "frozen.command_v", "V", 1.0, \
+      "mean command beyond which the valve counts as open", \
+      "beyond the 10 V command range the valve would never count as open: the check would be off") \
+    X(null_band, DOUBLE, 1, 0.0, 10.0, EHA_FIELD_REQUIRED, 0.2, "V", "safe.null_band_v", "V", 1.0, \
+      "the valve's null band: a command within +-null_band leaves it closed (spool overlap; default: the " \
+      "shipped twin's 2 % overlap)", "") \
+    X(safe_open, BOOL, 1, 0, 1, 0, 0, "", "safe.allow_outside_null_band", "", 1.0, \
+      "accept a safe command outside the null band (a valve whose safe state is not closed, e.g. a " \
+      "retract): every way out then leaves the valve open, and a warning says so", "")
+/* clang-format on */
+
+/** Settings of the real-time loop (generated from EHA_RT_CONFIG_FIELDS). */
+typedef struct {
+    EHA_RT_CONFIG_FIELDS(EHA_FIELD_MEMBER)
+} eha_rt_config_t;
+
+/** The descriptors of eha_rt_config_t's fields (*n of them). */
+const eha_field_t *eha_rt_config_fields(size_t *n);
+
+/** Every field within its range and the rules between them (read_timeout
+ *  below ts, y_lo below y_hi, u_safe within the null band unless safe_open).
+ *  Returns 0, or -1 with a one-line message in err that names fields as
+ *  {name}, for the caller to put its own names there (eharun drops the
+ *  braces; the rig file's loader writes its keys). */
+int eha_rt_config_check(const eha_rt_config_t *cfg, char *err, size_t errn);
+
+/** Every setting at its declared default (ts, y_lo, y_hi, rate_max, u_safe
+ *  have none: NAN, which the check refuses until they are set). */
+void eha_rt_config_default(eha_rt_config_t *cfg);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* EHA_RT_CONFIG_H */
