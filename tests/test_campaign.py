@@ -340,7 +340,7 @@ def test_an_existing_store_needs_resume_and_resume_skips_everything_stored(tmp_p
     assert (s["runs"], s["done"], s["skipped"]) == (4, 0, 4)
     assert main(["campaign", str(f), "--out", str(out), "--workers", "0", "--resume"]) == 0
     said = capsys.readouterr().out
-    assert "4 stored before, 0 failed (nothing left to run)" in said and "runs/s" not in said
+    assert "4 stored before, 0 failed, 0 failed quality (nothing left to run)" in said and "runs/s" not in said
     # a grown file runs only what is new
     f.write_text(f.read_text().replace("values = [70.0, 90.0]", "values = [70.0, 90.0, 110.0]"))
     assert main(["campaign", str(f), "--out", str(out), "--workers", "0", "--resume", "--json"]) == 0

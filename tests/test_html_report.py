@@ -43,8 +43,9 @@ def test_report_html_in_chromium(chromium, run_dir):
         row = dict(zip(header, _row(t3, name), strict=True))
         assert row[next(h for h in header if h.startswith("RMSE 0-200"))] == f"{res['rmse']:.4f}"
         assert row["RMSE 0-100 s (mm)"] == f"{res['rmse_first_100s']:.4f}"
-        assert row["max |e| (mm)"] == f"{res['max_error']:.4f}"
-        assert row["run"] == res["status"] == "ok"
+        assert row["max |e| 0-200 s (mm)"] == f"{res['max_error']:.4f}"
+        assert row["true max |e| 0-200 s (mm)"] == f"{res['max_error_true']:.4f}"
+        assert row["quality"] == res["status"] == "ok"
         assert row["paper RMSE (mm)"] == (f"{doc['paper']['table3'][name]:.4f}" if name in paper.TABLE3 else "-")
     # Table II: every point, ours and the paper's
     t2 = page.tables["table2"]
@@ -134,7 +135,7 @@ def test_diverging_run_is_reported_as_such(tmp_path):
     n = traj.r.size
     y = traj.r + np.linspace(0, 400.0, n)  # runs away
     res = SimulationResult(traj.time, traj.r, y, y, np.full(n, 10.0), np.full(n, 10.0), np.zeros(n), np.zeros(n), "X")
-    status = run_status(tracking_metrics(res, traj), res, traj)
-    assert status.startswith("diverged: error reached 400 mm")
+    status = run_status(tracking_metrics(res, traj))
+    assert status.startswith("diverged: true error reached 400 mm")
     ok = SimulationResult(traj.time, traj.r, traj.r, traj.r, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), "Y")
-    assert run_status(tracking_metrics(ok, traj), ok, traj) == "ok"
+    assert run_status(tracking_metrics(ok, traj)) == "ok"

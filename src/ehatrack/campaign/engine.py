@@ -20,6 +20,7 @@ from typing import Any
 
 from ehatrack.campaign.definition import Campaign
 from ehatrack.campaign.executors import Executor, SerialExecutor
+from ehatrack.campaign.metrics import QUALITY_COLUMN
 from ehatrack.campaign.plan import Plan, digest, linear_model, make_plan, trajectory_hash
 from ehatrack.campaign.store import RunStore, load_runs
 from ehatrack.campaign.task import RunContext
@@ -67,6 +68,13 @@ class CampaignResult:
     files: list = field(default_factory=list)
 
     @property
+    def failed_quality(self) -> int:
+        """Runs that ran but did not track: quality status other than ``"ok"`` (oscillating, ...)."""
+        from ehatrack.campaign.report import quality_failures
+
+        return int(quality_failures(self.frame).sum())
+
+    @property
     def runs_per_s(self) -> float:
         """Runs done per second of this invocation."""
         return self.done / self.wall_s if self.wall_s > 0 else float("nan")
@@ -78,6 +86,7 @@ class CampaignResult:
             "runs": self.runs,
             "done": self.done,
             "failed": self.failed,
+            "failed_quality": self.failed_quality,
             "skipped": self.skipped,
             "wall_s": self.wall_s,
             "runs_per_s": self.runs_per_s,
@@ -109,6 +118,7 @@ def columns(plan: Plan):
     fields += [(f"plant.{p}", pa.float64()) for p in c.varied]
     fields += [(f"design.{k}", pa.float64() if t is float else pa.string()) for k, t in plan.design_columns.items()]
     fields += [(m, pa.float64()) for m in c.metrics]
+    fields += [(QUALITY_COLUMN, pa.string())]
     fields += [("error", pa.string()), ("wall_s", pa.float64()), ("worker", pa.string())]
     return pa.schema(fields)
 

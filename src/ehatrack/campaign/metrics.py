@@ -1,10 +1,16 @@
 """Named metrics of one campaign run, computed from its closed-loop log.
 
 Every metric is a number per run (a Parquet column).  They are computed by
-:func:`ehatrack.experiment.metrics.tracking_metrics` (DESIGN.md §3): RMSE over
-the campaign's window on the measured position, the steady-state error of
-each point (mean error over the last second of its hold), and so on; this
-module only names them and reduces the per-point list to numbers.
+:func:`ehatrack.experiment.metrics.tracking_metrics` (DESIGN.md §3), every one
+over the campaign's window (``[metrics] rmse_window``, the whole run by
+default): RMSE on the measured and on the true position, the steady-state
+error of each point (mean error over the last second of its hold), and so on;
+this module only names them and reduces the per-point list to numbers.
+
+Beside the named metrics every run stores its quality status, the column
+:data:`QUALITY_COLUMN` (``"ok"``, ``"oscillating"``, ``"saturated"`` or
+``"diverged"``, :func:`ehatrack.experiment.metrics.run_quality`): a run that
+ran but did not track is a failed-quality run in the campaign report.
 
 To add a metric: a function ``(metrics_dict, result, trajectory) -> float``
 registered in :data:`METRICS` with its unit in :data:`UNITS`.
@@ -14,7 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["METRICS", "UNITS", "DEFAULT_METRICS", "compute_metrics"]
+__all__ = ["METRICS", "UNITS", "DEFAULT_METRICS", "QUALITY_COLUMN", "compute_metrics", "unit_of"]
+
+#: The run's quality status column (a string, not a metric).
+QUALITY_COLUMN = "quality"
 
 
 def _worst_sse(m, res, traj) -> float:
@@ -34,6 +43,8 @@ METRICS = {
     "worst_sse": _worst_sse,
     "mean_sse": _mean_sse,
     "max_error": lambda m, res, traj: float(m["max_error"]),
+    "max_error_true": lambda m, res, traj: float(m["max_error_true"]),
+    "hold_ripple": lambda m, res, traj: float(m["hold_ripple"]),
     "control_tv": lambda m, res, traj: float(m["control_tv"]),
     "u_rms": lambda m, res, traj: float(m["u_rms"]),
     "saturated_fraction": lambda m, res, traj: float(m["saturated_fraction"]),
@@ -45,11 +56,18 @@ UNITS = {
     "rmse_true": "mm, RMSE of r - y (true position) over the window",
     "worst_sse": "mm, largest |steady-state error| over the points",
     "mean_sse": "mm, mean |steady-state error| over the points",
-    "max_error": "mm, largest |r - y| over the window",
-    "control_tv": "V, control total variation sum |u(k) - u(k-1)|",
-    "u_rms": "V, RMS command",
-    "saturated_fraction": "-, share of samples at the command limit",
+    "max_error": "mm, largest |r - y| (measured) over the window",
+    "max_error_true": "mm, largest |r - y| (true position) over the window",
+    "hold_ripple": "mm, largest rms of the true error about its mean in a hold's last second",
+    "control_tv": "V, control total variation sum |u(k) - u(k-1)| over the window",
+    "u_rms": "V, RMS command over the window",
+    "saturated_fraction": "-, share of samples at the command limit over the window",
 }
+
+
+def unit_of(metric: str) -> str:
+    """The unit of ``metric`` (``"mm"``, ``"V"``, ``"-"``), from :data:`UNITS`."""
+    return UNITS.get(metric, "").split(",")[0]
 
 #: What a campaign computes unless its file says otherwise.
 DEFAULT_METRICS = ("rmse", "worst_sse", "max_error", "control_tv")
@@ -72,9 +90,11 @@ def compute_metrics(result, traj, names, window=None) -> dict[str, float]:
     Returns
     -------
     dict
-        name -> value.
+        name -> value, and :data:`QUALITY_COLUMN` -> the run's quality status.
     """
     from ehatrack.experiment.metrics import tracking_metrics
 
     m = tracking_metrics(result, traj, window)
-    return {name: METRICS[name](m, result, traj) for name in names}
+    out: dict = {name: METRICS[name](m, result, traj) for name in names}
+    out[QUALITY_COLUMN] = m["quality"]
+    return out

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ehatrack.campaign.metrics import UNITS
+from ehatrack.campaign.metrics import QUALITY_COLUMN, UNITS
 
-__all__ = ["summary_tables", "sensitivities", "worst_cases", "write_report"]
+__all__ = ["summary_tables", "sensitivities", "worst_cases", "write_report", "quality_failures", "quality_table"]
 
 #: Metrics the distribution figure shows first (the issue's three), then the others.
 _HEADLINE = ("rmse", "worst_sse", "control_tv")
@@ -30,6 +30,31 @@ _WORST = 3
 
 def _ok(frame):
     return frame[frame["error"].isna()] if "error" in frame else frame
+
+
+def quality_failures(frame):
+    """Boolean Series: runs that ran (no error) but whose quality status is not ``"ok"``."""
+    import pandas as pd
+
+    if QUALITY_COLUMN not in frame or len(frame) == 0:
+        return pd.Series(False, index=frame.index)
+    ran = frame["error"].isna() if "error" in frame else pd.Series(True, index=frame.index)
+    q = frame[QUALITY_COLUMN]
+    return ran & q.notna() & (q != "ok")
+
+
+def quality_table(frame) -> list[dict]:
+    """Per controller: runs that ran, and how many of them are ok / oscillating / saturated / diverged."""
+    from ehatrack.experiment.metrics import QUALITY_STATUSES
+
+    ok = _ok(frame)
+    if QUALITY_COLUMN not in ok:
+        return []
+    rows = []
+    for ctl, g in ok.groupby("controller", sort=False):
+        counts = g[QUALITY_COLUMN].value_counts()
+        rows.append({"controller": ctl, "ran": len(g), **{s: int(counts.get(s, 0)) for s in QUALITY_STATUSES}})
+    return rows
 
 
 def summary_tables(frame, metrics) -> dict:
@@ -79,6 +104,7 @@ def worst_cases(frame, metric: str, factor_cols, n: int = _WORST) -> list[dict]:
                     "run_id": r["run_id"],
                     "trajectory": r["trajectory"],
                     "draw": int(r["draw"]),
+                    **({"quality": r[QUALITY_COLUMN]} if QUALITY_COLUMN in r else {}),
                     **{c.removeprefix("factor."): r[c] for c in factor_cols},
                 }
             )
@@ -234,7 +260,8 @@ def write_report(result, out: Path) -> list[Path]:
     head = {
         "campaign": c.name,
         "runs": result.runs,
-        "failed": result.failed,
+        "failed with an error": result.failed,
+        "failed quality (ran, did not track)": result.failed_quality,
         "run now": result.done,
         "skipped (stored)": result.skipped,
         "executor": result.executor,
@@ -249,10 +276,24 @@ def write_report(result, out: Path) -> list[Path]:
 
     rep = HtmlReport(
         f"Campaign {c.name}",
-        f"{result.runs} runs of {len(c.controllers)} controllers on the {c.plant.kind} plant, {result.failed} failed",
+        f"{result.runs} runs of {len(c.controllers)} controllers on the {c.plant.kind} plant: "
+        f"{result.failed} failed with an error, {result.failed_quality} failed quality",
     )
     rep.settings(head, "Campaign")
     _table(rep, factors_desc, "Factors", "factors")
+    rep.section("Quality")
+    qrows = quality_table(frame)
+    if result.failed_quality:
+        rep.warning(
+            f"{result.failed_quality} runs ran but did not track (oscillating, saturated or diverged); their metrics "
+            "are in the distributions below and describe a failed run, not tracking"
+        )
+    rep.text(
+        "Each run's quality status (`ehatrack.experiment.metrics.run_quality`): *oscillating* when the true position "
+        "ripples over the oscillation limit in the last second of a hold, *saturated* when over half the samples sit "
+        "at the command limit, *diverged* when the error reaches half the trajectory's span or a signal is not finite."
+    )
+    _table(rep, qrows, "Quality status per controller (runs that ran)", "quality")
     rep.section("Distributions per controller")
     for m in metrics:
         _table(rep, tables[m], f"{m} ({UNITS.get(m, '')}), failed runs excluded", f"dist-{m}")
@@ -272,7 +313,7 @@ def write_report(result, out: Path) -> list[Path]:
         rep.figure(files[1], "Rank correlation of each factor with each metric, per controller")
     rep.section("Failed runs")
     if err_rows:
-        rep.warning(f"{result.failed} runs failed; they are stored with their error and excluded above")
+        rep.warning(f"{result.failed} runs failed with an error; they are stored with it and excluded above")
         _table(rep, err_rows, "Errors", "errors")
     else:
         rep.text("None.")

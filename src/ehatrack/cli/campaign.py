@@ -47,7 +47,7 @@ def run(args) -> int:
         rate = f"; {s['runs_per_s']:.1f} runs/s on {s['executor']}" if s["done"] else " (nothing left to run)"
         print(
             f"{s['campaign']}: {s['runs']} runs, {s['done']} run now, {s['skipped']} stored before, "
-            f"{s['failed']} failed{rate}"
+            f"{s['failed']} failed, {s['failed_quality']} failed quality{rate}"
         )
         print(f"wrote {args.out / 'runs.parquet'}, " + ", ".join(str(f) for f in result.files))
     return 0

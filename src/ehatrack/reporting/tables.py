@@ -41,13 +41,21 @@ _NUMBER = re.compile(r"^[+-−]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?( ?%| ?[a-zA-Z
 
 
 def cell_text(value, digits: int = 4) -> str:
-    """A cell as text: floats with ``digits`` decimals, None and NaN as ``-``."""
+    """A cell as text: floats with ``digits`` decimals, None and NaN as ``-``.
+
+    A float too small for ``digits`` decimals (``2e-13`` with 4) keeps three
+    significant digits in exponent form rather than reading ``0.0000``.
+    """
     if value is None:
         return "-"
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
-        return "-" if not math.isfinite(value) else f"{value:.{digits}f}"
+        if not math.isfinite(value):
+            return "-"
+        if value != 0.0 and abs(value) < 0.5 * 10.0**-digits:
+            return f"{value:.3g}"
+        return f"{value:.{digits}f}"
     return str(value)
 
 

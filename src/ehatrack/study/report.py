@@ -18,6 +18,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ehatrack.experiment.metrics import window_label
 from ehatrack.model import paper
 from ehatrack.reporting.html import HtmlReport
 from ehatrack.reporting.tables import format_table
@@ -128,30 +129,37 @@ def table2(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
 
 
 def table3(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
-    """Table III: RMSE over the run and over 0-100 s beside the paper's, with max error and run status."""
+    """Table III: RMSE over the run's window (and over 0-100 s) beside the paper's, with max errors and quality.
+
+    Every column is over the window the run declared (``rmse_window``, the whole
+    run by default), and its heading names it.
+    """
     rows = []
     exp = rep.experiment
-    end = exp.trajectory.duration
+    first = next(iter(exp.metrics.values()), None)
+    win = window_label(first["rmse_window"]) if first else "-"
+    extra = first is not None and first.get("rmse_first_100s") is not None and win != window_label((0, 100))
     for n, m in exp.metrics.items():
-        rows.append(
-            [
-                n,
-                f"{m['rmse']:.4f}",
-                f"{m['rmse_first_100s']:.4f}" if m.get("rmse_first_100s") is not None else "-",
-                f"{paper.TABLE3[n]:.4f}" if n in paper.TABLE3 and paper_trajectory_used(rep) else "-",
-                f"{m['max_error']:.4f}",
-                f"{m['control_tv']:.1f}",
-                rep.status.get(n, "ok"),
-            ]
-        )
-    header = [
-        "Controller",
-        f"RMSE 0-{end:g} s (mm)",
-        "RMSE 0-100 s (mm)",
+        row = [n, f"{m['rmse']:.4f}", f"{m['rmse_true']:.4f}"]
+        if extra:
+            row.append(f"{m['rmse_first_100s']:.4f}")
+        row += [
+            f"{paper.TABLE3[n]:.4f}" if n in paper.TABLE3 and paper_trajectory_used(rep) else "-",
+            f"{m['max_error']:.4f}",
+            f"{m['max_error_true']:.4f}",
+            f"{m['control_tv']:.1f}",
+            rep.status.get(n, "ok"),
+        ]
+        rows.append(row)
+    header = ["Controller", f"RMSE {win} (mm)", f"true RMSE {win} (mm)"]
+    if extra:
+        header.append("RMSE 0-100 s (mm)")
+    header += [
         "paper RMSE (mm)",
-        "max |e| (mm)",
-        "control TV (V)",
-        "run",
+        f"max |e| {win} (mm)",
+        f"true max |e| {win} (mm)",
+        f"control TV {win} (V)",
+        "quality",
     ]
     return header, rows
 

@@ -16,6 +16,7 @@ from ehatrack.design.api import DesignParams, design, design_all
 from ehatrack.design.margins import loop_margins
 from ehatrack.design.pid import PIDGains, ultimate_gain, ziegler_nichols
 from ehatrack.design.statefeedback import design_dsmc, design_lqr
+from ehatrack.experiment.metrics import window_label
 from ehatrack.experiment.plant_config import PlantConfig
 from ehatrack.experiment.run import ExperimentResult, run_experiment
 from ehatrack.experiment.trajectory import Trajectory, paper_trajectory
@@ -176,15 +177,17 @@ def inconsistencies(model: DiscreteModel, t1: dict, metrics: dict | None = None)
             f"{1.0 / (1.0 - 11.654) ** 2:.6f}); eq. (10)'s zero is {z_exact:.4f}.",
         }
     )
-    rm = {}
+    rm, win = {}, "the whole run"
     if metrics:
-        rm = {name: {"0-100 s": m.get("rmse_first_100s"), "0-200 s": m["rmse"]} for name, m in metrics.items()}
+        first = next(iter(metrics.values()))
+        win = window_label(first["rmse_window"])
+        rm = {name: {"0-100 s": m.get("rmse_first_100s"), win: m["rmse"]} for name, m in metrics.items()}
     out.append(
         {
             "what": "RMSE window",
             "paper": "\u00a7V says RMSE 'for 100 seconds of tracking control'; Table III is titled '200 seconds'",
             "computed": rm,
-            "note": "both windows are computed; Table III here uses the whole run.",
+            "note": f"both windows are computed; Table III here uses the run's window, {win}.",
         }
     )
     out.append(
@@ -228,26 +231,17 @@ def findings(model: DiscreteModel, t1: dict) -> list[dict]:
     ]
 
 
-def run_status(metrics: dict, res, traj: Trajectory) -> str:
-    """``"ok"``, or what went wrong in a run, in words: a diverging run is no fit.
+def run_status(metrics: dict) -> str:
+    """``"ok"``, or the run's quality status with why (``"diverged: ..."``): a diverging run is no fit.
 
     Parameters
     ----------
     metrics : dict
-        :func:`~ehatrack.experiment.metrics.tracking_metrics` of the run.
-    res : SimulationResult
-        The run.
-    traj : Trajectory
-        Its reference.
+        :func:`~ehatrack.experiment.metrics.tracking_metrics` of the run (its
+        ``quality`` and ``quality_detail``, :func:`~ehatrack.experiment.metrics.run_quality`).
     """
-    if not (np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.u))):
-        return "diverged: non-finite position or command"
-    span = max(float(np.ptp(traj.r)), 1.0)
-    if metrics["max_error"] > 0.5 * span:
-        return f"diverged: error reached {metrics['max_error']:.3g} mm, over half the trajectory's {span:g} mm span"
-    if metrics["saturated_fraction"] > 0.5:
-        return f"saturated {100 * metrics['saturated_fraction']:.0f} % of the time"
-    return "ok"
+    q = metrics["quality"]
+    return q if q == "ok" else f"{q}: {metrics['quality_detail']}"
 
 
 def run_settings(model: DiscreteModel, params: DesignParams, plant_cfg: PlantConfig, traj: Trajectory, rmse_window,
@@ -341,11 +335,14 @@ class Reproduction:
                     "rmse",
                     "sse",
                     "max_error",
+                    "max_error_true",
                     "control_tv",
                     "rmse_true",
                     "rmse_window",
                     "u_rms",
                     "saturated_fraction",
+                    "hold_ripple",
+                    "quality",
                 )
             }
             for k, v in m.items():
@@ -483,7 +480,7 @@ def reproduce(
             ident = paper_identification(twin_params, progress=progress)
     else:
         notes.append("the paper's identification step was not reproduced (--no-identification)")
-    status = {n: run_status(exp.metrics[n], exp.runs[n], traj) for n in exp.runs}
+    status = {n: run_status(exp.metrics[n]) for n in exp.runs}
     warnings = [f"{n}: {st}; its RMSE and errors describe a failed run, not tracking" for n, st in status.items()
                 if st != "ok"]  # fmt: skip
     return Reproduction(
