@@ -69,6 +69,7 @@ def unit_of(metric: str) -> str:
     """The unit of ``metric`` (``"mm"``, ``"V"``, ``"-"``), from :data:`UNITS`."""
     return UNITS.get(metric, "").split(",")[0]
 
+
 #: What a campaign computes unless its file says otherwise.
 DEFAULT_METRICS = ("rmse", "worst_sse", "max_error", "control_tv")
 
