@@ -10,6 +10,10 @@ and on the host:
   built for the host in float, bit for bit, and stays within a stated bound of the double run;
 * a DSMC-2DOF step in float takes under 2,000 instructions and its code under 8 KiB.
 
+The target builds compile the step for the specs' state order alone (``EHA_FIXED_ORDER``, as
+the firmware export does); the host's library dispatches on the order at run time, so the
+double comparison also holds the two paths to each other.
+
 Skipped, with the reason, where the cross toolchain or QEMU is not installed (``make test``
 installs them as root on Debian).
 """
@@ -39,6 +43,8 @@ pytestmark = [needs_toolchain, needs_qemu, pytest.mark.slow]
 #: state of ~1e3 mm-units rounds by ~6e-5 per operation.  The bound leaves a factor of 3.
 FLOAT_BOUND_U_V = 1e-3
 FLOAT_BOUND_Y_MM = 1e-3
+#: The state order of the paper's DSMC and LQR (the PID has none).
+ORDER = 3
 
 
 def _plant() -> LinearPlant:
@@ -62,13 +68,17 @@ def host_runs(specs, ref):
 
 @pytest.fixture(scope="module")
 def target_double(specs, ref, tmp_path_factory):
-    build = cortex_m.build_bench(specs, _plant(), tmp_path_factory.mktemp("m4-double"), real="double", tools=TOOLS)
+    build = cortex_m.build_bench(
+        specs, _plant(), tmp_path_factory.mktemp("m4-double"), real="double", fixed_order=ORDER, tools=TOOLS
+    )
     return build, cortex_m.run_bench(build, ref, tools=TOOLS)
 
 
 @pytest.fixture(scope="module")
 def target_float(specs, ref, tmp_path_factory):
-    build = cortex_m.build_bench(specs, _plant(), tmp_path_factory.mktemp("m4-float"), real="float", tools=TOOLS)
+    build = cortex_m.build_bench(
+        specs, _plant(), tmp_path_factory.mktemp("m4-float"), real="float", fixed_order=ORDER, tools=TOOLS
+    )
     return build, cortex_m.run_bench(build, ref, tools=TOOLS)
 
 
@@ -78,6 +88,10 @@ def _bits(a: np.ndarray) -> np.ndarray:
 
 def test_paper_trajectory_has_40000_samples(ref):
     assert ref.size == 40000
+
+
+def test_the_fixed_order_is_the_specs(specs):
+    assert {n for n in (s.config_numbers()["n"] for s in specs.values()) if n} == {ORDER}
 
 
 @pytest.mark.parametrize("name", ["DSMC", "LQR", "PID"])

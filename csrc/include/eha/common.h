@@ -32,6 +32,18 @@ typedef double eha_real_t;
 
 /** Largest plant / observer state order a block accepts. */
 #define EHA_MAX_ORDER 8
+/**
+ * For a target that runs one spec (the firmware export sets it): the state order n the
+ * controller's step is compiled for, alone (1 to EHA_MAX_ORDER), init refusing any other order
+ * with EHA_ERR_ARG; 0 for a PID spec, the state-feedback path left out and refused.  Undefined
+ * (-1): every order, each of 2, 3 and 4 unrolled (the host's build).  The arithmetic is the
+ * same either way, bit for bit.
+ */
+#ifndef EHA_FIXED_ORDER
+#define EHA_FIXED_ORDER (-1)
+#elif EHA_FIXED_ORDER < 0 || EHA_FIXED_ORDER > EHA_MAX_ORDER
+#error "EHA_FIXED_ORDER must be 0 (PID) or a state order from 1 to EHA_MAX_ORDER"
+#endif
 /** Largest number of coefficients of a feedforward numerator or denominator. */
 #define EHA_MAX_FF_COEFS 24
 /** Largest feedforward preview, in samples. */

@@ -37,7 +37,7 @@ eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_con
         return EHA_ERR_ARG;
     }
     const int n = cfg->n;
-    if (n < 1 || n > EHA_MAX_ORDER) {
+    if (n < 1 || n > EHA_MAX_ORDER || (EHA_FIXED_ORDER >= 0 && n != EHA_FIXED_ORDER)) {
         return EHA_ERR_ARG;
     }
     if (!eha_all_finite(cfg->x_eq, n) || !isfinite(cfg->u_eq)) {
@@ -76,7 +76,7 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
     const double u0 = ctl->u_eq * y0;
     eha_ff_reset(&ctl->ff, r0);
     eha_safety_reset(&ctl->safety, u0);
-    if (ctl->kind == EHA_CTRL_PID) {
+    if (ctl->kind == EHA_CTRL_PID || EHA_FIXED_ORDER == 0) { /* a PID-only build has no other */
         /* At rest the integral alone holds the command that keeps y0. */
         const double ki = (double)ctl->pid.ki;
         const double integ0 = ki != 0.0 ? u0 / ki : 0.0;
@@ -124,7 +124,7 @@ EHA_INLINE eha_real_t state_step(eha_controller_t *ctl, eha_real_t y, eha_real_t
     }
     /* the command the model asks for without feedback on the estimation error (x_d(k), before
      * the law advances it), less the disturbance estimate the law cancels */
-    double u_nom = (double)(ctl->v - eha_dot(n, ctl->sfb.k, ctl->sfb.xd));
+    double u_nom = (double)(ctl->v - eha_dot_r(n, ctl->sfb.k, ctl->sfb.xd));
     if (ctl->obs_dist) {
         u_nom -= (double)(ctl->sfb.k[n - 1] * xhat[n - 1]);
     }
@@ -145,6 +145,9 @@ eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r
         ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
         return ctl->u;
     }
+#if EHA_FIXED_ORDER > 0
+    return state_step(ctl, y, r_preview, EHA_FIXED_ORDER); /* the one order init accepts */
+#elif EHA_FIXED_ORDER < 0
     switch (ctl->obs.n) {
     case 2:
         return state_step(ctl, y, r_preview, 2);
@@ -155,6 +158,9 @@ eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r
     default:
         return state_step(ctl, y, r_preview, ctl->obs.n);
     }
+#else
+    return ctl->u; /* PID only: init refuses the state kind */
+#endif
 }
 
 eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, double *err, size_t len)
@@ -163,8 +169,16 @@ eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, doub
         return EHA_ERR_ARG;
     }
     const eha_ff_t *ff = &ctl->ff;
+    /* the learning filter in double; ff holds it as eha_real_t (float in an EHA_REAL_FLOAT build) */
+    double b[EHA_MAX_FF_COEFS], a[EHA_MAX_FF_COEFS];
+    for (int i = 0; i < ff->nb; ++i) {
+        b[i] = (double)ff->b[i];
+    }
+    for (int i = 0; i < ff->na; ++i) {
+        a[i] = (double)ff->a[i];
+    }
     const eha_status_t st = eha_ilc_init(&ctl->ilc, corr, err, len, ctl->ilc_gain, ctl->ilc_q,
-                                         ff->nb, ff->b, ff->na, ff->a, ff->preview);
+                                         ff->nb, b, ff->na, a, ff->preview);
     ctl->ilc_on = st == EHA_OK;
     return st;
 }

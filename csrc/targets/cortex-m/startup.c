@@ -2,8 +2,10 @@
  *
  * The reset handler turns the FPU on (CP10/CP11 full access), copies .data from its load address,
  * clears .bss, paints the stack with a pattern (so its high-water mark can be read after a run,
- * eha_stack_used()) and calls main().  A fault ends the emulation with a distinct exit status
- * instead of hanging.  Timer 0 of the CMSDK (IRQ 8) is routed to eha_timer0_isr, weak so that a
+ * eha_stack_used()) and calls main().  A fault ends the program through eha_target_exit with a
+ * distinct status instead of hanging (the emulated tests exit; firmware puts its output in a safe
+ * state).  The core's SysTick is routed to eha_systick_isr (every Cortex-M has it: the firmware
+ * export's sample clock) and timer 0 of the CMSDK (IRQ 8) to eha_timer0_isr, both weak so that a
  * program without a timer needs none. */
 #include <stddef.h>
 #include <stdint.h>
@@ -16,6 +18,7 @@ int main(void);
 void eha_reset_handler(void);
 void eha_fault_handler(void);
 void eha_default_handler(void);
+void eha_systick_isr(void) __attribute__((weak, alias("eha_default_handler")));
 void eha_timer0_isr(void) __attribute__((weak, alias("eha_default_handler")));
 void eha_target_exit(int code) __attribute__((weak, noreturn));
 
@@ -41,7 +44,7 @@ __attribute__((section(".vectors"), used)) static const vector_t vectors[16 + 32
     eha_default_handler, /* DebugMon */
     0,
     eha_default_handler, /* PendSV */
-    eha_default_handler, /* SysTick */
+    eha_systick_isr,     /* SysTick */
     [16 + 8] = eha_timer0_isr,
 };
 

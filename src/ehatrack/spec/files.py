@@ -20,7 +20,7 @@ from ehatrack.schema import what_file
 from ehatrack.spec.controller_spec import ControllerSpec
 from ehatrack.spec.schema import SPEC_SCHEMA
 
-__all__ = ["load_spec", "save_spec", "read_document", "SPEC_SUFFIXES", "MAX_FILE_BYTES"]
+__all__ = ["load_spec", "save_spec", "spec_text", "read_document", "SPEC_SUFFIXES", "MAX_FILE_BYTES"]
 
 #: Spec file extensions and their formats.
 SPEC_SUFFIXES = {".toml": "TOML", ".json": "JSON"}
@@ -91,14 +91,18 @@ def save_spec(spec: ControllerSpec, path) -> Path:
     ext = _suffix(path, "spec")
     if path.is_dir():
         raise EhatrackError(f"{path}: is a folder; give a file name ending in .toml or .json")
+    path.write_text(spec_text(spec, ext), encoding="utf-8")
+    return path
+
+
+def spec_text(spec: ControllerSpec, ext: str = ".toml") -> str:
+    """The text :func:`save_spec` writes: ``spec`` as TOML (``ext`` ``.toml``) or JSON (``.json``)."""
     d = SPEC_SCHEMA.dump(spec.to_dict(), f"spec {spec.name!r}")
     if ext == ".toml":
-        path.write_text(tomli_w.dumps(d), encoding="utf-8")
-    else:
-        if "info" in d:
-            d["info"] = to_plain(d["info"], nonfinite="null")  # strict JSON: NaN notes become null
-        path.write_text(json.dumps(d, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    return path
+        return tomli_w.dumps(d)
+    if "info" in d:
+        d["info"] = to_plain(d["info"], nonfinite="null")  # strict JSON: NaN notes become null
+    return json.dumps(d, indent=2, allow_nan=False) + "\n"
 
 
 def load_spec(path) -> ControllerSpec:
