@@ -254,14 +254,15 @@ def test_other_configurations_build(specs, tmp_path):
 # --- run on the emulated board ---------------------------------------------------------------
 
 
-def _with_sim_board(folder: Path, ref: np.ndarray) -> None:
-    """Name the emulated board's hooks in board.mk, as a user names their own board."""
+def _with_sim_board(folder: Path, ref: np.ndarray, variant: str = "") -> None:
+    """Name the emulated board's hooks in board.mk, as a user names their own board (``variant``:
+    more BOARD_CFLAGS, e.g. ``-DSIM_SLOW_SAMPLE=5``)."""
     sim = folder / "sim"
     csources.copy_tree([csources.LINEAR_PLANT], sim)
     for name in SIM_FILES:
         shutil.copyfile(csources.csrc_dir() / cortex_m.TARGET_DIR / name, sim / name)
     (sim / "sim_plant.h").write_text("\n".join(cortex_m.plant_setup_lines(_plant())), encoding="ascii")
-    (folder / "board.mk").write_text(SIM_BOARD_MK)
+    (folder / "board.mk").write_text(SIM_BOARD_MK + (f"BOARD_CFLAGS += {variant}\n" if variant else ""))
     (folder / "ref.bin").write_bytes(np.ascontiguousarray(ref, dtype="<f8").tobytes())
 
 
@@ -323,5 +324,47 @@ def test_a_configuration_of_another_order_stops_at_the_safe_command(specs, ref, 
     proc = _run(d, timeout=120)
     assert proc.returncode == 10 + 1, proc.stderr[-2000:]  # board_halt(FIRMWARE_HALT_INIT)
     u_fault_uv = round(specs["DSMC"].limits.u_fault * 1e6)
-    assert f"safe command {u_fault_uv} uV before start" in proc.stderr
-    assert "halted with code 1 (init status -1)" in proc.stderr
+    assert f"command {u_fault_uv} uV written before start (exception 0)" in proc.stderr
+    assert "halted with code 1 (init status -1) after 0 samples" in proc.stderr
+
+
+@needs_qemu
+def test_a_sample_that_outlasts_ts_is_counted_as_an_overrun(specs, ref, tmp_path):
+    d = tmp_path / "dsmc"
+    firmware.export_firmware(specs["DSMC"], d)
+    _with_sim_board(d, ref[:50], "-DSIM_SLOW_SAMPLE=5")  # sample 5 waits for the next tick
+    _make(d)
+    proc = _run(d, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "samples=50 overruns=1 fault=0" in proc.stderr  # and the loop went on
+
+
+@needs_qemu
+def test_a_fault_in_the_loop_writes_the_safe_command_and_halts(specs, ref, tmp_path):
+    d = tmp_path / "dsmc"
+    firmware.export_firmware(specs["DSMC"], d)
+    _with_sim_board(d, ref[:50], "-DSIM_FAULT_SAMPLE=5")  # an undefined instruction in sample 5
+    _make(d)
+    proc = _run(d, timeout=120)
+    assert proc.returncode == 10 + 99, proc.stderr[-2000:]  # board_halt(EHA_EXIT_FAULT)
+    u_fault_uv = round(specs["DSMC"].limits.u_fault * 1e6)
+    assert f"command {u_fault_uv} uV written during the run (exception 3)" in proc.stderr  # HardFault
+    assert "halted with code 99 (init status 0) after 5 samples" in proc.stderr
+
+
+@needs_qemu
+@pytest.mark.parametrize("real", ["float", "double"])
+def test_default_board_hooks_scale_as_documented(real, tmp_path):
+    assert TOOLS is not None
+    root = csources.csrc_dir()
+    tdir = root / cortex_m.TARGET_DIR
+    srcs = [tdir / "board_weak_check.c", tdir / "firmware/board_weak.c", tdir / "startup.c", tdir / "semihost.c"]
+    flags = [*cortex_m.ARCH_FLAGS, *cortex_m.C_FLAGS, *(cortex_m.FLOAT_FLAGS if real == "float" else ())]
+    incs = [f"-I{tdir / 'firmware'}", f"-I{tdir}", f"-I{root / 'include'}"]
+    elf = tmp_path / "check.elf"
+    link = [*cortex_m.LINK_FLAGS, f"-T{tdir / 'mps2_an386.ld'}"]
+    cmd = [TOOLS.gcc, *flags, *incs, *map(str, srcs), *link, "-lm", "-o", str(elf)]
+    build = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+    assert build.returncode == 0, build.stderr[-3000:]
+    proc = subprocess.run(cortex_m.qemu_command(TOOLS, elf), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and "all hold" in proc.stderr, proc.stderr[-2000:]

@@ -10,8 +10,14 @@
  * violation ends the emulation with status 3.  The first read, at start, gives the rest
  * position exactly (ref.bin's first sample), as the host's simulate() starts from it.  After the
  * last sample it writes run.bin (N commands u, V; N measured positions; N true positions, mm;
- * IEEE doubles, the bench's layout) and ends the emulation with status 0.  Semihosting halts a
- * core without a debugger: this file is never part of firmware that ships. */
+ * IEEE doubles, the bench's layout) and ends the emulation with status 0.  A command written
+ * outside a sample (main's way out: before start, or from a fault handler) is reported, and
+ * board_halt ends the emulation with status 10 + its code.
+ *
+ * Two variants the test selects in BOARD_CFLAGS: SIM_SLOW_SAMPLE=k makes sample k's position read
+ * wait for the next SysTick (the sample's work outlasts Ts: one overrun); SIM_FAULT_SAMPLE=k
+ * executes an undefined instruction in sample k's read (a fault exception inside the loop).
+ * Semihosting halts a core without a debugger: this file is never part of firmware that ships. */
 #include <stdio.h>
 
 #include "bench.h"
@@ -24,6 +30,8 @@
 #define SIM_MAX_SAMPLES       40000
 #define SIM_SYSTICK_EXCEPTION 15u
 #define SYST_RVR              (*(volatile uint32_t *)0xE000E014u)
+#define SCB_ICSR              (*(volatile uint32_t *)0xE000ED04u)
+#define ICSR_PENDSTSET        (1u << 26)
 
 static double ref[SIM_MAX_SAMPLES];
 static double out[3 * SIM_MAX_SAMPLES];
@@ -93,6 +101,17 @@ eha_real_t board_read_position_mm(void)
         SYST_RVR + 1u != (uint32_t)(CONTROLLER_CONFIG_TS * (double)BOARD_CORE_CLOCK_HZ + 0.5)) {
         sim_fail("SysTick does not reload every Ts");
     }
+#ifdef SIM_SLOW_SAMPLE
+    if (k_now == SIM_SLOW_SAMPLE) {
+        while (!(SCB_ICSR & ICSR_PENDSTSET)) { /* until the next sample is due */
+        }
+    }
+#endif
+#ifdef SIM_FAULT_SAMPLE
+    if (k_now == SIM_FAULT_SAMPLE) {
+        __asm__ volatile("udf #0"); /* UsageFault, escalated to HardFault */
+    }
+#endif
     out[2 * n_samples + k_now] = eha_plant_linear_position(&plant);
     const double y = eha_plant_linear_measure(&plant);
     out[n_samples + k_now] = y;
@@ -121,10 +140,12 @@ eha_real_t board_reference_mm(uint64_t k, eha_real_t y_start)
 void board_write_command_v(eha_real_t u)
 {
     char line[160];
-    if (!started) { /* main's way out before the first sample: the safe command, then a halt */
+    const uint32_t exc = exception_number();
+    if (!started || exc != SIM_SYSTICK_EXCEPTION) { /* main's way out: a command, then a halt */
         /* newlib-nano's printf has no %g: the command in microvolts */
-        snprintf(line, sizeof line, "firmware sim: safe command %ld uV before start\n",
-                 (long)((double)u * 1e6));
+        snprintf(line, sizeof line, "firmware sim: command %ld uV written %s (exception %lu)\n",
+                 (long)((double)u * 1e6), started ? "during the run" : "before start",
+                 (unsigned long)exc);
         semihost_puts(line);
         return;
     }
@@ -150,8 +171,9 @@ void board_write_command_v(eha_real_t u)
 void board_halt(int code)
 {
     char line[96];
-    snprintf(line, sizeof line, "firmware sim: halted with code %d (init status %d)\n", code,
-             firmware_status.init_status);
+    snprintf(line, sizeof line,
+             "firmware sim: halted with code %d (init status %d) after %lu samples\n", code,
+             firmware_status.init_status, (unsigned long)k_now);
     semihost_puts(line);
     semihost_exit(10 + code);
 }

@@ -333,10 +333,11 @@ is the spec's numbers ({numbers["n"]} states, {numbers.get("ff_nb", 0)}/{numbers
 feedforward coefficients).  `ehatrack export ... --force` rewrites the files in `MANIFEST` (a
 new spec, a newer ehatrack) and leaves `board.mk` and your files alone.
 
-What was tested (ehatrack's `tests/test_firmware_export.py`): this project builds with `make`; its
-image runs on QEMU's mps2-an386 with board hooks that close the loop through eq. (10) as a linear
-plant, and the commands equal the host's `simulate()` bit for bit with `REAL=double`, within 1e-3 V
-in float.
+What was tested (ehatrack's `tests/test_firmware_export.py`): a project like this one builds with
+`make`; its image runs on QEMU's mps2-an386 with board hooks that close the loop through eq. (10)
+as a linear plant, and the commands equal the host's `simulate()` bit for bit with `REAL=double`,
+within 1e-3 V in float; an overrun is counted; a fault or a refused configuration ends at the safe
+command; the default hooks give the stated scaling.
 """
 
 
