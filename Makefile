@@ -9,17 +9,20 @@ BUILD := build/csrc
 BUILD_SAN := build/csrc-sanitize
 OUT ?= out
 
-.PHONY: demo readme test test-python test-c test-c-sanitize target-tools lint bench clean
+.PHONY: demo readme test test-python test-c test-c-sanitize target-tools lint bench dist clean
 
 # pip's own output is the install feedback: each package as it is collected, a bar per download
 # (on a terminal), the C runtime's build; the steps around it say what is happening and for how long.
-$(STAMP): pyproject.toml setup.py $(shell find csrc/src csrc/include -name "*.[ch]")
+# The C runtime is built by csrc/CMakeLists.txt through scikit-build-core (incrementally, in
+# build/py3-none-*); warnings are errors here and in CI, not in a user's build from source.
+INSTALL_C := --config-settings=cmake.define.EHA_WERROR=ON
+$(STAMP): pyproject.toml csrc/CMakeLists.txt $(wildcard csrc/cmake/*) $(shell find csrc/src csrc/include -name "*.[ch]")
 	@echo "==> [1/3] creating $(VENV) (the first run takes about 2 minutes; later runs start at once)"
 	$(PYTHON) -m venv $(VENV)
 	@echo "==> [2/3] updating pip"
 	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
-	@echo "==> [3/3] installing ehatrack's dependencies from PyPI and building its C runtime"
-	$(PY) -m pip install --disable-pip-version-check --progress-bar on -e '.[test]'
+	@echo "==> [3/3] installing ehatrack with every extra and the test tools from PyPI, building its C runtime"
+	$(PY) -m pip install --disable-pip-version-check --progress-bar on $(INSTALL_C) -e '.[all,test,dist]'
 	@touch $(STAMP)
 	@echo "==> $(VENV) is ready"
 
@@ -52,12 +55,12 @@ test-python: $(STAMP) target-tools
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 test-c:
-	cmake -S csrc -B $(BUILD) -DCMAKE_BUILD_TYPE=Release > /dev/null
+	cmake -S csrc -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DEHA_WERROR=ON > /dev/null
 	cmake --build $(BUILD) -j 2 > /dev/null
 	ctest --test-dir $(BUILD) --output-on-failure
 
 test-c-sanitize:
-	cmake -S csrc -B $(BUILD_SAN) -DCMAKE_BUILD_TYPE=Debug -DEHA_SANITIZE=ON > /dev/null
+	cmake -S csrc -B $(BUILD_SAN) -DCMAKE_BUILD_TYPE=Debug -DEHA_SANITIZE=ON -DEHA_WERROR=ON > /dev/null
 	cmake --build $(BUILD_SAN) -j 2 > /dev/null
 	ctest --test-dir $(BUILD_SAN) --output-on-failure
 
@@ -65,7 +68,7 @@ LINT_STAMP := $(VENV)/.lint-installed
 C_FILES = $(shell find csrc -name "*.[ch]")
 
 $(LINT_STAMP): $(STAMP)
-	$(PY) -m pip install --quiet -e '.[lint]'
+	$(PY) -m pip install --quiet $(INSTALL_C) -e '.[all,test,dist,lint]'
 	touch $(LINT_STAMP)
 
 # ruff (lint and format) and mypy over the Python, clang-format over the C
@@ -76,8 +79,20 @@ lint: $(LINT_STAMP)
 	$(VENV)/bin/mypy
 	$(VENV)/bin/clang-format --dry-run --Werror --style=file:csrc/.clang-format $(C_FILES)
 
+# What a package index gets: the sdist, and one py3-none-manylinux wheel built from that sdist
+# (not from the work tree, so a file missing from the sdist fails here) and repaired by auditwheel.
+# tests/test_dist.py installs it into a fresh venv and runs it (CI runs it with --runslow).
+DIST ?= dist
+dist: $(STAMP)
+	rm -rf $(DIST) && mkdir -p $(DIST)/raw
+	$(PY) -m build --outdir $(DIST)/raw .    # the sdist, then the wheel from the unpacked sdist
+	mv $(DIST)/raw/ehatrack-*.tar.gz $(DIST)/
+	PATH="$(abspath $(VENV))/bin:$$PATH" auditwheel repair --wheel-dir $(DIST) $(DIST)/raw/*.whl  # patchelf from the venv
+	rm -r $(DIST)/raw
+	ls -l $(DIST)
+
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf build $(VENV) $(OUT) src/ehatrack/runtime/_eharuntime*.so
+	rm -rf build dist $(VENV) $(OUT) src/ehatrack/runtime/_eharuntime*.so src/ehatrack/_version.py

@@ -14,13 +14,14 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "src" / "ehatrack"
 
-_BASE = {"errors", "jsonutil", "schema", "readfile"}
+_BASE = {"errors", "jsonutil", "schema", "readfile", "extras"}
 #: stage -> the stages it may import (besides itself).
 ALLOWED = {
     "errors": set(),
     "jsonutil": {"errors"},
     "schema": {"errors"},
     "readfile": {"errors"},
+    "extras": {"errors"},
     "reporting": _BASE,
     "model": _BASE,
     "ident": _BASE | {"model", "reporting"},

@@ -65,7 +65,7 @@ double eha_clamp(double u, double lo, double hi);
 /** Bytes of eha_real_t (8, or 4 in an EHA_REAL_FLOAT build), for bindings that check it. */
 int eha_real_bytes(void);
 
-/** Library version, "major.minor.patch". */
+/** Library version, "major.minor.patch" (EHA_VERSION of eha/version.h). */
 const char *eha_version(void);
 
 /** The size limits above, for bindings that check they agree. */

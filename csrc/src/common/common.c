@@ -1,8 +1,9 @@
 #include "eha/common.h"
+#include "eha/version.h"
 
 const char *eha_version(void)
 {
-    return "0.1.0";
+    return EHA_VERSION;
 }
 
 /* Both written as selects so that gcc/clang emit min/max instructions: a

@@ -122,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
         print("ehatrack: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
+        missing = _missing_extra(exc, argv)
+        if missing is not None:
+            return _fail(f"ehatrack: error: {missing}", EXIT_BAD_INPUT, debug)
         where = _where(exc)
         return _fail(
             f"ehatrack: internal error: {type(exc).__name__}: {_one_line(exc)[:300]}{where}. This is a bug: "
@@ -130,6 +133,16 @@ def main(argv: list[str] | None = None) -> int:
             EXIT_BUG,
             debug,
         )
+
+
+def _missing_extra(exc: Exception, argv: list[str]):
+    """The one-line error for an optional package this install left out (an extra), or None."""
+    if not isinstance(exc, ModuleNotFoundError):
+        return None
+    from ehatrack.extras import missing_extra
+
+    command = f"ehatrack {argv[0]}" if argv and not argv[0].startswith("-") else "ehatrack"
+    return missing_extra(exc, command)
 
 
 def _where(exc: BaseException) -> str:

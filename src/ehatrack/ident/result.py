@@ -17,12 +17,15 @@ for ARX/ARMAX and ``F`` for OE, always ``a[0] = 1``) and the noise part as
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ehatrack.ident.quality import Quality
 from ehatrack.model.discrete import DiscreteModel
+
+if TYPE_CHECKING:  # python-control costs over a second to import: only where it is used
+    import control
 
 __all__ = ["IdentResult"]
 
@@ -114,6 +117,8 @@ class IdentResult:
 
     def noise_tf(self) -> control.TransferFunction:
         """The noise model ``H = C/D`` as a python-control ``TransferFunction``."""
+        import control
+
         n = max(self.c.size, self.d.size)
         num = np.concatenate([self.c, np.zeros(n - self.c.size)])
         den = np.concatenate([self.d, np.zeros(n - self.d.size)])

@@ -10,7 +10,7 @@ not depend on the layout of the instance structs; the one struct Python fills,
 from __future__ import annotations
 
 import ctypes
-import sysconfig
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -122,16 +122,20 @@ class CLog(ctypes.Structure):
     _fields_ = [(name, _dbl_p) for name in ("y_meas", "y_true", "u", "u_raw", "v", "r", "s")]
 
 
+#: The file name of the runtime library (CMake's ehatrack_python target) on each platform.
+LIBRARY_NAME = {"win32": "_eharuntime.dll", "darwin": "_eharuntime.dylib"}.get(sys.platform, "_eharuntime.so")
+
+
 def _library_path() -> Path:
-    here = Path(__file__).parent
-    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-    path = here / f"_eharuntime{suffix}"
-    if path.exists():
-        return path
-    found = sorted(here.glob("_eharuntime*.so")) + sorted(here.glob("_eharuntime*.pyd"))
-    if not found:
-        raise EhatrackError("the C runtime is not built: reinstall ehatrack (pip install -e .)")
-    return found[0]
+    # Every entry of the package's path: an editable install puts the built library in the
+    # install tree beside a path entry for the sources.
+    import ehatrack.runtime
+
+    for folder in ehatrack.runtime.__path__:
+        path = Path(folder) / LIBRARY_NAME
+        if path.is_file():
+            return path
+    raise EhatrackError(f"the C runtime ({LIBRARY_NAME}) is not built: reinstall ehatrack (pip install -e .)")
 
 
 @lru_cache(maxsize=1)
