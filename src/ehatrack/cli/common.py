@@ -154,3 +154,14 @@ def output_file(path: Path, suffixes, what: str = "--output") -> Path:
     if not parent.is_dir():
         raise EhatrackError(f"{what}: the folder {parent} does not exist")
     return path
+
+
+def column_separator(text: str) -> str:
+    """A CSV delimiter as typed on a command line: ``\\t`` and ``tab`` mean a tab.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    return "\t" if text in ("\\t", "tab") else text

@@ -17,7 +17,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import bounded_float, dumps, parse_floats, sample_count, seed
+from ehatrack.cli.common import bounded_float, column_separator, dumps, parse_floats, sample_count, seed
 from ehatrack.errors import EhatrackError
 
 METHODS = ("armax", "arx", "oe", "bj", "n4sid")
@@ -74,6 +74,8 @@ def register(sub) -> None:
     p.add_argument("--output", default="y", help="output column (default y)")
     p.add_argument("--time", default="t", help="time column, s (default t)")
     p.add_argument("--ts", type=float, help="sample time, s, if the data have no time column")
+    p.add_argument("--delimiter", default=",", help="CSV column separator, e.g. ';' or a tab (default ,)")
+    p.add_argument("--decimal", default=".", choices=(".", ","), help="CSV decimal separator (default .)")
     p.add_argument(
         "--detrend",
         choices=("constant", "linear", "none"),
@@ -251,7 +253,15 @@ def run(args) -> int:
             from ehatrack.study.ident_experiment import controller_tf
 
             controller = controller_tf(load_spec(args.controller))
-        data = load_data(args.data, input=args.input, output=args.output, time=args.time, ts=args.ts)
+        data = load_data(
+            args.data,
+            input=args.input,
+            output=args.output,
+            time=args.time,
+            ts=args.ts,
+            delimiter=column_separator(args.delimiter),
+            decimal=args.decimal,
+        )
         ident = identify_data(
             data,
             args.method,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import dumps
+from ehatrack.cli.common import column_separator, dumps
 
 
 def register(sub) -> None:
@@ -58,6 +58,8 @@ def register(sub) -> None:
     f.add_argument("--input", default="u", help="command column (default u)")
     f.add_argument("--output", default="y", help="position column, mm (default y)")
     f.add_argument("--time", default="t", help="time column, s (default t)")
+    f.add_argument("--delimiter", default=",", help="CSV column separator, e.g. ';' or a tab (default ,)")
+    f.add_argument("--decimal", default=".", choices=(".", ","), help="CSV decimal separator (default .)")
     f.add_argument("--max-runs", type=int, default=1000, help="twin simulations allowed (default 1000)")
     f.add_argument("--out", type=Path, default=Path("out"), help="directory for the report (default: out)")
     f.add_argument("--json", action="store_true", help="print one JSON document instead of text")
@@ -136,7 +138,14 @@ def _fit(params, args) -> int:
         controller = ControllerSpec.pid(args.kp, ts=params.sample_time_s, name="P")
 
     def load(path):
-        return load_data(path, input=args.input, output=args.output, time=args.time)
+        return load_data(
+            path,
+            input=args.input,
+            output=args.output,
+            time=args.time,
+            delimiter=column_separator(args.delimiter),
+            decimal=args.decimal,
+        )
 
     records = [load(p) for p in args.data]
     validation = [load(p) for p in args.validation]
