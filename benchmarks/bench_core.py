@@ -36,6 +36,7 @@ from ehatrack.model.discrete import paper_model
 from ehatrack.runtime import binding
 from ehatrack.runtime.controller import Controller
 from ehatrack.runtime.linear_plant import LinearPlant
+from ehatrack.spec.iosys import closed_loop_iosys, closed_loop_ss, initial_state
 from ehatrack.study.reproduce import reproduce
 from timing import Side, interleaved, line, ratio_line
 
@@ -83,52 +84,15 @@ def c_run_call(spec, model, ref):
     return run
 
 
-def _ff_ss(spec):
-    # b(z^-1)/a(z^-1) in powers of z: pad the shorter polynomial with trailing zeros
-    nb = max(spec.ff_b.size, spec.ff_a.size)
-    pad = lambda p: np.concatenate([p, np.zeros(nb - p.size)])  # noqa: E731
-    return control.ss(control.tf(pad(spec.ff_b), pad(spec.ff_a), spec.ts))
-
-
 def python_control_loop(spec, model, ref):
-    """The same loop as python-control systems: plant (LTI) + controller (nlsys), interconnected."""
-    ts = spec.ts
-    phi, gamma, psi = model.canonical()
-    n = model.order
-    plant = control.ss(phi, gamma[:, None], psi[None, :], 0, ts, inputs="u", outputs="y", name="plant")
-    ff = _ff_ss(spec)
-    nf = ff.nstates
-    m, k, c, k_sw = spec.observer_gain, spec.k, spec.c, spec.k_sw
-    phi_cl = phi - np.outer(gamma, k)
-    u_lo, u_hi = spec.limits.u_min, spec.limits.u_max
-
-    def law(x, inp):
-        xhat_prev, u_prev, xd, xf = x[:n], x[n], x[n + 1 : 2 * n + 1], x[2 * n + 1 :]
-        y, ra = inp
-        xbar = phi @ xhat_prev + gamma * u_prev
-        xhat = xbar + m * (y - psi @ xbar)
-        v = (ff.C @ xf + ff.D[:, 0] * ra).item()
-        s = c @ (xhat - xd)
-        u = np.clip(v - k @ xhat - k_sw * np.sign(s), u_lo, u_hi)
-        return xhat, u, v, xd, xf
-
-    def upd(t, x, inp, params):
-        xhat, u, v, xd, xf = law(x, inp)
-        return np.concatenate([xhat, [u], phi_cl @ xd + gamma * v, ff.A @ xf + ff.B[:, 0] * inp[1]])
-
-    def out(t, x, inp, params):
-        return [law(x, inp)[1]]
-
-    ctrl = control.nlsys(upd, out, states=2 * n + 1 + nf, inputs=["y", "ra"], outputs=["u"], dt=ts, name="ctrl")
-    loop = control.interconnect(
-        [plant, ctrl],
-        inplist=["ctrl.ra"],
-        outlist=["plant.y", "ctrl.u"],
-        connections=[["ctrl.y", "plant.y"], ["plant.u", "ctrl.u"]],
-    )
+    """The same loop as python-control systems: the controller as ehatrack's ``nlsys``
+    (:func:`ehatrack.spec.iosys.closed_loop_iosys`: a Python callback per sample) on the plant."""
+    loop = closed_loop_iosys(spec, model)
+    x_eq, _ = model.equilibrium()
+    x0 = np.concatenate([x_eq * ref[0], initial_state(spec, ref[0], ref[0])])
     ra = ahead(spec, ref)
-    t = np.arange(ref.size) * ts
-    return lambda: control.input_output_response(loop, t, ra).outputs
+    t = np.arange(ref.size) * spec.ts
+    return lambda: control.input_output_response(loop, t, ra, X0=x0).outputs[:2]
 
 
 def numba_loop(spec, model, ref):
@@ -223,41 +187,6 @@ def numba_loop(spec, model, ref):
     return lambda: loop(*args)
 
 
-def closed_loop_lti(spec, model):
-    """The loop with the switching off as one LTI system: reference r(k+P) -> (y, u).
-
-    States: plant x, the observer's x_hat(k-1) and u(k-1), the feedforward's states.
-    """
-    phi, gamma, psi = model.canonical()
-    n = model.order
-    ff = _ff_ss(spec)
-    af, bf, cf, df = (np.asarray(x) for x in (ff.A, ff.B, ff.C, ff.D))
-    nf = af.shape[0]
-    m, k = spec.observer_gain, spec.k
-    lm = np.eye(n) - np.outer(m, psi)  # x_hat = lm (phi x_hat(k-1) + gamma u(k-1)) + m psi x
-    # u = v - k x_hat, as a row over [x, x_hat(k-1), u(k-1), xf] plus d_u * ra
-    u_row = np.concatenate([-(k @ np.outer(m, psi)), -(k @ lm @ phi), [-(k @ lm @ gamma)], cf[0]])
-    d_u = df[0, 0]
-    nx = 2 * n + 1 + nf
-    a = np.zeros((nx, nx))
-    b = np.zeros(nx)
-    a[:n, :n] = phi
-    a[:n] += np.outer(gamma, u_row)
-    b[:n] = gamma * d_u
-    a[n : 2 * n, :n] = np.outer(m, psi)
-    a[n : 2 * n, n : 2 * n] = lm @ phi
-    a[n : 2 * n, 2 * n] = lm @ gamma
-    a[2 * n] = u_row
-    b[2 * n] = d_u
-    a[2 * n + 1 :, 2 * n + 1 :] = af
-    b[2 * n + 1 :] = bf[:, 0]
-    c = np.zeros((2, nx))
-    c[0, :n] = psi
-    c[1] = u_row
-    d = np.array([[0.0], [d_u]])
-    return a, b[:, None], c, d
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3, help="timed repetitions of every side (default 3)")
@@ -269,8 +198,8 @@ def main():
     ra = ahead(spec, ref)
     t = np.arange(n) * spec.ts
 
-    a, b, c, d = closed_loop_lti(spec, model)
-    cl_ss = control.ss(a, b, c, d, spec.ts)
+    cl_ss = closed_loop_ss(spec, model)  # r(k + preview) -> (y, u), the switching left out
+    a, b, c, d = (np.asarray(m) for m in (cl_ss.A, cl_ss.B, cl_ss.C, cl_ss.D))
     (num_y, den), (num_u, _) = (scipy.signal.ss2tf(a, b, c[i : i + 1], d[i : i + 1]) for i in range(2))
     linear_spec = dataclasses.replace(spec, k_sw=0.0, switching="none")
 

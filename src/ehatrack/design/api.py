@@ -431,7 +431,7 @@ def _pid_gains(model, params: DesignParams) -> tuple[PIDGains, str]:
 
 
 def design(
-    model=None, controller: str = "dsmc", params: DesignParams | None = None, name: str | None = None
+    model=None, controller: str = "dsmc", params: DesignParams | None = None, name: str | None = None, **changes
 ) -> ControllerSpec:
     """Design one controller: the entry point every path calls.
 
@@ -446,6 +446,10 @@ def design(
         Design choices (the paper's by default).
     name : str, optional
         Controller name (``"DSMC"``, ``"LQR"``, ``"PID"`` by default).
+    **changes
+        Fields of :class:`DesignParams` to change in ``params``, e.g.
+        ``design(G, "lqr", lqr_r=10.0)`` or ``design(controller="dsmc", switching="boundary",
+        boundary=0.05)``.
 
     Returns
     -------
@@ -465,6 +469,8 @@ def design(
     params = DesignParams() if params is None else params
     if not isinstance(params, DesignParams):
         raise EhatrackError("params must be DesignParams")
+    if changes:
+        params = _with_changes(params, changes)
     if model.order > MAX_ORDER or (params.disturbance_noise > 0 and model.order + 1 > MAX_ORDER):
         raise EhatrackError(
             f"model order {model.order}{' plus the disturbance state' if params.disturbance_noise > 0 else ''} "
@@ -484,6 +490,18 @@ def design(
     if comp.active or ilc.gain:
         spec = replace(spec, compensation=comp, ilc=ilc)
     return spec
+
+
+def _with_changes(params: DesignParams, changes: dict) -> DesignParams:
+    import difflib
+
+    known = [f.name for f in fields(DesignParams)]
+    for key in changes:
+        if key not in known:
+            near = difflib.get_close_matches(key, known, n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else f" (the fields of DesignParams: {', '.join(known)})"
+            raise EhatrackError(f"design() got an unknown design parameter {key!r}{hint}")
+    return replace(params, **changes)
 
 
 def design_all(model=None, params: DesignParams | None = None) -> dict[str, ControllerSpec]:

@@ -74,6 +74,23 @@ class FrequencyResponse:
     confidence: float = 0.99
     info: dict = field(default_factory=dict)
 
+    def to_frd(self, ts: float | None = None):
+        """The estimate as python-control frequency-response data (``control.FRD``).
+
+        Parameters
+        ----------
+        ts : float, optional
+            Sample time of the data, s, kept as the FRD's ``dt`` (None: a continuous-time FRD).
+
+        Returns
+        -------
+        control.FrequencyResponseData
+            ``response`` at ``omega = 2 pi freq_hz`` (rad/s).
+        """
+        import control
+
+        return control.frd(self.response, 2 * np.pi * self.freq_hz, dt=0 if ts is None else ts, name=self.method)
+
     @property
     def z(self) -> float:
         """Normal quantile of the two-sided bands."""

@@ -55,6 +55,21 @@ class SimulationResult:
         """Tracking error ``r - y`` on the measured position, mm."""
         return self.r - self.y
 
+    def to_pandas(self):
+        """The signals as a ``pandas.DataFrame``, one row per sample, indexed by time (s).
+
+        Columns ``r``, ``y``, ``y_true``, ``u``, ``u_raw``, ``v``, ``s`` and ``error`` (units as
+        the attributes); ``attrs["name"]`` is the controller's name.
+        """
+        import pandas as pd
+
+        frame = pd.DataFrame(
+            {name: getattr(self, name) for name in ("r", "y", "y_true", "u", "u_raw", "v", "s", "error")},
+            index=pd.Index(self.time, name="time"),
+        )
+        frame.attrs["name"] = self.name
+        return frame
+
 
 def simulate(
     spec: ControllerSpec, plant: binding.Plant, ref, y0: float | None = None, controller: Controller | None = None

@@ -364,6 +364,17 @@ class ControllerSpec:
 
         return config_numbers(self)
 
+    def to_iosys(self, name: str | None = None):
+        """The controller as a discrete python-control ``nlsys`` (switching and limits kept).
+
+        Inputs ``y`` and ``r_ahead`` (``r(k + preview)``), outputs ``u``, ``v``, ``s``, ``r``; see
+        :func:`ehatrack.spec.iosys.controller_iosys` (and there the feedforward as a transfer
+        function, the closed loop as a state space or an interconnection).
+        """
+        from ehatrack.spec.iosys import controller_iosys
+
+        return controller_iosys(self, name)
+
     # --- serialisation --------------------------------------------------------
     def to_dict(self) -> dict:
         """Nested plain-Python dictionary (the file layout of :data:`~ehatrack.spec.schema.SPEC_SCHEMA`)."""
