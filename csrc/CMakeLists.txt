@@ -170,9 +170,17 @@ if(EHA_PYTHON_MODULE)
   if(EHA_RT)
     eha_rt_dependencies(ehatrack_python)
   endif()
-  # scikit-build-core installs into the wheel's platlib: the library goes beside binding.py.
+  # scikit-build-core installs into the wheel's platlib: the library goes beside binding.py, and
+  # the C sources with their headers and this build into ehatrack/_csrc (ehatrack fmu compiles
+  # them; a C user of the wheel finds the headers there).
   install(TARGETS ehatrack_python LIBRARY DESTINATION ehatrack/runtime COMPONENT python
     RUNTIME DESTINATION ehatrack/runtime COMPONENT python)
+  foreach(dir include src fmu apps cmake targets)
+    if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${dir})
+      install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${dir} DESTINATION ehatrack/_csrc COMPONENT python)
+    endif()
+  endforeach()
+  install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt DESTINATION ehatrack/_csrc COMPONENT python)
 endif()
 
 if(EHA_BUILD_TESTS AND EHA_C_LIBRARY)

@@ -97,6 +97,8 @@ def test_one_py3_none_manylinux_wheel(dist):
         names = set(zf.namelist())
         meta = zf.read(f"ehatrack-{VERSION}.dist-info/METADATA").decode()
     assert {"ehatrack/runtime/_eharuntime.so", "ehatrack/py.typed", "ehatrack/_version.py"} <= names
+    # the C sources and headers ship too (ehatrack fmu compiles them; C users find the headers)
+    assert {"ehatrack/_csrc/include/eha/version.h", "ehatrack/_csrc/src/common/common.c"} <= names
     assert f"ehatrack-{VERSION}.dist-info/licenses/LICENSE" in names
     assert "Classifier: Programming Language :: C" in meta and "License-Expression: MIT" in meta
     assert "Provides-Extra: campaign" in meta and "Provides-Extra: all" in meta
