@@ -1,6 +1,6 @@
 cmake_minimum_required(VERSION 3.15)
-# The version is written once, in include/eha/version.h (the Python package reads it too).
-file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/include/eha/version.h EHA_VERSION_LINE
+# The version is written once, in include/eha/common.h (the Python package reads it too).
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/include/eha/common.h EHA_VERSION_LINE
   REGEX "^#define EHA_VERSION \"[0-9]+\\.[0-9]+\\.[0-9]+\"")
 string(REGEX MATCH "[0-9]+\\.[0-9]+\\.[0-9]+" EHA_VERSION "${EHA_VERSION_LINE}")
 project(eharuntime VERSION ${EHA_VERSION} LANGUAGES C)

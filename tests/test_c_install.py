@@ -70,7 +70,7 @@ def test_the_install_holds_what_a_c_user_needs(prefix):
         f"{lib}/cmake/ehatrack/ehatrackConfigVersion.cmake",
         f"{lib}/pkgconfig/eharuntime.pc",
         f"{lib}/pkgconfig/eharuntime_rt.pc",
-        "include/eha/version.h",
+        "include/eha/common.h",
         "include/eha/control/controller.h",
         "include/eha/run/runner.h",
         "bin/eharun",

@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-VERSION = re.search(r'#define EHA_VERSION "([0-9.]+)"', (ROOT / "csrc/include/eha/version.h").read_text())[1]
+VERSION = re.search(r'#define EHA_VERSION "([0-9.]+)"', (ROOT / "csrc/include/eha/common.h").read_text())[1]
 
 pytestmark = pytest.mark.slow
 
@@ -77,7 +77,7 @@ def test_the_sdist_holds_what_the_build_needs(dist):
         "pyproject.toml",
         "csrc/CMakeLists.txt",
         "csrc/cmake/install.cmake",
-        "csrc/include/eha/version.h",
+        "csrc/include/eha/common.h",
         "csrc/include/eha/control/controller.h",
         "csrc/apps/eharun.c",
         "src/ehatrack/py.typed",
@@ -98,7 +98,7 @@ def test_one_py3_none_manylinux_wheel(dist):
         meta = zf.read(f"ehatrack-{VERSION}.dist-info/METADATA").decode()
     assert {"ehatrack/runtime/_eharuntime.so", "ehatrack/py.typed", "ehatrack/_version.py"} <= names
     # the C sources and headers ship too (ehatrack fmu compiles them; C users find the headers)
-    assert {"ehatrack/_csrc/include/eha/version.h", "ehatrack/_csrc/src/common/common.c"} <= names
+    assert {"ehatrack/_csrc/include/eha/common.h", "ehatrack/_csrc/src/common/common.c"} <= names
     assert f"ehatrack-{VERSION}.dist-info/licenses/LICENSE" in names
     assert "Classifier: Programming Language :: C" in meta and "License-Expression: MIT" in meta
     assert "Provides-Extra: campaign" in meta and "Provides-Extra: all" in meta

@@ -8,7 +8,7 @@ ARCHITECTURE.md)::
 Importing ``ehatrack`` is cheap: the names below load their module on first use.
 """
 
-from ehatrack._version import __version__  # written by the build from csrc/include/eha/version.h
+from ehatrack._version import __version__  # written by the build from csrc/include/eha/common.h
 from ehatrack.errors import EhatrackError
 
 __all__ = ["EhatrackError", "DiscreteModel", "as_model", "paper_model", "__version__"]

@@ -30,6 +30,10 @@ typedef double eha_real_t;
 /** A constant of the run-time type (no double arithmetic where eha_real_t is float). */
 #define EHA_REAL(x) ((eha_real_t)(x))
 
+/** The version of ehatrack: the one place it is written (CMake's project version, the Python
+ * package's version and eha_version() are read from this line). */
+#define EHA_VERSION "0.1.0"
+
 /** Largest plant / observer state order a block accepts. */
 #define EHA_MAX_ORDER 8
 /**
@@ -65,7 +69,7 @@ double eha_clamp(double u, double lo, double hi);
 /** Bytes of eha_real_t (8, or 4 in an EHA_REAL_FLOAT build), for bindings that check it. */
 int eha_real_bytes(void);
 
-/** Library version, "major.minor.patch" (EHA_VERSION of eha/version.h). */
+/** Library version, "major.minor.patch" (EHA_VERSION above). */
 const char *eha_version(void);
 
 /** The size limits above, for bindings that check they agree. */

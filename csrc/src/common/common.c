@@ -1,5 +1,4 @@
 #include "eha/common.h"
-#include "eha/version.h"
 
 const char *eha_version(void)
 {
