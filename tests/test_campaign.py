@@ -61,7 +61,7 @@ def small(**extra) -> dict:
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"campaign": {"draws": 0}}, "bad.toml: campaign.draws = 0 is outside the admissible range 1 <= x <= 1e+06"),
+        ({"campaign": {"draws": 0}}, "bad.toml: campaign.draws = 0 is outside the admissible range 1 <= x <= 1000000"),
         ({"campaign": {"name": "t", "draws": 2, "sede": 1}}, "unknown key campaign.sede (did you mean campaign.seed?)"),
         ({"grdi": {}}, "unknown table [grdi] (did you mean [grid]?)"),
         (
