@@ -87,6 +87,8 @@ class PageCheck:
     client_width: int = 0
     title: str = ""
     text: str = ""
+    #: Text of the paragraphs, headings and list items that start within the first viewport (no scrolling).
+    first_screen: str = ""
 
 
 class Chromium:
@@ -224,6 +226,9 @@ class Chromium:
                 return {
                     title: document.title,
                     text: document.body.innerText,
+                    firstScreen: Array.from(document.querySelectorAll('h1, h2, h3, p, li'))
+                        .filter(e => e.getBoundingClientRect().top < window.innerHeight)
+                        .map(e => e.innerText).join(' | '),
                     images: Array.from(document.images).map(i => ({alt: i.alt, complete: i.complete,
                         width: i.naturalWidth, height: i.naturalHeight, shown: i.getBoundingClientRect().width})),
                     tables: tables,
@@ -264,6 +269,7 @@ class Chromium:
             client_width=value["clientWidth"],
             title=value["title"],
             text=value["text"],
+            first_screen=value["firstScreen"],
         )
         for ev in events:
             if ev.get("sessionId") != session:

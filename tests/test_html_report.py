@@ -80,6 +80,27 @@ def test_report_html_in_chromium(chromium, run_dir):
     assert "identification-experiment" in page.tables
 
 
+def test_first_screen_says_which_ranking_each_design_model_gives(chromium, run_dir):
+    """Before any scrolling, on a laptop and on a phone: the verdict on the paper's claim, with both design models."""
+    doc = json.loads((run_dir / "results.json").read_text())
+    r = doc["ranking"]
+    given, integ = (next(c for c in r["cases"] if c["key"] == k) for k in ("as-given", "integrating"))
+    for width, height, mobile in ((1280, 900, False), (390, 844, True)):
+        page = chromium.open(run_dir / "report.html", width=width, height=height, mobile=mobile)
+        first = page.first_screen
+        assert "The paper's central claim, DSMC over LQR, survives on " + integ["label"] in first, first[:400]
+        assert f"DSMC {integ['results']['DSMC']['rmse']:.4f} vs LQR {integ['results']['LQR']['rmse']:.4f} mm" in first
+    # the ranking table right below: both design models, each controller once per model, ranked by RMSE
+    page = chromium.open(run_dir / "report.html", width=1280, height=900)
+    table = page.tables["ranking"]
+    for case in (given, integ):
+        rows = [row for row in table[1:] if row[0] == case["label"]]
+        assert [row[2].removesuffix(" (ext.)") for row in rows] == case["ranking"]
+        for row in rows:
+            assert row[3] == f"{case['results'][row[2].removesuffix(' (ext.)')]['rmse']:.4f}"
+    assert "moved to exactly 1" in page.text and "two-cycle" in page.text and "constant offset" in page.text
+
+
 def test_report_reads_on_a_phone(chromium, run_dir, tmp_path):
     page = chromium.open(run_dir / "report.html", width=390, height=844, mobile=True)
     assert page.errors == []
@@ -115,11 +136,14 @@ def test_paper_column_holds_the_papers_values_with_another_model(tmp_path):
     assert "| DSMC | q (1/s) | 147.0254 |" in md
     assert "| LQR | k1, k2, k3 | [0.6140, -0.4611, 0.0826] |" in md
     assert "K_smc of Table I's C, q on bench-2" in md
-    assert "ehatrack (on bench-2)" in md
+    # a model file with a near-unit pole gets the treatment eq. (10) gets: designed on as given and integrating
+    assert "ehatrack (on bench-2, integrating)" in md
+    assert [c["label"] for c in doc["ranking"]["cases"]] == ["bench-2 as given", "bench-2 with its integrator at 1"]
+    assert "bench-2's pole at" in doc["ranking"]["derivation"]
     # the K_smc ~ K_LQR statement is about eq. (10) and says so
     assert "on eq. (10), K_smc from Table I's C and q" in md
     assert doc["settings"]["model file"] == str(path)
-    assert re.search(r"design model \| bench-2: num", md)
+    assert re.search(r"design model \| bench-2, integrating: num", md)
 
 
 def test_diverging_run_is_reported_as_such(tmp_path):

@@ -39,6 +39,9 @@ LINEAR_PARAMS = {
 }
 #: How grid factors combine.
 COMBINE = ("factorial", "one-at-a-time")
+#: How random draws relate across grid points: the same draws at every point
+#: (common random numbers: paired comparisons) or new draws at each point.
+SAMPLING = ("common", "independent")
 
 
 def plant_parameters(kind: str) -> dict[str, str]:
@@ -160,6 +163,8 @@ class Campaign:
         Seeds every draw and every sensor-noise sequence.
     combine : {"factorial", "one-at-a-time"}
         How grid factors combine.
+    sampling : {"common", "independent"}
+        The same random draws (and noise seeds) at every grid point, or new ones at each.
     metrics : tuple of str
         Metric names (:data:`ehatrack.campaign.metrics.METRICS`).
     rmse_window : tuple of float or None
@@ -181,6 +186,7 @@ class Campaign:
     draws: int = 1
     seed: int = 1
     combine: str = "factorial"
+    sampling: str = "common"
     metrics: tuple = DEFAULT_METRICS
     rmse_window: tuple | None = None
     model: DiscreteModel = field(default_factory=paper_model)
@@ -200,6 +206,8 @@ class Campaign:
             raise EhatrackError(f"{where}: the campaign needs at least one trajectory")
         if self.combine not in COMBINE:
             raise EhatrackError(f"{where}: combine must be one of {', '.join(COMBINE)}, got {self.combine!r}")
+        if self.sampling not in SAMPLING:
+            raise EhatrackError(f"{where}: sampling must be one of {', '.join(SAMPLING)}, got {self.sampling!r}")
         for name, value, lo in (("draws", self.draws, 1), ("seed", self.seed, 0), ("batch", self.batch, 0)):
             if isinstance(value, bool) or not isinstance(value, int) or value < lo:
                 raise EhatrackError(f"{where}: {name} must be an integer >= {lo}, got {value!r}")

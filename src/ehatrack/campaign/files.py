@@ -4,7 +4,8 @@ The format is declared in :data:`ehatrack.campaign.schema.CAMPAIGN_SCHEMA`
 (``ehatrack schema campaign`` prints it; ``examples/campaign.toml`` shows every part)::
 
     [campaign]           name, seed, draws (random draws per grid point),
-                         combine ("factorial" | "one-at-a-time"), batch (runs per task, 0: auto)
+                         combine ("factorial" | "one-at-a-time"), sampling ("common" | "independent"),
+                         batch (runs per task, 0: auto)
     [model] [plant] [design] [limits] [trajectory]
                          as in an experiment config (``ehatrack reproduce --config``), read by
                          :func:`ehatrack.experiment.config.config_from_dict`: the design model,
@@ -317,6 +318,7 @@ def campaign_from_dict(d: dict, base: Path = Path("."), source: str = "campaign"
         draws=draws,
         seed=head.get("seed", 1),
         combine=combine,
+        sampling=head.get("sampling", "common"),
         metrics=tuple(names),
         rmse_window=exp.rmse_window,
         model=exp.model,

@@ -12,7 +12,10 @@ Seeds: draw ``d`` of a campaign seeded ``s`` gets its random factor values
 from ``numpy.random.default_rng([s, d, crc32(factor name)])`` and its
 sensor-noise seed from ``SeedSequence([s, d])``; every grid point and every
 controller sees the same draws (common random numbers), so differences
-between controllers are not noise.
+between controllers are not noise.  With ``sampling = "independent"`` grid
+point ``p`` draws from ``default_rng([s, p, d, crc32(name)])`` and its noise
+seed from ``SeedSequence([s, p, d])``: new draws at every grid point, so a
+random factor's values are not reused across the grid.
 """
 
 from __future__ import annotations
@@ -139,9 +142,10 @@ def trajectory_hash(traj) -> str:
     return h.hexdigest()[:16]
 
 
-def noise_seed(seed: int, draw: int) -> int:
-    """Sensor-noise seed of draw ``draw`` (63 bits, so it fits a signed Parquet integer)."""
-    a, b = np.random.SeedSequence([seed, draw]).generate_state(2, np.uint32)
+def noise_seed(seed: int, draw: int, point: int | None = None) -> int:
+    """Sensor-noise seed of draw ``draw`` (of grid point ``point`` when drawn independently; 63 bits)."""
+    key = [seed, draw] if point is None else [seed, point, draw]
+    a, b = np.random.SeedSequence(key).generate_state(2, np.uint32)
     return (int(a) << 32 | int(b)) & (2**63 - 1)
 
 
@@ -193,10 +197,11 @@ def _grid_points(campaign: Campaign) -> list[dict]:
     return [{f.name: v} for f in grid for v in f.values]
 
 
-def _draw(campaign: Campaign, draw: int) -> dict:
+def _draw(campaign: Campaign, draw: int, point: int | None = None) -> dict:
     out = {}
     for f in campaign.random:
-        rng = np.random.default_rng([campaign.seed, draw, zlib.crc32(f.name.encode())])
+        key = [campaign.seed, draw] if point is None else [campaign.seed, point, draw]
+        rng = np.random.default_rng([*key, zlib.crc32(f.name.encode())])
         out[f.name] = f.dist.draw(rng)
     return out
 
@@ -229,8 +234,11 @@ def make_plan(campaign: Campaign, specs: dict | None = None) -> Plan:
     }
     traj_hashes = {name: trajectory_hash(t) for name, t in campaign.trajectories.items()}
     runs = []
-    draws = [(d, _draw(campaign, d), noise_seed(campaign.seed, d)) for d in range(campaign.draws)]
+    common_draws = [(d, _draw(campaign, d), noise_seed(campaign.seed, d)) for d in range(campaign.draws)]
     for point, grid_values in enumerate(_grid_points(campaign)):
+        draws = common_draws
+        if campaign.sampling == "independent":
+            draws = [(d, _draw(campaign, d, point), noise_seed(campaign.seed, d, point)) for d in range(campaign.draws)]
         for d, random_values, seed in draws:
             values = {**grid_values, **random_values}
             plant: dict = {}

@@ -21,7 +21,15 @@ import numpy as np
 
 from ehatrack.campaign.metrics import QUALITY_COLUMN, UNITS
 
-__all__ = ["summary_tables", "sensitivities", "worst_cases", "write_report", "quality_failures", "quality_table"]
+__all__ = [
+    "summary_tables",
+    "sensitivities",
+    "worst_cases",
+    "write_report",
+    "quality_failures",
+    "quality_table",
+    "confounding",
+]
 
 #: Metrics the distribution figure shows first (the issue's three), then the others.
 _HEADLINE = ("rmse", "worst_sse", "control_tv")
@@ -171,7 +179,12 @@ def _figures(frame, metrics, sens, out: Path) -> list[Path]:
     ctls = list(dict.fromkeys(ok["controller"]))
     if shown and ctls:
         rows = list(dict.fromkeys(label))
-        fig, axes = plt.subplots(1, len(shown), figsize=(4.4 * len(shown), 0.42 * len(rows) + 2.2), squeeze=False)
+        ncol = min(2, len(shown))  # two panels across at most: about 1000 px wide, readable on a phone
+        nrow = -(-len(shown) // ncol)
+        fig, grid = plt.subplots(nrow, ncol, figsize=(4.4 * ncol, (0.42 * len(rows) + 1.6) * nrow + 0.6), squeeze=False)
+        for extra in grid.flat[len(shown) :]:
+            extra.set_visible(False)
+        axes = grid.reshape(1, -1)[:, : len(shown)]
         rng = np.random.default_rng(0)
         new = tuple(int(x) for x in matplotlib.__version__.split(".")[:2]) >= (3, 10)
         horizontal = {"orientation": "horizontal"} if new else {"vert": False}
@@ -181,7 +194,7 @@ def _figures(frame, metrics, sens, out: Path) -> list[Path]:
             ax.boxplot([d if d.size else [np.nan] for d in data], showfliers=False, widths=0.6, **horizontal)
             for i, d in enumerate(data):
                 ax.plot(d, i + 1 + rng.uniform(-0.18, 0.18, d.size), ".", color="tab:red", alpha=0.35, ms=3)
-            ax.set_yticks(range(1, len(rows) + 1), rows if ax is axes[0, 0] else [""] * len(rows))
+            ax.set_yticks(range(1, len(rows) + 1), rows if list(axes[0]).index(ax) % ncol == 0 else [""] * len(rows))
             ax.invert_yaxis()
             ax.set_xlabel(f"{m} ({UNITS.get(m, '').split(',')[0]})")
             pos = np.concatenate([d[d > 0] for d in data]) if data else np.array([])
@@ -193,25 +206,88 @@ def _figures(frame, metrics, sens, out: Path) -> list[Path]:
         files.append(save_figure(fig, out / "distributions.png"))
     factors = list(dict.fromkeys(r["factor"] for r in sens))
     if factors and ctls:
-        fig, axes = plt.subplots(
-            1, len(shown), figsize=(0.9 * len(factors) * len(shown) + 2.5, 0.45 * len(ctls) + 2.2), squeeze=False
-        )
-        for ax, m in zip(axes[0], shown, strict=False):
-            mat = np.full((len(ctls), len(factors)), np.nan)
-            for r in sens:
-                if r["metric"] == m and r["controller"] in ctls:
-                    mat[ctls.index(r["controller"]), factors.index(r["factor"])] = r["rho"]
-            im = ax.imshow(mat, cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
-            ax.set_xticks(range(len(factors)), factors, rotation=40, ha="right")
-            ax.set_yticks(range(len(ctls)), ctls)
-            ax.set_title(m)
-            for (i, j), v in np.ndenumerate(mat):
-                if np.isfinite(v):
-                    ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
-        fig.colorbar(im, ax=axes[0, -1], shrink=0.8, label="Spearman rho")
-        fig.suptitle("Sensitivity: rank correlation of each factor with each metric")
-        files.append(save_figure(fig, out / "sensitivity.png"))
+        files.append(_sensitivity_figure(plt, sens, shown, factors, ctls, out))
     return files
+
+
+def _sensitivity_figure(plt, sens, shown, factors, ctls, out: Path) -> Path:
+    """One heat map per metric, stacked: factors down the side, controllers across (about 900 px wide)."""
+    from ehatrack.reporting.figures import save_figure
+
+    width = min(8.0, 2.6 + 0.95 * len(ctls))
+    heights = [0.34 * len(factors) + 0.9 for _ in shown]
+    fig, axes = plt.subplots(
+        len(shown),
+        1,
+        figsize=(width, sum(heights) + 0.8),
+        squeeze=False,
+        gridspec_kw={"height_ratios": heights},
+        layout="constrained",
+    )
+    im = None
+    for ax, m in zip(axes[:, 0], shown, strict=False):
+        mat = np.full((len(factors), len(ctls)), np.nan)
+        for r in sens:
+            if r["metric"] == m and r["controller"] in ctls:
+                mat[factors.index(r["factor"]), ctls.index(r["controller"])] = r["rho"]
+        im = ax.imshow(mat, cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
+        ax.set_yticks(range(len(factors)), factors, fontsize=8.5)
+        last = ax is axes[-1, 0]
+        ax.set_xticks(range(len(ctls)), ctls if last else [""] * len(ctls), rotation=30, ha="right", fontsize=8.5)
+        ax.set_title(f"{m} ({UNITS.get(m, '').split(',')[0]})", fontsize=9.5, loc="left")
+        for (i, j), v in np.ndenumerate(mat):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=7.5, color="w" if abs(v) > 0.6 else "k")
+    if im is not None:
+        fig.colorbar(im, ax=axes[:, 0].tolist(), shrink=0.6, label="Spearman rho")
+    fig.suptitle("Rank correlation of each factor with each metric", fontsize=10)
+    return save_figure(fig, out / "sensitivity.png", tight=False)
+
+
+def confounding(frame, factor_cols, campaign, limit: float = 0.9) -> list[str]:
+    """Warnings when factors cannot be told apart: draws reused across grid points, factors correlated over ``limit``.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The campaign's rows.
+    factor_cols : list of str
+        ``factor.*`` columns.
+    campaign : Campaign
+        Its grid, random factors, draws and sampling.
+    limit : float
+        Largest |Spearman rho| between two factors over the runs before they count as confounded.
+    """
+    from scipy.stats import spearmanr
+
+    out: list[str] = []
+    ok = _ok(frame)
+    if len(ok) == 0 or not factor_cols:
+        return out
+    # one row per plant: the first controller and trajectory
+    one = ok[(ok["controller"] == ok["controller"].iloc[0]) & (ok["trajectory"] == ok["trajectory"].iloc[0])]
+    points = int(one["point"].nunique()) if "point" in one else 1
+    sampling = getattr(campaign, "sampling", "common")
+    if campaign.random and points > 1 and sampling == "common":
+        out.append(
+            f"the same {campaign.draws} random draws are reused at each of the {points} grid points (common random "
+            f"numbers, right for comparing controllers): each random factor takes only {campaign.draws} distinct "
+            "values, so its sensitivity rests on those few, and factors drawn together move together; set "
+            '[campaign] sampling = "independent" to draw anew at every grid point'
+        )
+    cols = [c for c in factor_cols if c in one and one[c].nunique() > 1]
+    for i, a in enumerate(cols):
+        for b in cols[i + 1 :]:
+            sel = one[[a, b]].dropna()
+            if len(sel) < 3:
+                continue
+            rho = float(spearmanr(sel[a], sel[b]).statistic)
+            if np.isfinite(rho) and abs(rho) > limit:
+                out.append(
+                    f"factors {a.removeprefix('factor.')} and {b.removeprefix('factor.')} are confounded: rank "
+                    f"correlation {rho:+.2f} over the campaign's plants, so their sensitivities cannot be told apart"
+                )
+    return out
 
 
 def write_report(result, out: Path) -> list[Path]:
@@ -302,6 +378,8 @@ def write_report(result, out: Path) -> list[Path]:
     rep.section("Worst cases")
     _table(rep, worst, f"The {_WORST} runs of each controller with the largest {key}, with their parameters", "worst")
     rep.section("Sensitivities")
+    for w in confounding(frame, factor_cols, c):
+        rep.warning(w)
     rep.text(
         "Spearman's rank correlation `rho` of each factor with each metric over the runs where the factor was set, "
         "and the **swing**: the spread of the metric's median across the factor's values (or quintiles), in the "

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ehatrack.campaign.definition import COMBINE
+from ehatrack.campaign.definition import COMBINE, SAMPLING
 from ehatrack.campaign.distributions import DISTRIBUTIONS
 from ehatrack.campaign.metrics import DEFAULT_METRICS, METRICS
 from ehatrack.design.api import CONTROLLERS
@@ -265,6 +265,15 @@ CAMPAIGN_SCHEMA = Schema(
                     MAX_DRAWS,
                 ),
                 Field("combine", "choice", "", "how grid factors combine", "factorial", choices=COMBINE),
+                Field(
+                    "sampling",
+                    "choice",
+                    "",
+                    "random draws shared by every grid point (common: paired comparisons) or drawn anew at each "
+                    "(independent: sensitivities not confounded by reused draws)",
+                    "common",
+                    choices=SAMPLING,
+                ),
                 Field("batch", "int", "-", "runs per task (0: the engine chooses about 2 s of work)", 0, 0, 100_000),
             ),
             "what the campaign is called and how it draws",

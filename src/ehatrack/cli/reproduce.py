@@ -8,15 +8,17 @@ from pathlib import Path
 from ehatrack.cli.common import dumps, seed
 
 FIGURE_CHOICES = ("all", "paper", "none")  # ehatrack.study.report.FIGURE_SETS, without importing it
+DESIGN_MODEL_CHOICES = ("integrating", "as-given")  # ehatrack.study.reproduce.DESIGN_MODELS, without importing it
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "reproduce",
         help="design the paper's controllers, run the 200 s experiment, report",
-        description="Design DSMC-2DOF, LQR-2DOF and PID on eq. (10) (or --model), run the "
-        "point-to-point experiment on the plant, print Tables I-III beside the "
-        "paper's and write figures, report.html, report.md and results.json.",
+        description="Design DSMC-2DOF, LQR-2DOF and PID on eq. (10) (or --model) as printed and with its "
+        "near-unit pole at exactly 1, run the point-to-point experiment on the plant with both, say which "
+        "ranking each gives and why, print Tables I-III beside the paper's and write figures, report.html, "
+        "report.md and results.json.",
     )
     p.add_argument(
         "--out",
@@ -28,6 +30,13 @@ def register(sub) -> None:
     p.add_argument("--config", type=Path, help="experiment TOML file (see examples/experiment.toml)")
     p.add_argument("--plant", choices=("linear", "twin"), help="plant to run on (overrides the config)")
     p.add_argument("--model", type=Path, help="design model file from `ehatrack identify` (TOML/JSON)")
+    p.add_argument(
+        "--design-model",
+        choices=DESIGN_MODEL_CHOICES,
+        default="integrating",
+        help="the design model of Tables I-III and the figures: the model with its near-unit pole at exactly 1 "
+        "(default; the actuator integrates) or as given (eq. (10) as printed); both are run and ranked",
+    )
     p.add_argument("--seed", type=int, help="sensor-noise seed")
     p.add_argument(
         "--figures",
@@ -99,6 +108,7 @@ def run(args) -> int:
         progress=not args.quiet,
         sources=sources,
         identification=args.identification,
+        design_model=args.design_model,
     )
     doc = rep.to_json()
     pending = None

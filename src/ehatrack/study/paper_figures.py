@@ -129,11 +129,13 @@ def figure_jobs(rep) -> list[FigureJob]:
                   "fig6"),
     ]  # fmt: skip
     if "DSMC" in rep.experiment.runs:
+        slide = getattr(rep, "sliding", {}).get("DSMC")
         jobs.append(
             FigureJob(
                 "dsmc_sliding_variable.png",
                 "DSMC sliding variable s(k): over the run (0.1 s band and mean) and 0.15 s of a hold, "
-                "with the quasi-sliding band of the reaching law.",
+                "with the designed quasi-sliding band ρTs and the band the design can hold against its model's "
+                "uncertainty." + (f" In this run: {slide['run']['text']}." if slide else ""),
                 "sliding",
             )
         )
@@ -329,9 +331,14 @@ def _sliding(rep):
         gridspec_kw={"left": 0.07, "right": 0.985, "top": 0.9, "bottom": 0.25, "wspace": 0.04},
     )  # fmt: skip
     plot_band(ax, t, s, BAND_WIDTH, COLORS["DSMC"], "s(k): 0.1 s min-max", "0.1 s mean")
+    slide = getattr(rep, "sliding", {}).get("DSMC")
+    held = slide["design"]["reachable_band"] if slide else float("nan")
     for a in (ax, z):
-        a.axhline(band, color="k", ls=":", lw=1.0, label=f"quasi-sliding band |s| ≤ ρTs = {band:g}")
+        a.axhline(band, color="k", ls=":", lw=1.0, label=f"designed band |s| ≤ ρTs = {band:g}")
         a.axhline(-band, color="k", ls=":", lw=1.0)
+        if np.isfinite(held) and held < 50 * band:
+            a.axhline(held, color="tab:orange", ls="--", lw=1.0, label=f"band it can hold, |s| ≤ {held:.3g}")
+            a.axhline(-held, color="tab:orange", ls="--", lw=1.0)
         a.axhline(0, color="k", lw=0.6)
         a.grid(alpha=0.3)
     ax.set(xlabel="time (s)", ylabel="s(k)", xlim=(t[0], t[-1]))

@@ -35,6 +35,9 @@ __all__ = [
     "identification_findings",
     "paper_trajectory_used",
     "format_tables",
+    "paper_result",
+    "ranking_table",
+    "sliding_lines",
     "build_report",
     "write_report",
     "write_figures",
@@ -335,9 +338,41 @@ def _plant_line(rep: Reproduction) -> str:
     return str(plant.get("kind")) + (f" ({plant['description']})" if plant.get("description") else "")
 
 
+def paper_result(rep: Reproduction) -> list[str]:
+    """The first screen in words: which ranking each design model gives, why, and which the paper's claim survives."""
+    r = rep.ranking
+    if r is None:
+        return ["The controllers came from spec files: no design model to compare."]
+    out = [r.verdict, *r.reasons]
+    if r.derivation:
+        out.append(f"The integrating model: {r.derivation}.")
+    primary = r.case(r.primary)
+    if primary is not None:
+        out.append(f"Tables I-III and the figures below show the designs on {primary.label}.")
+    return out
+
+
+def ranking_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
+    """Per controller and design model: rank by measured RMSE, RMSE measured / true, max |SSE|."""
+    assert rep.ranking is not None
+    return rep.ranking.table()
+
+
+def sliding_lines(rep: Reproduction) -> list[str]:
+    """Per DSMC: does the design slide, and how much of the run was in the band."""
+    return [f"{n}: design: {d['design']['text']}; run: {d['run']['text']}." for n, d in rep.sliding.items()]
+
+
 def format_tables(rep: Reproduction) -> str:
-    """Tables I-III as aligned console text."""
-    out = [
+    """The paper's result on both design models first, then Tables I-III, as aligned console text."""
+    import textwrap
+
+    out = ["The paper's result on this plant", "================================"]
+    for line in paper_result(rep):
+        out += [*textwrap.wrap(line, 110), ""]
+    if rep.ranking is not None:
+        out += [format_table(*ranking_table(rep), title=f"Ranking on the {rep.experiment.plant.get('kind')} plant"), ""]
+    out += [
         f"Plant: {_plant_line(rep)}",
         f"Design model: {rep.model.name}, Ts = {rep.model.ts * 1e3:g} ms",
         "",
@@ -357,6 +392,10 @@ def format_tables(rep: Reproduction) -> str:
                 title="Identification - the paper's third-order model beside ARMAX(3,3,3,1) from the same experiment",
             ),
         ]
+    if rep.sliding:
+        out += ["", "Does the DSMC slide?"]
+        for line in sliding_lines(rep):
+            out += textwrap.wrap(line, 110)
     out += [f"warning: {w}" for w in rep.warnings]
     out.append(
         f"The paper contradicts itself in {len(rep.inconsistencies)} places; the report lists them with the numbers."
@@ -403,6 +442,15 @@ def build_report(rep: Reproduction, figures: list[tuple[Path, str]]) -> HtmlRepo
     )
     for w in rep.warnings:
         doc.warning(w)
+    doc.section("The paper's result on this plant", id="paper-result")
+    lines = paper_result(rep)
+    if rep.ranking is not None:
+        doc.text(f"**{rep.ranking.headline}**")
+        lines[0] = lines[0].removeprefix(rep.ranking.headline).strip()
+    doc.text(lines[0])
+    if rep.ranking is not None:
+        doc.table(*ranking_table(rep), caption="Both design models, same plant, trajectory and noise", id="ranking")
+    doc.bullets(lines[1:])
     doc.section("Settings of this run", id="settings-section")
     doc.settings(rep.settings, caption="What this run used")
     sse_window = exp.trajectory.meta.get("sse_window", 1.0)
@@ -423,6 +471,15 @@ def build_report(rep: Reproduction, figures: list[tuple[Path, str]]) -> HtmlRepo
     if rep.identification is not None:
         _identification_section(doc, rep, figures)
         figures = [(p, c) for p, c in figures if Path(p).name != "identification.png"]
+    if rep.sliding:
+        doc.section("Does the DSMC slide?", id="sliding")
+        doc.text(
+            "The reaching law with a bounded disturbance D per sample holds |s| <= max(ρTs + D, (D − ρTs)/(1 − qTs)): "
+            "the designed band ρTs only without uncertainty, and a sliding mode only while D < ρTs. The uncertainty "
+            "is the model's misplaced integrator at the largest set point plus 0.2 V of dead band and friction; the "
+            "run measures D on its log."
+        )
+        doc.bullets(sliding_lines(rep))
     if figures:
         doc.section("Figures")
         for path, caption in figures:

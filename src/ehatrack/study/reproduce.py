@@ -15,6 +15,7 @@ from ehatrack import __version__
 from ehatrack.design.api import DesignParams, design, design_all
 from ehatrack.design.margins import loop_margins
 from ehatrack.design.pid import PIDGains, ultimate_gain, ziegler_nichols
+from ehatrack.design.sliding import band_occupancy, reachable_band, reaching_disturbance, sliding_analysis
 from ehatrack.design.statefeedback import design_dsmc, design_lqr
 from ehatrack.experiment.metrics import window_label
 from ehatrack.experiment.plant_config import PlantConfig
@@ -23,8 +24,10 @@ from ehatrack.experiment.trajectory import Trajectory, paper_trajectory
 from ehatrack.jsonutil import to_plain
 from ehatrack.model import paper
 from ehatrack.model.discrete import DiscreteModel, as_model, paper_model
+from ehatrack.model.integrating import integrating_model
 from ehatrack.spec.controller_spec import ControllerSpec
 from ehatrack.study.paper_identification import PaperIdentification, paper_identification
+from ehatrack.study.paper_ranking import DesignCase, PaperRanking, compare_designs
 
 __all__ = [
     "Reproduction",
@@ -35,7 +38,12 @@ __all__ = [
     "run_status",
     "run_settings",
     "extension_designs",
+    "sliding_report",
+    "DESIGN_MODELS",
 ]
+
+#: ``design_model`` choices: the model as given (eq. (10) as printed, or a model file) or its integrating version.
+DESIGN_MODELS = ("integrating", "as-given")
 
 
 def _poles(p) -> list:
@@ -323,6 +331,10 @@ class Reproduction:
     warnings: list[str] = field(default_factory=list)
     #: The paper's identification step on the twin (None when skipped).
     identification: PaperIdentification | None = None
+    #: Both design models' runs, rankings and reasons (None when the controllers came from spec files).
+    ranking: PaperRanking | None = None
+    #: DSMC name -> ``{"design": ..., "run": ...}``: whether it slides (:mod:`ehatrack.design.sliding`).
+    sliding: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """The JSON document (README.md documents the schema)."""
@@ -372,6 +384,8 @@ class Reproduction:
                 "fpe": paper.FPE,
             },
             "identification": self.identification.to_dict() if self.identification is not None else None,
+            "ranking": self.ranking.to_dict() if self.ranking is not None else None,
+            "sliding": self.sliding,
             "inconsistencies": self.inconsistencies,
             "findings": self.findings,
             "settings": self.settings,
@@ -408,6 +422,7 @@ def reproduce(
     extensions: bool = True,
     sources: dict | None = None,
     identification: bool = True,
+    design_model: str = "integrating",
 ) -> Reproduction:
     """Design (unless ``specs`` are given), run the experiment, collect every number.
 
@@ -437,30 +452,45 @@ def reproduce(
         about 4 s of CPU with its figure): the twin of ``plant_cfg`` when it is one, else the
         shipped twin.
     """
-    model = paper_model() if model is None else as_model(model)
+    given = paper_model() if model is None else as_model(model)
+    if design_model not in DESIGN_MODELS:
+        raise ValueError(f"design_model must be one of {DESIGN_MODELS}, got {design_model!r}")
     params = params or DesignParams()
     plant_cfg = plant_cfg or PlantConfig()
-    traj = traj or paper_trajectory(model.ts)
-    designed = design_all(model, params)
-    run_specs = dict(specs) if specs else dict(designed)
-    if extensions and not specs and params.disturbance_noise == 0:
-        run_specs.update(extension_designs(model, params))
-    t1 = table1(model, designed, params)
-    extra = {"first_100s": (0.0, 100.0)} if traj.duration > 100.0 else {}
-    exp = run_experiment(run_specs, plant_cfg, traj, rmse_window=rmse_window, extra_windows=extra, progress=progress)
-    notes = []
-    if specs:
-        notes.append("controllers loaded from spec files: " + ", ".join(sorted(specs)))
-    if any(name.endswith("+DOB") for name in run_specs):
-        notes.append(
-            "DSMC+DOB and LQR+DOB are ehatrack extensions, not in the paper: the same feedback and "
-            "ZPETC, with a Kalman observer that also estimates a constant input disturbance "
-            f"(random walk {EXTENSION_DISTURBANCE_NOISE} V/sample) which the law cancels. It removes the "
-            "steady-state error that eq. (10)'s pole at 1.0018 (a plant that drifts, unlike a real "
-            "cylinder) and friction leave with plain state feedback."
-        )
-    # The paper's contradictions are about its own inputs: always evaluate them on eq. (10).
+    traj = traj or paper_trajectory(given.ts)
+    integ = integrating_model(given)
     eq10 = paper_model()
+    printed = given.order == eq10.order and np.allclose(given.num, eq10.num) and np.allclose(given.den, eq10.den)
+    models = [("as-given", f"{given.name} as printed" if printed else f"{given.name} as given", given)]
+    if integ is not None:
+        models.append(("integrating", f"{given.name} with its integrator at 1", integ.model))
+    primary = design_model if any(k == design_model for k, _, _ in models) else "as-given"
+    model = dict((k, m) for k, _, m in models)[primary]
+    extra = {"first_100s": (0.0, 100.0)} if traj.duration > 100.0 else {}
+    notes = []
+    cases, runs = [], {}
+    for key, label, m in models if not specs else [(primary, "", model)]:
+        designed = design_all(m, params)
+        run_specs = dict(specs) if specs else dict(designed)
+        if extensions and not specs and params.disturbance_noise == 0:
+            run_specs.update(extension_designs(m, params))
+        exp = run_experiment(run_specs, plant_cfg, traj, rmse_window=rmse_window, extra_windows=extra,
+                             progress=progress)  # fmt: skip
+        runs[key] = (designed, run_specs, exp)
+        cases.append(DesignCase(key, label, m, exp.metrics, run_specs, list(traj.points)))
+    designed, run_specs, exp = runs[primary]
+    ranking = None
+    if not specs:
+        ranking = compare_designs(cases, primary, integ.derivation() if integ is not None else "")
+    if integ is None and not specs:
+        notes.append(
+            f"{given.name} has no real pole within 0.01 of 1 other than at 1 itself: it was designed on as given, "
+            "with no integrating version beside it"
+        )
+    elif integ is not None and design_model == "integrating" and not specs:
+        notes.append(f"the design model of Tables I-III and the figures: {integ.derivation()}")
+    t1 = table1(model, designed, params)
+    # The paper's contradictions are about its own inputs: always evaluate them on eq. (10).
     same = model.order == eq10.order and np.allclose(model.num, eq10.num) and np.allclose(model.den, eq10.den)
     t1_paper = t1 if same else table1(eq10, design_all(eq10, params), params)
     if not same:
@@ -497,7 +527,66 @@ def reproduce(
         status,
         warnings,
         ident,
+        ranking,
+        sliding_report(run_specs, exp, traj),
     )
+
+
+def sliding_report(specs: dict, exp: ExperimentResult, traj: Trajectory) -> dict:
+    """Per DSMC run: does the design slide against its model's uncertainty, and how much of the run was in the band.
+
+    Parameters
+    ----------
+    specs : dict
+        Controller name -> spec (the DSMCs are those with a switching law).
+    exp : ExperimentResult
+        Their runs.
+    traj : Trajectory
+        The reference (its largest set point enters the model's uncertainty).
+
+    Returns
+    -------
+    dict
+        Name -> ``{"design": SlidingAnalysis.to_dict(), "run": {inside_design_band,
+        inside_reachable_band, inside_boundary_layer, measured_disturbance_p99,
+        band_for_measured_disturbance, text}}``; fractions over the metric window.
+    """
+    out = {}
+    peak = float(np.max(np.abs(traj.r))) if traj.r.size else 0.0
+    for name, spec in specs.items():
+        if spec.kind != "state" or spec.switching == "none" or "q" not in (spec.info or {}) or name not in exp.runs:
+            continue
+        a = sliding_analysis(spec, max_position_mm=peak)
+        res = exp.runs[name]
+        win = tuple(exp.metrics[name]["rmse_window"])
+        inside = band_occupancy(res.s, a.design_band, res.time, win)
+        reach = band_occupancy(res.s, a.band, res.time, win) if np.isfinite(a.band) else float("nan")
+        d = reaching_disturbance(res.s, spec)
+        d_meas = float(np.percentile(np.abs(d), 99)) if d.size else float("nan")
+        lam = 1.0 - float(spec.info["q"]) * spec.ts
+        run = {
+            "window": list(win),
+            "inside_design_band": inside,
+            "inside_reachable_band": reach,
+            "measured_disturbance_p99": d_meas,
+            "band_for_measured_disturbance": reachable_band(a.design_band, lam, d_meas),
+        }
+        text = (
+            f"{100 * inside:.1f} % of the samples inside the designed band |s| <= {a.design_band:.3g}, "
+            f"{100 * reach:.1f} % inside the band the design can hold (|s| <= {a.band:.3g}); the reaching law met a "
+            f"disturbance of {d_meas:.3g} per sample (99th percentile), for which it can hold "
+            f"|s| <= {run['band_for_measured_disturbance']:.3g}"
+        )
+        if spec.switching == "boundary":
+            layer = band_occupancy(res.s, spec.boundary, res.time, win)
+            run["inside_boundary_layer"] = layer
+            text += (
+                f"; {100 * layer:.1f} % inside the boundary layer |s| <= {spec.boundary:.3g}, where the law is "
+                "linear" + (" (the whole run: a linear state feedback, not a sliding mode)" if layer >= 0.999 else "")
+            )
+        run["text"] = text
+        out[name] = {"design": a.to_dict(), "run": run}
+    return out
 
 
 def _twin_params(plant_cfg: PlantConfig):
