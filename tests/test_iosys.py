@@ -62,24 +62,49 @@ SPECS = {
 
 
 @pytest.mark.parametrize("name", list(SPECS))
-def test_the_nlsys_loop_follows_the_c_runner(name):
+def test_the_nlsys_controller_replays_the_c_runner_bit_for_bit(name):
+    """Fed the runner's measurements, the nlsys gives the runner's commands to the last bit."""
     spec = SPECS[name]
     ref = _reference(spec.ts)
     res = simulate(spec, LinearPlant(spec.model), ref)
-    out = _pc_run(spec, ref)
-    assert np.max(np.abs(out[0] - res.y)) < 1e-9 and np.max(np.abs(out[1] - res.u)) < 1e-9
-    assert np.max(np.abs(out[2] - res.v)) < 1e-9 and np.max(np.abs(out[3] - res.s)) < 1e-6
+    t = np.arange(N) * spec.ts
+    ctrl = spec.to_iosys()
+    x0 = initial_state(spec, ref[0], ref[0])
+    out = control.input_output_response(ctrl, t, np.vstack([res.y, _ahead(spec, ref)]), X0=x0).outputs
+    assert np.array_equal(out[0], res.u) and np.array_equal(out[1], res.v) and np.array_equal(out[2], res.s)
+    assert np.array_equal(out[3], res.r)
     if name == "LQR limited":  # both limits reached
         assert np.max(np.abs(np.diff(res.u))) == pytest.approx(0.004) and np.max(np.abs(res.u)) == 0.3
 
 
+@pytest.mark.parametrize("name", list(SPECS))
+def test_the_nlsys_loop_follows_the_c_runner(name):
+    """The loop in python-control (its own plant simulation) against the runner on the same plant.
+
+    With sign switching the loop is chaotic at round-off level (the sliding variable starts at
+    about 1e-16 on the nominal plant, DESIGN.md 5): the plant's rounding in python-control flips
+    a sign within a few samples, after which the two runs differ by the switching ripple, while
+    the tracking (RMSE) stays the same.  Every other law follows to round-off.
+    """
+    spec = SPECS[name]
+    ref = _reference(spec.ts)
+    res = simulate(spec, LinearPlant(spec.model), ref)
+    out = _pc_run(spec, ref)
+    if spec.switching == "sign":
+        rmse = [float(np.sqrt(np.mean((ref - y) ** 2))) for y in (res.y, out[0])]
+        assert rmse[1] == pytest.approx(rmse[0], rel=1e-3) and np.max(np.abs(out[0] - res.y)) < 0.5
+        return
+    assert np.max(np.abs(out[0] - res.y)) < 1e-9 and np.max(np.abs(out[1] - res.u)) < 1e-9
+    assert np.max(np.abs(out[2] - res.v)) < 1e-9 and np.max(np.abs(out[3] - res.s)) < 1e-6
+
+
 def test_the_nlsys_of_a_spec_file_and_its_stroke_guard(tmp_path):
-    spec = dataclasses.replace(paper_designs()["DSMC"], limits=Limits(y_min=-5.0, y_max=30.0, u_fault=0.0))
-    spec = load_spec(save_spec(spec, tmp_path / "dsmc.toml"))
+    spec = dataclasses.replace(paper_designs()["LQR"], limits=Limits(y_min=-5.0, y_max=30.0, u_fault=0.0))
+    spec = load_spec(save_spec(spec, tmp_path / "lqr.toml"))
     ref = _reference(spec.ts)  # goes to 35 mm: past the guard, the runtime latches u_fault
     res = simulate(spec, LinearPlant(spec.model), ref)
     out = _pc_run(spec, ref)
-    assert np.any(res.u[res.y > 30.0] == 0.0)
+    assert np.any(res.y > 30.0) and np.all(res.u[np.argmax(res.y > 30.0) :] == 0.0)
     assert np.max(np.abs(out[0] - res.y)) < 1e-9 and np.max(np.abs(out[1] - res.u)) < 1e-9
     assert spec.to_iosys().nstates == closed_loop_iosys(spec).nstates - spec.model.order
 
