@@ -54,11 +54,15 @@ def old_reader(path: Path):
 
 
 PEAK = """
-import resource, sys
+import sys
+def hwm():  # the peak resident set of this process (an exec'd child starts its own, unlike ru_maxrss)
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024
 kind, path = sys.argv[1], sys.argv[2]
+from pathlib import Path
 import numpy as np, pandas as pd
 from ehatrack.ident.data import load_csv, _header, _slow_table
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = hwm()
 if kind == "ehatrack":
     load_csv(path)
 elif kind == "pandas":
@@ -66,10 +70,9 @@ elif kind == "pandas":
 elif kind == "numpy":
     np.loadtxt(path, delimiter=",", skiprows=1)
 else:
-    from pathlib import Path
     raw = Path(path).read_bytes()
     _slow_table(raw, Path(path), _header(raw, Path(path), ",", ".")[0], ",", ".")
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, base / 1024)
+print(hwm(), base)
 """
 
 
@@ -111,7 +114,7 @@ def main():
             f"  target: >= {TARGET_SPEEDUP:g}x faster than the loader before: "
             f"{'met' if speedup >= TARGET_SPEEDUP else 'MISSED'} ({speedup:.1f}x, medians)"
         )
-        print("peak memory of one read (max RSS of a fresh interpreter; after imports in brackets):")
+        print("peak memory of one read (VmHWM of a fresh interpreter; after its imports in brackets):")
         for kind in ("ehatrack", "pandas", "numpy", "csv module"):
             out = subprocess.run([sys.executable, "-c", PEAK, kind, str(plain)], capture_output=True, text=True)
             peak, base = (float(x) for x in out.stdout.split())
