@@ -137,13 +137,13 @@ def main():
 
     doc = campaign_doc(args.tune_draws)
     doc["controllers"] = {
-        "DSMC": {"design": "dsmc", "switching": "boundary", "boundary": 2.0, "disturbance_noise": 0.01}
+        "DSMC-BL+DOB": {"design": "dsmc", "switching": "boundary", "boundary": 2.0, "disturbance_noise": 0.01}
     }
     doc["metrics"]["names"] = ["rmse", "worst_sse", "control_tv"]
     tc = campaign_from_dict(doc)
     settings = tune_settings(
         {
-            "controller": "DSMC",
+            "controller": "DSMC-BL+DOB",
             "trials": args.tune_trials,
             "seed": 3,
             "cost": "max",

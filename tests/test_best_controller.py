@@ -86,7 +86,7 @@ CAMPAIGN = {
     "campaign": {"name": "tiny", "seed": 2, "draws": 2},
     "plant": {"kind": "linear"},
     "trajectory": {"points": [60.0, 110.0], "start": 60.0, "duration": 4.0, "transition": 1.0},
-    "controllers": {"DSMC": {"design": "dsmc", "switching": "boundary", "boundary": 2.0}},
+    "controllers": {"DSMC-BL": {"design": "dsmc", "switching": "boundary", "boundary": 2.0}},
     "random": {"noise_std": {"dist": "uniform", "low": 0.01, "high": 0.03}},
     "metrics": {"names": ["rmse_true", "max_error", "control_tv"]},
 }
@@ -96,7 +96,7 @@ def test_tune_skips_a_boundary_layer_its_rules_refuse_without_running_it(tmp_pat
     """rho Ts / (2 - q Ts) = 200 * 0.005 / 1.265 = 0.79: half of [0.05, 1.5] cannot run."""
     campaign = campaign_from_dict(CAMPAIGN)
     table = {
-        "controller": "DSMC",
+        "controller": "DSMC-BL",
         "trials": 6,
         "seed": 3,
         "metrics": ["rmse_true", "max_error"],
@@ -129,7 +129,7 @@ def test_tune_skips_a_boundary_layer_its_rules_refuse_without_running_it(tmp_pat
 )
 def test_bad_weighted_costs_are_refused(change, message):
     campaign = campaign_from_dict(CAMPAIGN)
-    table = {"controller": "DSMC", "params": {"boundary": {"low": 1.0, "high": 2.0}}, **change}
+    table = {"controller": "DSMC-BL", "params": {"boundary": {"low": 1.0, "high": 2.0}}, **change}
     with pytest.raises(EhatrackError, match=message.replace("(", r"\(").replace(")", r"\)")):
         tune_settings(table, campaign, "t.toml")
 

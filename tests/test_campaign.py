@@ -34,8 +34,8 @@ def small(**extra) -> dict:
         "campaign": {"name": "t", "seed": 5, "draws": 2},
         "trajectory": dict(SHORT),
         "controllers": {
-            "DSMC": {"design": "dsmc", "switching": "boundary", "boundary": 2.0},
-            "LQR": {"design": "lqr", "disturbance_noise": 0.01},
+            "DSMC-BL": {"design": "dsmc", "switching": "boundary", "boundary": 2.0},
+            "LQR+DOB": {"design": "lqr", "disturbance_noise": 0.01},
         },
         "grid": {"supply_bar": {"values": [60.0, 80.0, 100.0], "unit": "bar"}},
         "random": {
@@ -246,8 +246,8 @@ def _independent_metrics(row, controllers: dict) -> dict:
 
 
 CONTROLLERS = {
-    "DSMC": ("dsmc", DesignParams(switching="boundary", boundary=2.0)),
-    "LQR": ("lqr", DesignParams(disturbance_noise=0.01)),
+    "DSMC-BL": ("dsmc", DesignParams(switching="boundary", boundary=2.0)),
+    "LQR+DOB": ("lqr", DesignParams(disturbance_noise=0.01)),
 }
 
 

@@ -78,3 +78,29 @@ def test_factors_correlated_over_the_limit_are_warned():
     out = confounding(frame, ["factor.a", "factor.b", "factor.c"], camp)
     assert len(out) == 1 and out[0].startswith("factors a and b are confounded: rank correlation +1.00")
     assert confounding(frame, ["factor.a", "factor.c"], camp) == []
+
+
+def test_a_standard_name_means_its_structure_everywhere():
+    """DSMC+DOB is reproduce's sign-switching DSMC with a disturbance estimate; no campaign calls another one so."""
+    import pytest
+
+    from ehatrack.design.api import DesignParams
+    from ehatrack.design.names import standard_name
+    from ehatrack.errors import EhatrackError
+    from ehatrack.study.reproduce import extension_designs
+
+    d = _campaign()
+    d["controllers"] = {"DSMC+DOB": {"design": "dsmc", "switching": "boundary", "boundary": 2.0,
+                                     "disturbance_noise": 0.01}}  # fmt: skip
+    with pytest.raises(EhatrackError, match=r'DSMC\+DOB is ehatrack\'s name for design = "dsmc", switching = "sign", '
+                       r"with a disturbance estimate .*this one has .*switching = \"boundary\""):  # fmt: skip
+        campaign_from_dict(d)
+    d["controllers"] = {"LQR": {"design": "lqr", "disturbance_noise": 0.01}}
+    with pytest.raises(EhatrackError, match=r'call it "LQR\+DOB"'):
+        campaign_from_dict(d)
+    d["controllers"] = {"DSMC+DOB": {"design": "dsmc", "disturbance_noise": 0.01, "dsmc_rho": 100.0}}
+    assert [c.name for c in campaign_from_dict(d).controllers] == ["DSMC+DOB"]  # parameters may differ
+    # reproduce's extensions carry exactly these names
+    for name in extension_designs(None, DesignParams()):
+        kind = "dsmc" if name.startswith("DSMC") else "lqr"
+        assert standard_name(kind, DesignParams(disturbance_noise=0.01)) == name

@@ -435,7 +435,7 @@ _SMALL_CAMPAIGN = {
     "trajectories": {"a": {"points": [60.0, 90.0], "start": 60.0, "duration": 4.0, "transition": 1.0}},
     "controllers": {
         "DSMC": {"design": "dsmc", "switching": "boundary", "boundary": 2.0, "grid": {"dsmc_rho": [100.0, 200.0]}},
-        "LQR": {"design": "lqr", "disturbance_noise": 0.01},
+        "LQR+DOB": {"design": "lqr", "disturbance_noise": 0.01},
     },
     "grid": {"supply_bar": {"values": [60.0, 100.0], "unit": "bar"}},
     "random": {
@@ -445,7 +445,7 @@ _SMALL_CAMPAIGN = {
     },
     "metrics": {"names": ["rmse", "control_tv"], "rmse_window": [0.0, 4.0]},
     "tune": {
-        "controller": "LQR",
+        "controller": "LQR+DOB",
         "trials": 3,
         "cost": "max",
         "tv_weight": 0.001,
@@ -471,7 +471,7 @@ def test_the_example_campaign_and_the_small_one_load(tmp_path):
     c = load_campaign(ROOT / "examples" / "campaign.toml")
     assert c.name == "example" and len(c.controllers) == 4 and c.draws == 3
     small = campaign_from_dict(_SMALL_CAMPAIGN, tmp_path, "c.toml")
-    assert [e.name for e in small.controllers] == ["DSMC[dsmc_rho=100]", "DSMC[dsmc_rho=200]", "LQR"]
+    assert [e.name for e in small.controllers] == ["DSMC[dsmc_rho=100]", "DSMC[dsmc_rho=200]", "LQR+DOB"]
     assert tune_settings(_SMALL_CAMPAIGN["tune"], small, "c.toml").params[1].choices == ("kalman",)
     assert set(COSTS) == set(COST_NAMES)  # the schema's words are the tuner's
 

@@ -15,7 +15,7 @@ CAMPAIGN = {
     "campaign": {"name": "tiny", "seed": 2, "draws": 2},
     "plant": {"kind": "linear"},
     "trajectory": {"points": [60.0, 110.0], "start": 60.0, "duration": 4.0, "transition": 1.0},
-    "controllers": {"DSMC": {"design": "dsmc", "switching": "boundary", "boundary": 2.0}, "LQR": {"design": "lqr"}},
+    "controllers": {"DSMC-BL": {"design": "dsmc", "switching": "boundary", "boundary": 2.0}, "LQR": {"design": "lqr"}},
     "random": {
         "noise_std": {"dist": "uniform", "low": 0.01, "high": 0.08},
         "gain": {"dist": "uniform", "low": 0.8, "high": 1.25},
@@ -23,7 +23,7 @@ CAMPAIGN = {
     "metrics": {"names": ["rmse", "worst_sse", "control_tv"]},
 }
 TUNE = {
-    "controller": "DSMC",
+    "controller": "DSMC-BL",
     "trials": 6,
     "seed": 1,
     "tv_weight": 1e-3,
@@ -34,8 +34,8 @@ TUNE = {
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"controler": "DSMC"}, "unknown key tune.controler (did you mean tune.controller?)"),
-        ({"controller": "PID"}, "tune.controller = 'PID' is not a designed controller of [controllers] (DSMC, LQR)"),
+        ({"controler": "DSMC-BL"}, "unknown key tune.controler (did you mean tune.controller?)"),
+        ({"controller": "PID"}, "tune.controller = 'PID' is not a designed controller of [controllers] (DSMC-BL, LQR)"),
         ({"params": {}}, "tune.params must give at least one design parameter"),
         ({"params": {"rho": {"low": 1.0, "high": 2.0}}}, "tune.params.rho: rho is not a tunable design parameter"),
         ({"params": {"dsmc_rhoo": {"low": 1.0, "high": 2.0}}}, "(did you mean tune.params.dsmc_rho?)"),

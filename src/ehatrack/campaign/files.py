@@ -40,6 +40,7 @@ from ehatrack.campaign.definition import Campaign, ControllerEntry, Factor, plan
 from ehatrack.campaign.distributions import make_distribution
 from ehatrack.campaign.metrics import DEFAULT_METRICS
 from ehatrack.campaign.schema import CAMPAIGN_SCHEMA, CONTROLLER_ENTRY, MAX_CONTROLLERS, MAX_RUNS, MAX_VALUES
+from ehatrack.design.names import name_conflict
 from ehatrack.errors import EhatrackError
 from ehatrack.schema import key_text, nearest, show, what_file
 
@@ -206,6 +207,9 @@ def _controllers(v: dict, d: dict, base: Path, source: str, model_ts: float) -> 
             settings = {**base_design, **overrides, **point}
             label = f"{name}[{', '.join(f'{k}={_fmt(x)}' for k, x in point.items())}]" if point else name
             params = _experiment({"design": settings, "limits": limits}, base, f"{source}: {at}").params
+            clash = name_conflict(label, kind, params)
+            if clash:
+                raise EhatrackError(f"{source}: {at}: {clash}")
             out.append(ControllerEntry(label, design=kind, params=params, settings=settings))
     names = [c.name for c in out]
     twice = next((x for x in names if names.count(x) > 1), None)
