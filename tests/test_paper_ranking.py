@@ -134,3 +134,19 @@ def test_the_design_says_whether_it_slides_and_the_run_counts_the_band(rep):
 
 def res_window(rep):
     return tuple(rep.experiment.metrics["DSMC"]["rmse_window"])
+
+
+def test_held_band_of_each_law_against_iterating_it():
+    """Inside a boundary layer the law is linear: s ends within D / (1 - |lam - rho Ts/phi|); sign: reachable_band."""
+    from ehatrack.design.sliding import held_band
+
+    rng = np.random.default_rng(5)
+    lam, rho_ts, phi, d_max = 0.265, 1.0, 10.0, 0.2
+    s, seen = 0.05, []
+    for _ in range(20000):
+        s = lam * s - rho_ts * np.clip(s / phi, -1, 1) + rng.uniform(-d_max, d_max)
+        seen.append(abs(s))
+    band = held_band("boundary", rho_ts, lam, d_max, phi)
+    assert band == pytest.approx(d_max / (1 - abs(lam - rho_ts / phi)))
+    assert max(seen[100:]) <= band and max(seen[100:]) > 0.8 * band
+    assert held_band("sign", rho_ts, lam, d_max) == reachable_band(rho_ts, lam, d_max)

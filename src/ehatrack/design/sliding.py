@@ -42,6 +42,7 @@ __all__ = [
     "SlidingAnalysis",
     "sliding_analysis",
     "reachable_band",
+    "held_band",
     "band_occupancy",
     "reaching_disturbance",
 ]
@@ -65,6 +66,19 @@ def reachable_band(rho_ts: float, lam: float, d: float) -> float:
         Disturbance bound D, units of s per sample.
     """
     return float(max(rho_ts + d, (d - rho_ts) / (1.0 - lam)))
+
+
+def held_band(switching: str, rho_ts: float, lam: float, d: float, phi: float = float("nan")) -> float:
+    """The band a switching law holds s in against ``|d| <= D``: :func:`reachable_band` for sign (and power)
+    switching; inside a boundary layer ``phi`` the law is linear, ``s(k+1) = (lam - rho Ts/phi) s + d``, so
+    ``D / (1 - |lam - rho Ts/phi|)``; without switching ``D / (1 - lam)``.
+    """
+    if switching == "boundary":
+        inner = lam - rho_ts / phi
+        return float(d / (1.0 - abs(inner))) if abs(inner) < 1 else float("inf")
+    if switching == "none":
+        return float(d / (1.0 - lam))
+    return reachable_band(rho_ts, lam, d)
 
 
 @dataclass(frozen=True)
@@ -173,13 +187,9 @@ def sliding_analysis(spec, input_uncertainty_v: float = DEFAULT_INPUT_UNCERTAINT
     w = sum(parts.values())
     d = cg * w
     rho_ts = rho * model.ts
-    band = reachable_band(rho_ts, lam, d) if spec.switching != "none" else d / (1.0 - lam)
     slides = spec.switching in ("sign", "power") and d < rho_ts
     phi = float(getattr(spec, "boundary", np.nan)) if spec.switching == "boundary" else float("nan")
-    if spec.switching == "boundary":
-        # inside the layer the law is linear: s(k+1) = (lam - rho Ts/phi) s + d
-        inner = lam - rho_ts / phi
-        band = d / (1.0 - abs(inner)) if abs(inner) < 1 else float("inf")
+    band = held_band(spec.switching, rho_ts, lam, d, phi)
     linear = spec.switching == "boundary" and band <= phi
     return SlidingAnalysis(spec.switching, rho_ts, w, d, float(band), bool(slides), phi, bool(linear), parts)
 

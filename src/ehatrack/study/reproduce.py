@@ -15,7 +15,7 @@ from ehatrack import __version__
 from ehatrack.design.api import DesignParams, design, design_all
 from ehatrack.design.margins import loop_margins
 from ehatrack.design.pid import PIDGains, ultimate_gain, ziegler_nichols
-from ehatrack.design.sliding import band_occupancy, reachable_band, reaching_disturbance, sliding_analysis
+from ehatrack.design.sliding import band_occupancy, held_band, reaching_disturbance, sliding_analysis
 from ehatrack.design.statefeedback import design_dsmc, design_lqr
 from ehatrack.experiment.metrics import window_label
 from ehatrack.experiment.plant_config import PlantConfig
@@ -569,7 +569,7 @@ def sliding_report(specs: dict, exp: ExperimentResult, traj: Trajectory) -> dict
             "inside_design_band": inside,
             "inside_reachable_band": reach,
             "measured_disturbance_p99": d_meas,
-            "band_for_measured_disturbance": reachable_band(a.design_band, lam, d_meas),
+            "band_for_measured_disturbance": held_band(spec.switching, a.design_band, lam, d_meas, a.boundary),
         }
         text = (
             f"{100 * inside:.1f} % of the samples inside the designed band |s| <= {a.design_band:.3g}, "
