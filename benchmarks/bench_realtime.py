@@ -109,10 +109,13 @@ def start_hil(port: int, priority: int) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "ehatrack", "hil", "--port", str(port), "--seed", str(SEED)]
     cmd += ["--priority", str(priority)]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
-    line = proc.stderr.readline()
-    if "serving" not in line:
-        raise SystemExit(f"the HIL server did not start: {line}")
-    return proc
+    lines = []
+    for _ in range(5):  # its wake-up latency line, then "serving ..."
+        lines.append(proc.stderr.readline())
+        print(f"  hil: {lines[-1].rstrip()}")
+        if "serving" in lines[-1]:
+            return proc
+    raise SystemExit(f"the HIL server did not start: {''.join(lines)}")
 
 
 def stop(proc: subprocess.Popen) -> None:
@@ -128,12 +131,18 @@ def rmse(r, y) -> float:
     return float(np.sqrt(np.mean((r[ok] - y[ok]) ** 2)))
 
 
+class _Done(Exception):
+    """The C executor only (--no-python)."""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="60 s per loop instead of 10 minutes")
     ap.add_argument("--seconds", type=float, help="seconds per loop (overrides --quick)")
     ap.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority of loops and cyclictest")
     ap.add_argument("--controller", default="DSMC", choices=("DSMC", "LQR", "PID"))
+    ap.add_argument("--profile", default="rig", choices=("rig", "desktop"), help="the C executor's profile")
+    ap.add_argument("--no-python", action="store_true", help="the C executor only")
     args = ap.parse_args()
     seconds = args.seconds or (60.0 if args.quick else 600.0)
     spec0 = design_all()[args.controller]
@@ -153,7 +162,10 @@ def main() -> None:
         # --- the C executor (ehatrack run) -------------------------------------------
         out = Path(tempfile.mkdtemp(prefix="bench_rt_"))
         rig = RigConfig(priority=args.priority)
-        run = RigRun(spec0, parse_io(f"udp:127.0.0.1:{port}"), ref, out, rig=rig)
+        run = RigRun(spec0, parse_io(f"udp:127.0.0.1:{port}"), ref, out, rig=rig, profile=args.profile)
+        run.measure()
+        for note in run.notes:
+            print(f"  run: {note}")
         ctp = start_cyclictest(ct, seconds, period_us, args.priority) if ct else None
         res = run.run()
         cyc_c = cyclictest_result(ctp) if ctp else None
@@ -177,6 +189,8 @@ def main() -> None:
             )
         )
         time.sleep(0.5)
+        if args.no_python:
+            raise _Done
         # --- the Python loop (ehatrack realtime) -------------------------------------
         ctp = start_cyclictest(ct, seconds, period_us, args.priority) if ct else None
         fifo = False
@@ -208,6 +222,8 @@ def main() -> None:
                 fault=[],
             )
         )
+    except _Done:
+        pass
     finally:
         stop(hil)
     # --- the batch run of the same spec on the same twin ---------------------------------

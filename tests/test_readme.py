@@ -84,12 +84,12 @@ def test_make_targets_shown_exist(command):
 
 
 def test_hil_protocol_documented_as_coded():
-    from ehatrack.realtime.loop import MAGIC, PACKET, VERSION
+    from ehatrack.realtime.loop import MAGIC, PACKET, SIZE, VERSION
 
     text = README.read_text().split("### Hardware-in-the-loop protocol")[1].split("\n### ")[0]
-    assert f"`{PACKET.format}`" in text and f"{PACKET.size}-byte" in text
-    v2 = README.read_text().split("### HIL protocol v2")[1].split("\n## ")[0]
-    assert f"`{MAGIC.decode()}`" in v2 and f"version, {VERSION}" in v2
+    assert f"`{PACKET.format}`" in text and f"{PACKET.size}-byte" in text and f"{SIZE}-byte" in text
+    v3 = README.read_text().split(f"### HIL protocol v{VERSION}")[1].split("\n## ")[0]
+    assert f"`{MAGIC.decode()}`" in v3 and f"version, {VERSION}" in v3 and f"{SIZE}-byte" in v3
 
 
 def test_twin_params_prints_the_shipped_file(capsys, tmp_path):

@@ -8,8 +8,11 @@ Assertions are about behaviour, never latency.
 """
 
 import heapq
+import json
+import os
 import random
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -23,8 +26,9 @@ from ehatrack.design.api import design_all
 from ehatrack.experiment.trajectory import point_to_point
 from ehatrack.realtime.executor import parse_io
 from ehatrack.realtime.hil import PlantServer
+from ehatrack.realtime.report import read_log
 from ehatrack.realtime.rig import RigConfig
-from ehatrack.realtime.rigrun import EXIT_FAULT, RigRun
+from ehatrack.realtime.rigrun import EXIT_FAULT, EXIT_UNCONFIRMED, RigRun
 from ehatrack.twin import TwinPlant
 
 SPECS = design_all()
@@ -101,17 +105,21 @@ class Proxy:
         self.back.close()
 
 
-def run_through(rule, tmp_path, samples=400, rig=None, spec="LQR"):
-    with PlantServer(TwinPlant(seed=4)) as server, Proxy(server.port, rule) as proxy:
-        rr = RigRun(SPECS[spec], parse_io(f"udp:127.0.0.1:{proxy.port}"), TRAJ.r[:samples], tmp_path, rig=rig)
+def run_through(rule, tmp_path, samples=400, rig=None, spec="LQR", owner_timeout=2.0, after=None):
+    with PlantServer(TwinPlant(seed=4), owner_timeout=owner_timeout) as server, Proxy(server.port, rule) as proxy:
+        rr = RigRun(
+            SPECS[spec], parse_io(f"udp:127.0.0.1:{proxy.port}"), TRAJ.r[:samples], tmp_path, rig=rig, probe_s=0.2
+        )
         res = rr.run()
         time.sleep(0.05)  # the last datagrams reach the server
+        if after:
+            after(server)
         return res, server.command, proxy.count
 
 
 def _log_complete(res):
-    k = res.log["k"]
-    return np.array_equal(k, np.arange(k.size)) and k.size == res.stats.samples
+    k = res.log["k"]  # every sample, then the final safe write
+    return np.array_equal(k, np.arange(k.size)) and k.size == res.stats.samples + 1
 
 
 def test_rare_losses_are_ridden_out(tmp_path):
@@ -120,7 +128,7 @@ def test_rare_losses_are_ridden_out(tmp_path):
         lambda d, i, t: [] if rng.random() < 0.01 else [0.0], tmp_path, rig=RigConfig(**PATIENT)
     )
     assert res.exit_code == 0, res.doc["faults"]
-    assert res.stats.lost >= 1 and res.stats.predicted == res.stats.lost + res.stats.stale
+    assert res.stats.lost >= 1 and res.stats.predicted == res.stats.lost + res.stats.stale + res.stats.skipped
     assert count["dropped"] >= 1 and held == 0.0 and _log_complete(res)
 
 
@@ -139,18 +147,33 @@ def test_delayed_packets_are_lost_samples_not_overruns(tmp_path):
 
 def test_a_blackout_trips_the_watchdog_and_goes_safe(tmp_path):
     # everything lost from t = 0.8 s on: 4 samples are ridden out, the 5th is a fault
-    res, held, _ = run_through(lambda d, i, t: [] if t > 0.8 else [0.0], tmp_path, rig=RigConfig(**NO_RT))
-    assert res.exit_code == EXIT_FAULT
+    seen = {}
+
+    def after(server):  # the server's own watchdog nulls the valve of its silent owner
+        t_end = time.monotonic() + 5.0
+        while server.stats["owner_timeouts"] == 0 and time.monotonic() < t_end:
+            time.sleep(0.02)
+        seen.update(server.stats, command=server.command)
+
+    rig = RigConfig(**NO_RT, watchdog_samples=4)
+    res, _held, _ = run_through(
+        lambda d, i, t: [] if t > 0.8 else [0.0], tmp_path, rig=rig, owner_timeout=0.3, after=after
+    )
+    # nothing acknowledged the safe command: that comes first, in the exit code and the report
+    assert res.exit_code == EXIT_UNCONFIRMED and res.doc["safe_command_confirmed"] is False
+    assert "no acknowledgement of the safe command" in res.doc["io_error"]
+    assert (tmp_path / "run.md").read_text().startswith("# SAFE STATE NOT CONFIRMED")
     f = res.doc["faults"][0]
-    assert f["cause"] == "watchdog"
+    assert f["cause"] in ("watchdog", "stall")
     kf = f["sample"]
-    assert res.log["fault"][kf] == 4 and res.log["u"][kf] == 0.0  # safe command at the fault sample
+    assert res.log["u"][kf] == 0.0  # safe command at the fault sample
     assert np.all(res.log["fault"][:kf] == 0) and _log_complete(res)  # nothing lost before the fault
-    assert res.stats.lost + res.stats.stale >= 4
+    assert res.log["io"][-1] == 11  # the final safe write: not confirmed in time
+    if f["cause"] == "watchdog":
+        assert res.stats.lost + res.stats.stale >= 4 and "the link went silent" in f["origin"]
     assert (tmp_path / "run.json").exists() and (tmp_path / "run.png").exists()
-    # the server heard nothing after the blackout: the valve holds the last command it got,
-    # which is why a rig needs its DAQ's hardware watchdog as well (README)
-    assert np.isfinite(held)
+    # the server heard nothing after the blackout: its own watchdog set the valve to the safe command
+    assert seen["owner_timeouts"] == 1 and seen["command"] == 0.0
 
 
 def test_duplicates_and_reordering_never_step_the_plant_twice(tmp_path):
@@ -173,16 +196,19 @@ def test_a_killed_server_ends_the_run_safe(tmp_path):
         [sys.executable, "-m", "ehatrack", "hil", "--port", str(port)], stderr=subprocess.PIPE, text=True
     )
     try:
-        assert "serving" in server.stderr.readline()
-        rr = RigRun(SPECS["DSMC"], parse_io(f"udp:127.0.0.1:{port}"), TRAJ.r[:800], tmp_path, rig=RigConfig(**PATIENT))
-        killer = threading.Timer(1.5, server.kill)
+        assert any("serving" in server.stderr.readline() for _ in range(5))  # after the latency line
+        rr = RigRun(
+            SPECS["DSMC"], parse_io(f"udp:127.0.0.1:{port}"), TRAJ.r[:800], tmp_path, rig=RigConfig(**PATIENT),
+            probe_s=0.2,
+        )  # fmt: skip
+        killer = threading.Timer(1.7, server.kill)  # the latency probe (0.2 s), then 1.5 s of the run
         killer.start()
         res = rr.run()
         killer.join()
     finally:
         server.kill()
         server.wait()
-    assert res.exit_code == EXIT_FAULT
+    assert res.exit_code == EXIT_UNCONFIRMED and not res.doc["safe_command_confirmed"]  # nobody acknowledged it
     f = res.doc["faults"][0]
     assert f["cause"] in ("io", "watchdog") and f["time"] > 1.0
     assert res.log["u"][-1] == 0.0 and _log_complete(res)
@@ -213,7 +239,7 @@ def test_sensor_faults_latch_with_cause_and_go_safe(tmp_path, inject, cause):
         assert kf == 200
     else:
         assert 100 + 100 <= kf <= 100 + 130  # 0.5 s frozen with the valve open (the ramp from 30 to 40 mm)
-    assert res.log["u"][kf] == 0.0 and res.log["k"].size == kf + 1
+    assert res.log["u"][kf] == 0.0 and res.log["k"].size == kf + 2  # the fault sample, then the safe write
     assert np.all(res.log["fault"][:kf] == 0) and res.log["fault"][kf] > 0
     assert res.doc["metrics"]["samples"] == kf  # the tracking numbers stop at the fault
 
@@ -226,7 +252,7 @@ def test_stroke_guard_from_the_spec(tmp_path):
     assert res.exit_code == EXIT_FAULT
     f = res.doc["faults"][0]
     assert f["cause"] == "stroke" and f["sample"] == 100 and f["y"] > 45.0
-    assert res.log["u"][100] == 0.0 and res.log["k"].size == 101
+    assert res.log["u"][100] == 0.0 and res.log["k"].size == 102
     assert res.doc["safety"]["stroke_guard"] == [20.0, 45.0]
 
 
@@ -245,3 +271,60 @@ def _free_port():
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+@pytest.mark.parametrize("rate", [1e-3, 1e-300])
+def test_a_tiny_ramp_ends_within_its_time_limit(tmp_path, rate):
+    ref = TRAJ.r[:220]  # ends in the middle of a move: the command is far from null
+    rr = RigRun(
+        SPECS["LQR"], parse_io("sim:twin"), ref, tmp_path, rig=RigConfig(**NO_RT, safe_ramp_v_s=rate), probe_s=0.2
+    )
+    res = rr.run()
+    assert res.exit_code == 0
+    u = res.log["u"]
+    assert abs(u[ref.size - 1]) > 0.1 and u[-1] == 0.0  # 100 s at the rate asked for
+    ramp = res.doc["safety"]["safe_ramp"]
+    assert 1 <= ramp["samples"] <= 2.0 / 0.005 and ramp["ended"] == "sped up to its time limit"
+    assert res.log["k"].size - 1 - ref.size <= 400  # at most 2 s of ramp, then the final safe write
+
+
+def _start(spec_file, out, rig, *extra):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "ehatrack", "run", str(spec_file), "--io", "sim:twin", "--out", str(out),
+           "--rig", str(rig), "--duration", "60", "--quiet", *extra]  # fmt: skip
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signals", [1, 2])
+def test_signals_are_honoured_during_a_slow_ramp(tmp_path, signals):
+    from ehatrack.spec.files import save_spec
+
+    spec_file = save_spec(SPECS["LQR"], tmp_path / "lqr.toml")
+    rig = tmp_path / "rig.toml"
+    rig.write_text("[safe]\nramp_v_s = 0.1\n[scheduling]\npriority = 0\nlock_memory = false\n")
+    out = tmp_path / "run"
+    proc = _start(spec_file, out, rig)
+    try:
+        log = out / "rt_log.csv"
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end and not (log.exists() and log.read_text().count("\n") > 300):
+            time.sleep(0.05)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)  # the first: the ramp starts (at most 2 s)
+        if signals == 2:
+            time.sleep(0.2)
+            proc.send_signal(signal.SIGTERM)  # the second: straight to null
+        _, err = proc.communicate(timeout=60)
+        took = time.monotonic() - t0
+    finally:
+        proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    doc = json.loads((out / "run.json").read_text())
+    ramp = doc["safety"]["safe_ramp"]
+    assert doc["safe_command_confirmed"] and read_log(out / "rt_log.csv")["u"][-1] == 0.0
+    if signals == 2:
+        assert ramp["ended"] == "cut by a second signal" and ramp["samples"] < 400
+    else:
+        assert ramp["samples"] <= 400
+    assert took < 30  # not minutes: the report is written after at most 2 s of ramp

@@ -34,8 +34,9 @@ def spec_file(tmp_path_factory):
 
 
 def _columns(path) -> dict[str, list[float]]:
+    """The log's samples (its last row, the final safe write with io 9..14, is not a sample)."""
     with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if "io" not in r or float(r["io"]) < 9]
     return {name: [float(r[name]) for r in rows] for name in rows[0]}
 
 
@@ -102,7 +103,8 @@ def test_run_report_after_a_fault(chromium, spec_file, tmp_path, capsys):
     assert check.title == "Real-time run: DSMC on sim:linear"
     fault = doc["faults"][0]
     assert fault["cause"] == "range" and fault["sample"] == 300
-    assert check.tables["fault-list"][1] == ["range", "300", "1.500", "1e+300", "0"]
+    row = check.tables["fault-list"][1]  # the loop's own lateness at the fault is a measurement
+    assert row[:4] == ["range", "300", "1.500", "1e+300"] and float(row[4]) >= 0 and row[5] == "0"
     log = _columns(out / "rt_log.csv")
     _check_timing(check.tables["timing-stats"], log, TIMING)
     counters = _rows(check.tables["timing-counters"])
@@ -115,7 +117,7 @@ def test_run_report_after_a_fault(chromium, spec_file, tmp_path, capsys):
     settings = _rows(check.tables["settings"])
     assert settings["I/O driver"] == ["sim:linear"] and settings["period"] == ["5 ms"]
     assert settings["scheduling"] == ["normal (SCHED_FIFO not asked for: priority 0)"]
-    assert settings["safe command"] == ["0 V, ramped at 40 V/s"]
+    assert settings["safe command"] == ["0 V, ramped at 40 V/s (within 2 s)"]
     assert settings["spec file"] == ["dsmc.toml"]
     md = (out / "run.md").read_text()
     assert "range" in md and "![" in md and "run_timing.png" in md

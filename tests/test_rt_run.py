@@ -47,7 +47,12 @@ def test_sim_twin_is_the_batch_run_and_the_json_has_the_interface(spec_file, tmp
     assert doc["log"] == str(tmp_path / "rt_log.csv")
     assert (tmp_path / "run.json").exists() and (tmp_path / "run.png").exists()
     log = read_log(doc["log"])
-    assert tuple(log) == LOG_COLUMNS and log["k"].size == 200
+    # 200 samples and the final safe write, confirmed by the in-process plant
+    assert tuple(log) == LOG_COLUMNS and log["k"].size == 201
+    assert log["k"][-1] == 200 and np.isnan(log["y"][-1]) and log["u"][-1] == 0.0 and log["io"][-1] == 10
+    assert doc["safe_command_confirmed"] is True and doc["profile"] == "rig"
+    assert doc["latency_probe"]["samples"] > 0 and doc["latency_probe"]["max_us"] >= doc["latency_probe"]["p50_us"]
+    log = {c: v[:-1] for c, v in log.items()}
     # same numbers, bit for bit, as the batch runner on the same twin with the run's stroke guard
     spec = SPECS["DSMC"].with_limits(SPECS["DSMC"].limits.__class__(y_min=5.0, y_max=295.0))
     batch = simulate(spec, TwinPlant(seed=1), log["r"])
@@ -65,6 +70,7 @@ def test_free_running_hil_over_udp(tmp_path):
     assert res.exit_code == 0, res.doc
     assert res.stats.samples == 300 and res.doc["faults"] == []
     assert held == 0.0  # the end of the run left the valve at its safe command
+    assert res.doc["safe_command_confirmed"] and res.doc["safe_confirmation"]["status"] == "safe write, confirmed"
     batch = simulate(spec.with_limits(spec.limits.__class__(y_min=5.0, y_max=295.0)), TwinPlant(seed=2), TRAJ.r[:300])
     rmse_batch = np.sqrt(np.mean((batch.r - batch.y) ** 2))
     assert res.doc["metrics"]["rmse"] < 3 * rmse_batch + 0.1  # a real clock, not the same numbers
@@ -170,7 +176,7 @@ def test_a_signal_ends_the_run_safe_with_log_and_report(spec_file, tmp_path, sig
     doc = json.loads((tmp_path / "run.json").read_text())
     assert doc["stop"] == "request" and doc["signal"] == signal.Signals(sig).name
     log = read_log(tmp_path / "rt_log.csv")
-    assert log["u"][-1] == 0.0 and log["k"].size == doc["samples_run"]
+    assert log["u"][-1] == 0.0 and log["k"].size == doc["samples_run"] + 1  # and the final safe write
     assert np.array_equal(log["k"], np.arange(log["k"].size))  # nothing lost from the log
     assert "safe command written" in err
     name = signal.Signals(sig).name

@@ -45,7 +45,11 @@ def test_exported_config_runs_standalone_like_the_batch_runner(tmp_path, capsys)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "rt_summary.json").read_text())
     assert summary["faults"] == [] and summary["stop"] == "end" and summary["timing"]["samples"] == 200
+    assert summary["safe_command_confirmed"] is True and summary["latency_probe"]["samples"] > 0
+    assert "safe command 0 V confirmed" in proc.stdout
     log = read_log(out / "rt_log.csv")
+    assert log["io"][-1] == 10 and np.isnan(log["y"][-1])  # the final safe write, confirmed
+    log = {c: v[:-1] for c, v in log.items()}
     spec = SPEC.with_limits(Limits(y_min=5.0, y_max=295.0))
     batch = simulate(spec, TwinPlant(seed=1), log["r"])
     assert np.array_equal(batch.y, log["y"]) and np.array_equal(batch.u, log["u"])
@@ -88,8 +92,9 @@ def test_compiled_in_spec_and_an_e_stop(tmp_path, capsys):
     assert proc.returncode == 3, err
     summary = json.loads((out / "rt_summary.json").read_text())
     assert summary["faults"][0]["cause"] == "estop" and summary["safe_command"] == 0.0
+    assert summary["safe_command_confirmed"] is True
     log = read_log(out / "rt_log.csv")
-    assert log["u"][-1] == 0.0 and log["fault"][-1] == 7
+    assert log["u"][-1] == 0.0 and log["fault"][-1] == 7 and log["io"][-1] == 10
     # the first samples are the batch runner's: the compiled-in spec is the same controller
     batch = simulate(spec, TwinPlant(seed=1), np.loadtxt(tmp_path / "run.conf.ref.txt"))
     k = int(summary["faults"][0]["sample"])

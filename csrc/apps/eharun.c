@@ -29,11 +29,15 @@
  * `ehatrack export`), the controller is compiled in and CONFIG must not
  * repeat its fields.
  *
- * Writes DIR/rt_log.csv (streamed) and DIR/rt_summary.json (atomically).
+ * Writes DIR/rt_log.csv (streamed; its last row is the final safe write) and
+ * DIR/rt_summary.json (atomically).  Before the first sample it measures the
+ * machine's wake-up latency for a second (as cyclictest does) and reports it.
  * Exit status: 0 the run ended without a fault, 3 it ended on a fault,
- * 2 bad input or the plant could not be opened, 128 + signal when stopped
- * by SIGINT or SIGTERM (the safe command written in every case).  SIGUSR1
- * is an external e-stop: a latched fault.
+ * 4 the safe command was not confirmed by the plant side (before any other
+ * status), 2 bad input or the plant could not be opened, 128 + signal when
+ * stopped by SIGINT or SIGTERM (the safe command written in every case; a
+ * second signal skips the safe ramp).  SIGUSR1 is an external e-stop: a
+ * latched fault.
  */
 #define _POSIX_C_SOURCE 200809L
 
@@ -568,7 +572,8 @@ static void json_string(FILE *f, const char *s)
     fputc('"', f);
 }
 
-static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char *log_path)
+static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char *log_path,
+                         const eha_rt_latency_t *probe)
 {
     char tmp[1100], path[1100];
     snprintf(path, sizeof(path), "%s/rt_summary.json", dir);
@@ -601,12 +606,27 @@ static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char 
         json_string(f, eha_rt_fault_name(s->fault.cause));
         fprintf(f, ", \"sample\": %llu, \"time\": ", (unsigned long long)s->fault.sample);
         json_double(f, s->fault.time);
+        fprintf(f, ", \"lateness_ms\": ");
+        json_double(f, s->fault.lateness_us / 1e3);
+        fprintf(f, ", \"missed\": %d", s->fault.misses);
         fprintf(f, "}");
     }
     fprintf(f, "],\n  \"stop\": ");
     json_string(f, eha_rt_stop_name(s->stop));
     fprintf(f, ",\n  \"safe_command\": ");
     json_double(f, loop->cfg.u_safe);
+    fprintf(f, ",\n  \"safe_command_confirmed\": %s, \"safe_status\": %d, \"safe_ms\": ",
+            s->safe_confirmed ? "true" : "false", s->safe_status);
+    json_double(f, s->safe_us / 1e3);
+    fprintf(f, ",\n  \"latency_probe\": {\"seconds\": ");
+    json_double(f, probe->seconds);
+    fprintf(f, ", \"samples\": %llu, \"p50_us\": ", (unsigned long long)probe->samples);
+    json_double(f, probe->p50_us);
+    fprintf(f, ", \"p99_us\": ");
+    json_double(f, probe->p99_us);
+    fprintf(f, ", \"max_us\": ");
+    json_double(f, probe->max_us);
+    fprintf(f, "}");
     fprintf(f, ",\n  \"io_error\": ");
     json_string(f, s->io_error);
     fprintf(f, ",\n  \"log\": ");
@@ -776,6 +796,23 @@ int main(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     sigaction(SIGUSR1, &sa, NULL);
 
+    /* The machine's wake-up latency, measured as the loop will run (its priority). */
+    eha_rt_latency_t probe;
+    memset(&probe, 0, sizeof(probe));
+    if (eha_rt_probe_latency(1.0, 0.001, cfg.rt.priority, &probe) == 0) {
+        printf("eharun: wake-up latency over %g s: p50 %.0f us, p99 %.0f us, max %.2f ms\n",
+               probe.seconds, probe.p50_us, probe.p99_us, probe.max_us / 1e3);
+        const double stall =
+            cfg.rt.stall_limit > 0 ? cfg.rt.stall_limit : (cfg.rt.watchdog + 1) * cfg.rt.ts;
+        if (probe.max_us * 1e-6 > stall) {
+            fprintf(
+                stderr,
+                "eharun: warning: the wake-up latency reached %.2f ms, beyond the stall limit of "
+                "%.0f ms: expect a stall fault on this machine\n",
+                probe.max_us / 1e3, stall * 1e3);
+        }
+        fflush(stdout);
+    }
     const int stop = eha_rt_run(&loop);
     const int log_rc = eha_rt_log_close(&log);
     free(ref);
@@ -787,7 +824,7 @@ int main(int argc, char **argv)
     if (s->sched.note[0]) {
         fprintf(stderr, "eharun: warning: %s\n", s->sched.note);
     }
-    if (write_summary(out, &loop, log_path) != 0 || log_rc != 0) {
+    if (write_summary(out, &loop, log_path, &probe) != 0 || log_rc != 0) {
         fprintf(stderr, "eharun: warning: could not write every result into %s\n", out);
     }
     printf("%llu samples, lateness p50 %.0f us p99 %.0f us max %.0f us, compute max %.1f us, "
@@ -796,10 +833,25 @@ int main(int argc, char **argv)
            eha_rt_lateness_percentile(&loop, 99), s->lateness_max_us, s->compute_max_us,
            (unsigned long long)s->overruns, (unsigned long long)s->lost, eha_rt_stop_name(s->stop));
     if (s->fault.cause) {
-        printf(" (fault %s at sample %llu, t = %.3f s)", eha_rt_fault_name(s->fault.cause),
-               (unsigned long long)s->fault.sample, s->fault.time);
+        printf(" (fault %s at sample %llu, t = %.3f s; %s)", eha_rt_fault_name(s->fault.cause),
+               (unsigned long long)s->fault.sample, s->fault.time,
+               s->fault.cause == EHA_FAULT_STALL      ? "the loop's own process stalled"
+               : s->fault.cause == EHA_FAULT_WATCHDOG ? "the link went silent, the loop on time"
+                                                      : "see rt_summary.json");
+        printf(" [loop lateness %.1f ms, %d readings missed]", s->fault.lateness_us / 1e3,
+               s->fault.misses);
     }
     printf("\n");
+    if (s->safe_confirmed) {
+        printf("eharun: safe command %g V confirmed (%.2f ms)\n", loop.cfg.u_safe,
+               s->safe_us / 1e3);
+    } else {
+        fprintf(
+            stderr,
+            "eharun: SAFE STATE NOT CONFIRMED: the safe command %g V was not acknowledged (%s)\n",
+            loop.cfg.u_safe, s->io_error);
+        return 4;
+    }
     if (s->fault.cause) {
         return 3;
     }

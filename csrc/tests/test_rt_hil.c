@@ -13,6 +13,7 @@
 
 #include "check.h"
 #include "eha/plant/linear.h"
+#include "eha/rt/auth.h"
 #include "eha/rt/hil.h"
 #include "eha/rt/io_comedi.h"
 #include "eha/rt/io_udp.h"
@@ -65,30 +66,120 @@ static void rt_config(eha_rt_config_t *c, double ts)
     c->start_tolerance = 1.0;
 }
 
+static void hex(const unsigned char *d, char *out)
+{
+    for (int i = 0; i < EHA_SHA256_SIZE; ++i) {
+        snprintf(out + 2 * i, 3, "%02x", d[i]);
+    }
+}
+
+/* SHA-256 against FIPS 180-2's examples, HMAC-SHA-256 against RFC 4231's test cases. */
+static void test_sha256_hmac_vectors(void)
+{
+    unsigned char d[EHA_SHA256_SIZE];
+    char h[2 * EHA_SHA256_SIZE + 1];
+    eha_sha256("abc", 3, d);
+    hex(d, h);
+    CHECK(strcmp(h, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad") == 0);
+    eha_sha256("", 0, d);
+    hex(d, h);
+    CHECK(strcmp(h, "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855") == 0);
+    const char *m448 = "abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq";
+    eha_sha256(m448, strlen(m448), d);
+    hex(d, h);
+    CHECK(strcmp(h, "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1") == 0);
+    eha_sha256_t s;
+    eha_sha256_init(&s);
+    static char a1000[1000];
+    memset(a1000, 'a', sizeof(a1000));
+    for (int i = 0; i < 1000; ++i) {
+        eha_sha256_update(&s, a1000, sizeof(a1000)); /* one million 'a', in pieces */
+    }
+    eha_sha256_final(&s, d);
+    hex(d, h);
+    CHECK(strcmp(h, "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0") == 0);
+
+    unsigned char key[131];
+    memset(key, 0x0b, 20);
+    eha_hmac_sha256(key, 20, "Hi There", 8, d); /* RFC 4231 case 1 */
+    hex(d, h);
+    CHECK(strcmp(h, "b0344c61d8db38535ca8afceaf0bf12b881dc200c9833da726e9376c2e32cff7") == 0);
+    eha_hmac_sha256((const unsigned char *)"Jefe", 4, "what do ya want for nothing?", 28, d);
+    hex(d, h); /* case 2 */
+    CHECK(strcmp(h, "5bdcc146bf60754e6a042426089575c75a003f089d2739839dec58b964ec3843") == 0);
+    unsigned char dd[50];
+    memset(key, 0xaa, 20);
+    memset(dd, 0xdd, sizeof(dd));
+    eha_hmac_sha256(key, 20, dd, sizeof(dd), d); /* case 3 */
+    hex(d, h);
+    CHECK(strcmp(h, "773ea91e36800e46854db8ebd09181a72959098b3ef8c122d9635514ced565fe") == 0);
+    memset(key, 0xaa, sizeof(key));
+    const char *big = "Test Using Larger Than Block-Size Key - Hash Key First";
+    eha_hmac_sha256(key, 131, big, strlen(big), d); /* case 6: a key longer than the block */
+    hex(d, h);
+    CHECK(strcmp(h, "60e431591ee0b67f0d8a26aacbf5b77f8e0bc6213728c5140546040f0ee37f54") == 0);
+    const char *big2 = "This is a test using a larger than block-size key and a larger than "
+                       "block-size data. The key needs to be hashed before being used by the "
+                       "HMAC algorithm.";
+    eha_hmac_sha256(key, 131, big2, strlen(big2), d); /* case 7 */
+    hex(d, h);
+    CHECK(strcmp(h, "9b09ffa71b942fcb27635fbcd5b0e944bfdc63644f0713938a7f51535c3a35e2") == 0);
+    CHECK(eha_auth_equal(d, d, sizeof(d)) == 1);
+    unsigned char e[EHA_SHA256_SIZE];
+    memcpy(e, d, sizeof(e));
+    e[31] ^= 1;
+    CHECK(eha_auth_equal(d, e, sizeof(e)) == 0);
+    uint64_t r1 = 0, r2 = 0;
+    CHECK(eha_random_bytes(&r1, sizeof(r1)) == 0 && eha_random_bytes(&r2, sizeof(r2)) == 0);
+    CHECK(r1 != r2);
+}
+
 static void test_proto(void)
 {
-    eha_msg_t m = { EHA_MSG_WRITE, 7, 0, 123456789012ULL, 5, -2.5, 0.125 }, r;
+    eha_msg_t m = { EHA_MSG_WRITE, 0x0123456789abcdefULL, 0, 123456789012ULL, 5, -2.5, 0.125 }, r;
     unsigned char buf[EHA_PROTO_SIZE];
-    eha_proto_encode(&m, buf);
-    CHECK(memcmp(buf, "EHA2", 4) == 0 && buf[4] == 2 && buf[5] == 0 && buf[6] == 3);
-    CHECK(buf[16] == (123456789012ULL & 0xff)); /* little-endian seq */
-    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE, &r) == 0);
-    CHECK(r.type == m.type && r.session == 7 && r.seq == m.seq && r.sample == 5);
+    eha_proto_encode(&m, NULL, 0, buf);
+    CHECK(memcmp(buf, "EHA3", 4) == 0 && buf[4] == 3 && buf[5] == 0 && buf[6] == 3);
+    CHECK(buf[8] == 0xef && buf[15] == 0x01);               /* little-endian token */
+    CHECK(buf[24] == (123456789012ULL & 0xff));             /* and seq */
+    for (int i = EHA_PROTO_BODY; i < EHA_PROTO_SIZE; ++i) { /* no key: no MAC */
+        CHECK(buf[i] == 0);
+    }
+    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE, NULL, 0, &r) == 0);
+    CHECK(r.type == m.type && r.token == m.token && r.seq == m.seq && r.sample == 5);
     CHECK(r.value == -2.5 && r.time == 0.125);
-    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE - 1, &r) == -1); /* size */
+    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE - 1, NULL, 0, &r) == -1); /* size */
     unsigned char bad[EHA_PROTO_SIZE];
     memcpy(bad, buf, sizeof(bad));
     bad[0] = 'X';
-    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* magic */
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, NULL, 0, &r) == -1); /* magic */
     memcpy(bad, buf, sizeof(bad));
-    bad[4] = 1;
-    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* version */
+    bad[4] = 2;
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, NULL, 0, &r) == -1); /* version */
     memcpy(bad, buf, sizeof(bad));
     bad[6] = 9;
-    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* type */
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, NULL, 0, &r) == -1); /* type */
+    memcpy(bad, buf, sizeof(bad));
+    bad[21] = 1;
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, NULL, 0, &r) == -1); /* reserved */
     m.value = NAN;
-    eha_proto_encode(&m, bad);
-    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, &r) == -1); /* a NaN request */
+    eha_proto_encode(&m, NULL, 0, bad);
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, NULL, 0, &r) == -1); /* a NaN request */
+    /* with a key: the MAC covers every byte before it; a flipped bit or another key fails */
+    const unsigned char key[] = "a shared key", other[] = "another key";
+    m.value = 1.5;
+    eha_proto_encode(&m, key, sizeof(key) - 1, buf);
+    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE, key, sizeof(key) - 1, &r) == 0 && r.value == 1.5);
+    CHECK(eha_proto_decode(buf, EHA_PROTO_SIZE, other, sizeof(other) - 1, &r) == -2);
+    for (int i = 0; i < EHA_PROTO_SIZE; i += 7) {
+        memcpy(bad, buf, sizeof(bad));
+        bad[i] ^= 0x10;
+        CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, key, sizeof(key) - 1, &r) != 0);
+    }
+    eha_proto_encode(&m, NULL, 0, bad); /* an unauthenticated datagram to a keyed peer */
+    CHECK(eha_proto_decode(bad, EHA_PROTO_SIZE, key, sizeof(key) - 1, &r) == -2);
+    CHECK(strcmp(eha_proto_status_name(EHA_PST_EXPIRED), "expired") == 0);
+    CHECK(strcmp(eha_proto_status_name(99), "unknown") == 0);
 }
 
 typedef struct {
@@ -113,6 +204,12 @@ static void server_start(server_t *s, int lockstep, double substep)
     CHECK(pthread_create(&s->th, NULL, serve, s) == 0);
 }
 
+static void nap(void)
+{
+    struct timespec ts = { 0, 500000 };
+    nanosleep(&ts, NULL);
+}
+
 static void server_stop(server_t *s)
 {
     eha_hil_request_stop(&s->hil);
@@ -135,18 +232,30 @@ static int raw_socket(int port)
     return fd;
 }
 
-static int ask(int fd, uint16_t type, uint32_t session, uint64_t seq, double value, eha_msg_t *r)
+static const unsigned char *ASK_KEY; /* the key raw clients sign with (NULL: none) */
+static size_t ASK_KEY_LEN;
+
+/* Send one request; wait for its reply (a reply of another seq is skipped) unless none is due. */
+static int ask(int fd, uint16_t type, uint64_t token, uint64_t seq, double value, eha_msg_t *r)
 {
-    eha_msg_t m = { type, session, 0, seq, 0, value, 0 };
+    eha_msg_t m = { type, token, 0, seq, 0, value, 0 };
     unsigned char buf[EHA_PROTO_SIZE];
-    eha_proto_encode(&m, buf);
+    eha_proto_encode(&m, ASK_KEY, ASK_KEY_LEN, buf);
     send(fd, buf, sizeof(buf), 0);
     if (type == EHA_MSG_WRITE) {
         return 0;
     }
-    unsigned char in[64];
-    const ssize_t n = recv(fd, in, sizeof(in), 0);
-    return n > 0 ? eha_proto_decode(in, (long)n, r) : -1;
+    for (;;) {
+        unsigned char in[128];
+        const ssize_t n = recv(fd, in, sizeof(in), 0);
+        if (n <= 0) {
+            return -1; /* no reply within the socket's 0.3 s */
+        }
+        const int st = eha_proto_decode(in, (long)n, ASK_KEY, ASK_KEY_LEN, r);
+        if (st != 0 || r->seq == seq) {
+            return st;
+        }
+    }
 }
 
 static server_t S;
@@ -156,39 +265,116 @@ static void test_sessions_and_bad_datagrams(void)
     server_start(&S, 1, 0.005);
     const int a = raw_socket(S.hil.port), b = raw_socket(S.hil.port);
     eha_msg_t r;
-    CHECK(ask(a, EHA_MSG_OPEN, 0, 0, 1e9, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
-    CHECK(ask(a, EHA_MSG_OPEN, 0, 0, -1, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
-    CHECK(ask(a, EHA_MSG_OPEN, 0, 0, 50, &r) == 0 && r.status == EHA_PST_OK);
-    const uint32_t sess = r.session;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 11, 1e9, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 12, -1, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 13, 50, &r) == 0 && r.status == EHA_PST_OK);
+    const uint64_t tok = r.token;
+    CHECK(tok != 0 && r.seq == 13); /* a random token; the nonce echoed */
     CHECK(fabs(r.value - 50) < 0.2 && r.sample == 0);
-    /* a second client is refused, and told so */
-    CHECK(ask(b, EHA_MSG_OPEN, 0, 0, 50, &r) == 0 && r.status == EHA_PST_BUSY);
-    CHECK(ask(b, EHA_MSG_READ, sess, 0, 0, &r) == 0 && r.status == EHA_PST_BUSY);
+    /* a second client is refused, and told so, with or without the token */
+    CHECK(ask(b, EHA_MSG_OPEN, 0, 1, 50, &r) == 0 && r.status == EHA_PST_BUSY);
+    CHECK(ask(b, EHA_MSG_READ, tok, 0, 0, &r) == 0 && r.status == EHA_PST_BUSY);
     /* garbage of every kind is counted and dropped; the server keeps serving */
     unsigned char junk[EHA_PROTO_SIZE] = { 0 };
     send(a, junk, 5, 0);
     send(a, junk, sizeof(junk), 0);
-    eha_msg_t nanreset = { EHA_MSG_RESET, sess, 0, 0, 0, NAN, 0 };
-    eha_proto_encode(&nanreset, junk);
+    eha_msg_t nanreset = { EHA_MSG_RESET, tok, 0, 1, 0, NAN, 0 };
+    eha_proto_encode(&nanreset, NULL, 0, junk);
     send(a, junk, sizeof(junk), 0);
-    CHECK(ask(a, EHA_MSG_RESET, sess, 0, 1e9, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
+    CHECK(ask(a, EHA_MSG_RESET, tok, 1, 1e9, &r) == 0 && r.status == EHA_PST_BAD_VALUE);
     /* one WRITE steps the lock-step plant once; its duplicate and an older one never */
-    CHECK(ask(a, EHA_MSG_READ, sess, 0, 0, &r) == 0 && r.status == EHA_PST_OK && r.sample == 0);
-    ask(a, EHA_MSG_WRITE, sess, 1, 1.0, &r);
-    ask(a, EHA_MSG_WRITE, sess, 1, 1.0, &r);
-    ask(a, EHA_MSG_WRITE, sess, 0, 1.0, &r);
-    CHECK(ask(a, EHA_MSG_READ, sess, 1, 0, &r) == 0 && r.sample == 1);
+    CHECK(ask(a, EHA_MSG_READ, tok, 0, 0, &r) == 0 && r.status == EHA_PST_OK && r.sample == 0);
+    CHECK(r.token == tok);
+    ask(a, EHA_MSG_WRITE, tok, 1, 1.0, &r);
+    ask(a, EHA_MSG_WRITE, tok, 1, 1.0, &r);
+    ask(a, EHA_MSG_WRITE, tok, 0, 1.0, &r);
+    CHECK(ask(a, EHA_MSG_READ, tok, 1, 0, &r) == 0 && r.sample == 1);
     CHECK(r.time == 0.005);
-    CHECK(ask(a, EHA_MSG_READ, sess + 1, 1, 0, &r) == 0 && r.status == EHA_PST_NO_SESSION);
-    CHECK(ask(a, EHA_MSG_CLOSE, sess, 0, 0, &r) == 0 && r.status == EHA_PST_OK);
-    CHECK(ask(b, EHA_MSG_OPEN, 0, 0, 60, &r) == 0 && r.status == EHA_PST_OK);
+    /* from the owner's address without its token: counted, never answered or applied */
+    CHECK(ask(a, EHA_MSG_READ, tok + 1, 2, 0, &r) == -1);
+    ask(a, EHA_MSG_WRITE, tok ^ 0x5a5a, 2, 9.0, &r);
+    CHECK(ask(a, EHA_MSG_CLOSE, tok - 1, 3, 0, &r) == -1);
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 14, 50, &r) == -1); /* a forged re-open */
+    /* a command far beyond the seq window is refused: it cannot mask the owner's next ones */
+    CHECK(ask(a, EHA_MSG_RESET, tok, 1ULL << 63, 40, &r) == 0 && r.status == EHA_PST_BAD_SEQ);
+    ask(a, EHA_MSG_WRITE, tok, 1ULL << 63, 10.0, &r);
+    ask(a, EHA_MSG_WRITE, tok, 2, 0.5, &r); /* the owner's next command still applies */
+    CHECK(ask(a, EHA_MSG_READ, tok, 4, 0, &r) == 0 && r.sample == 2);
+    CHECK(eha_hil_command(&S.hil) == 0.5);
+    /* SAFE applies at once and is acknowledged with the command held */
+    CHECK(ask(a, EHA_MSG_SAFE, tok, 3, 0.0, &r) == 0 && r.status == EHA_PST_OK && r.value == 0.0);
+    CHECK(r.type == (EHA_MSG_SAFE | EHA_PROTO_REPLY) && r.token == tok);
+    CHECK(ask(a, EHA_MSG_SAFE, tok, 3, 0.0, &r) == 0 && r.status == EHA_PST_BAD_SEQ);
+    CHECK(ask(a, EHA_MSG_CLOSE, tok, 4, 0, &r) == 0 && r.status == EHA_PST_OK);
+    CHECK(ask(a, EHA_MSG_READ, tok, 5, 0, &r) == 0 && r.status == EHA_PST_NO_SESSION);
+    CHECK(ask(b, EHA_MSG_OPEN, 0, 2, 60, &r) == 0 && r.status == EHA_PST_OK && r.token != tok);
     server_stop(&S);
     CHECK(S.hil.stats.malformed == 3);
-    CHECK(S.hil.stats.duplicates == 2);
-    CHECK(S.hil.stats.samples == 1);
+    CHECK(S.hil.stats.duplicates == 3);
+    CHECK(S.hil.stats.samples == 2);
     CHECK(S.hil.stats.refused >= 4);
+    CHECK(S.hil.stats.forged == 4);
+    CHECK(S.hil.stats.bad_seq == 2);
+    CHECK(S.hil.stats.safe_acks == 1);
     close(a);
     close(b);
+}
+
+/* The server's own watchdog: a silent owner's valve goes to the safe command, not the last one. */
+static void test_owner_timeout_nulls_the_valve(void)
+{
+    server_start(&S, 0, 0.002);
+    CHECK(eha_hil_configure(&S.hil, 0.2, 0, 0.25) == EHA_OK);
+    const int a = raw_socket(S.hil.port);
+    eha_msg_t r;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 7, 50, &r) == 0 && r.status == EHA_PST_OK);
+    const uint64_t tok = r.token;
+    CHECK(eha_hil_command(&S.hil) == 0.25); /* a session starts at the null */
+    ask(a, EHA_MSG_WRITE, tok, 1, -1.64, &r);
+    for (int i = 0; i < 200 && eha_hil_command(&S.hil) != -1.64; ++i) {
+        nap();
+    }
+    CHECK(eha_hil_command(&S.hil) == -1.64);
+    for (int i = 0; i < 4000 && S.hil.stats.owner_timeouts == 0; ++i) { /* silent: 0.2 s */
+        nap();
+    }
+    CHECK(S.hil.stats.owner_timeouts == 1);
+    CHECK(eha_hil_command(&S.hil) == 0.25);
+    CHECK(S.hil.stats.last_timeout_s > 0.0);
+    /* the stalled owner comes back: told the session expired, and what the valve holds */
+    CHECK(ask(a, EHA_MSG_SAFE, tok, 2, 0.25, &r) == 0 && r.status == EHA_PST_EXPIRED);
+    CHECK(r.value == 0.25 && r.token == tok);
+    CHECK(ask(a, EHA_MSG_READ, tok + 9, 3, 0, &r) == 0 && r.status == EHA_PST_NO_SESSION);
+    server_stop(&S);
+    close(a);
+}
+
+/* With a shared key, datagrams without its MAC are dropped unanswered, keyed ones served. */
+static void test_shared_key(void)
+{
+    static const unsigned char key[] = "0123456789abcdef0123456789abcdef";
+    server_start(&S, 1, 0.005);
+    CHECK(eha_hil_set_key(&S.hil, key, 32) == EHA_OK);
+    static unsigned char huge[EHA_KEY_MAX + 1];
+    CHECK(eha_hil_set_key(&S.hil, huge, sizeof(huge)) == EHA_ERR_VALUE);
+    CHECK(eha_hil_set_key(&S.hil, key, 32) == EHA_OK);
+    const int a = raw_socket(S.hil.port);
+    eha_msg_t r;
+    ASK_KEY = NULL;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 1, 50, &r) == -1); /* no MAC: no answer */
+    ASK_KEY = key;
+    ASK_KEY_LEN = 32;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 2, 50, &r) == 0 && r.status == EHA_PST_OK);
+    const uint64_t tok = r.token;
+    ASK_KEY_LEN = 31; /* the token but another key: still nothing */
+    CHECK(ask(a, EHA_MSG_READ, tok, 1, 0, &r) == -1);
+    ASK_KEY_LEN = 32;
+    CHECK(ask(a, EHA_MSG_READ, tok, 2, 0, &r) == 0 && r.status == EHA_PST_OK);
+    ASK_KEY = NULL;
+    ASK_KEY_LEN = 0;
+    server_stop(&S);
+    CHECK(S.hil.stats.unauthenticated == 2);
+    close(a);
 }
 
 static eha_controller_t CTL;
@@ -237,7 +423,8 @@ static void test_lockstep_equals_batch(void)
         long k;
         double t, rr, yy, uu;
         if (sscanf(line, "%ld,%lf,%lf,%lf,%lf", &k, &t, &rr, &yy, &uu) == 5 && k < N) {
-            same &= (yy == y[k] && uu == u[k]) || LOOP.stats.lost + LOOP.stats.stale > 0;
+            same &= (yy == y[k] && uu == u[k]) ||
+                    LOOP.stats.lost + LOOP.stats.stale + LOOP.stats.skipped > 0;
             ++rows;
         }
     }
@@ -247,6 +434,7 @@ static void test_lockstep_equals_batch(void)
     remove("test_rt_hil_log.csv");
     CHECK(rows == N);
     CHECK(same);
+    CHECK(LOOP.stats.safe_confirmed && LOOP.stats.safe_status == EHA_IO_OK);
     CHECK(S.hil.stats.sessions == 1);
 }
 
@@ -264,12 +452,6 @@ static void *run_loop(void *arg)
     return NULL;
 }
 
-static void nap(void)
-{
-    struct timespec ts = { 0, 500000 };
-    nanosleep(&ts, NULL);
-}
-
 static void test_server_gone_goes_safe(void)
 {
     /* Free-running server; it stops mid-run: the loop latches a fault (the host
@@ -280,6 +462,7 @@ static void test_server_gone_goes_safe(void)
     pid_config(&cc);
     rt_config(&rc, 0.002);
     rc.watchdog = 25; /* 50 ms: a loaded machine's hiccups are not what is tested */
+    rc.stall_limit = 1.0;
     for (int k = 0; k < N_LONG; ++k) {
         REF_LONG[k] = 40;
     }
@@ -301,6 +484,7 @@ static void test_server_gone_goes_safe(void)
     CHECK(LOOP.stats.stop == EHA_STOP_FAULT);
     CHECK(LOOP.stats.fault.cause == EHA_FAULT_IO || LOOP.stats.fault.cause == EHA_FAULT_WATCHDOG);
     CHECK(LOOP.stats.u_last == 0.0);
+    CHECK(!LOOP.stats.safe_confirmed); /* nobody acknowledged it: the server is gone */
 }
 
 static void test_udp_bad_input(void)
@@ -357,8 +541,11 @@ static void test_comedi_boundary(void)
 
 int main(void)
 {
+    test_sha256_hmac_vectors();
     test_proto();
     test_sessions_and_bad_datagrams();
+    test_owner_timeout_nulls_the_valve();
+    test_shared_key();
     test_lockstep_equals_batch();
     test_server_gone_goes_safe();
     test_udp_bad_input();

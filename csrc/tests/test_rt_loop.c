@@ -49,6 +49,8 @@ static void rt_config(eha_rt_config_t *c)
     c->rate_max = 1e4; /* mm/s: 10 mm per 1 ms sample */
     c->u_safe = 0.0;
     c->start_tolerance = 1.0;
+    c->stall_limit = 1.0; /* the in-process plant waits for the loop: a loaded machine's stall is
+                             not what these tests are about (test_stall_is_the_loops_fault) */
 }
 
 static void plant_reset(void *self, double y0)
@@ -70,7 +72,7 @@ static void make_ref(double *ref, double from, double to)
 typedef struct {
     long k;
     double y, u;
-    int fault;
+    int fault, io;
 } row_t;
 
 static int read_log(const char *path, row_t *rows, int max)
@@ -95,6 +97,7 @@ static int read_log(const char *path, row_t *rows, int max)
             rows[n].y = y;
             rows[n].u = u;
             rows[n].fault = fault;
+            rows[n].io = io;
             ++n;
         }
     }
@@ -147,7 +150,13 @@ static void test_equals_batch(void)
         fprintf(stderr, "fault %s at %llu y %g\n", eha_rt_fault_name(G.loop.stats.fault.cause),
                 (unsigned long long)G.loop.stats.fault.sample, G.loop.stats.fault.y);
     }
-    CHECK(G.nrows == N); /* a ring of 1 s and a writer every 50 ms: nothing dropped */
+    /* a ring of 1 s and a writer every 50 ms: nothing dropped; the last row is the safe write */
+    CHECK(G.nrows == N + 1);
+    if (G.nrows == N + 1) {
+        CHECK(G.rows[N].k == N && isnan(G.rows[N].y) && G.rows[N].u == 0.0);
+        CHECK(G.rows[N].io == EHA_RT_LOG_SAFE + EHA_IO_OK);
+    }
+    CHECK(G.loop.stats.safe_confirmed == 1);
     CHECK(G.loop.stats.log_dropped == 0);
     /* The batch runner on fresh instances: the same numbers, bit for bit. */
     eha_plant_linear_t p;
@@ -187,10 +196,11 @@ static void expect_fault(int freeze_at, int glitch_at, double glitch, int cause,
     }
     /* Everything up to the fault is in the log; the fault sample already has the safe command. */
     const int kf = (int)G.loop.stats.fault.sample;
-    CHECK(G.nrows == kf + 1);
-    if (G.nrows == kf + 1) {
+    CHECK(G.nrows == kf + 2);
+    if (G.nrows == kf + 2) {
         CHECK(G.rows[kf].fault == cause && G.rows[kf].u == 0.0);
         CHECK(kf == 0 || G.rows[kf - 1].fault == 0);
+        CHECK(G.rows[kf + 1].io == EHA_RT_LOG_SAFE && G.rows[kf + 1].u == 0.0);
     }
     CHECK(G.loop.stats.u_last == 0.0);
     CHECK(G.sim.u_held == 0.0); /* safe() reached the plant */
@@ -214,7 +224,7 @@ static void test_faults(void)
     make_ref(G.ref, 40, 45);
     CHECK(run_rig(&G, &cc, &rc, -1, -1, 0) == EHA_STOP_FAULT);
     CHECK(G.loop.stats.fault.cause == EHA_FAULT_STROKE);
-    CHECK(G.nrows > 0 && G.rows[G.nrows - 1].u == 0.0 && G.rows[G.nrows - 1].y > 42.0);
+    CHECK(G.nrows > 1 && G.rows[G.nrows - 2].u == 0.0 && G.rows[G.nrows - 2].y > 42.0);
 }
 
 static void test_safe_ramp(void)
@@ -240,7 +250,98 @@ static void test_safe_ramp(void)
     }
     CHECK(ramp_ok);
     CHECK(G.rows[G.nrows - 1].u == 0.0);
-    CHECK(G.nrows - N == (int)ceil(fabs(u_end) / 0.25 - 1e-9));
+    CHECK(G.nrows - 1 - N == (int)ceil(fabs(u_end) / 0.25 - 1e-9));
+    CHECK(G.loop.stats.ramp_end == EHA_RAMP_NONE);
+}
+
+/* A ramp too slow to arrive within its time limit is sped up to arrive on time. */
+static void test_safe_ramp_is_bounded(void)
+{
+    const double rates[] = { 1e-3, 1e-300 };
+    for (int i = 0; i < 2; ++i) {
+        eha_controller_config_t cc;
+        eha_rt_config_t rc;
+        pid_config(&cc);
+        rt_config(&rc);
+        rc.safe_ramp = rates[i];
+        rc.safe_ramp_time = 0.05; /* 50 samples of 1 ms */
+        for (int k = 0; k < N; ++k) {
+            G.ref[k] = 10.0 + 0.8 * k;
+        }
+        CHECK(run_rig(&G, &cc, &rc, -1, -1, 0) == EHA_STOP_END);
+        CHECK(fabs(G.rows[N - 1].u) > 1.0);
+        CHECK(G.nrows - 1 - N <= 50);
+        CHECK(G.rows[G.nrows - 1].u == 0.0 && G.rows[G.nrows - 2].u == 0.0);
+        CHECK(G.loop.stats.ramp_end == EHA_RAMP_TIME);
+        CHECK(G.loop.stats.ramp_samples <= 50);
+    }
+    eha_rt_config_t rc;
+    rt_config(&rc);
+    rc.safe_ramp = 1.0;
+    rc.safe_ramp_time = 2.5; /* beyond EHA_RT_RAMP_TIME_MAX */
+    eha_controller_config_t cc;
+    pid_config(&cc);
+    CHECK(eha_controller_init(&G.ctl, &cc) == EHA_OK);
+    CHECK(eha_rt_init(&G.loop, &rc, &G.ctl, eha_io_sim_interface(&G.sim), G.ref, N, NULL) ==
+          EHA_ERR_VALUE);
+}
+
+/* The checks go on during the ramp: a reading out of range steps straight to null. */
+static void test_checks_during_the_ramp(void)
+{
+    eha_controller_config_t cc;
+    eha_rt_config_t rc;
+    pid_config(&cc);
+    rt_config(&rc);
+    rc.safe_ramp = 1e-3; /* the 2 s limit: 2000 samples */
+    for (int k = 0; k < N; ++k) {
+        G.ref[k] = 10.0 + 0.8 * k;
+    }
+    CHECK(run_rig(&G, &cc, &rc, -1, N + 20, 1e300) == EHA_STOP_FAULT);
+    CHECK(G.loop.stats.fault.cause == EHA_FAULT_RANGE && G.loop.stats.fault.sample == N + 20);
+    CHECK(G.loop.stats.ramp_end == EHA_RAMP_CHECK);
+    CHECK(G.nrows == N + 22 && G.rows[N + 20].u == 0.0);
+    CHECK(G.rows[N + 19].u != 0.0); /* it was still ramping */
+}
+
+static void *second_signal(void *arg)
+{
+    eha_rt_loop_t *loop = arg;
+    for (int i = 0; i < 100000 && eha_rt_progress(loop) < 50; ++i) {
+        struct timespec ts = { 0, 200000 };
+        nanosleep(&ts, NULL);
+    }
+    eha_rt_request_stop(loop); /* the first: the ramp starts */
+    for (int i = 0; i < 100000 && eha_rt_progress(loop) < 70; ++i) {
+        struct timespec ts = { 0, 200000 };
+        nanosleep(&ts, NULL);
+    }
+    eha_rt_request_stop(loop); /* the second: straight to null */
+    return NULL;
+}
+
+static void test_second_signal_goes_to_null(void)
+{
+    eha_controller_config_t cc;
+    eha_rt_config_t rc;
+    pid_config(&cc);
+    rt_config(&rc);
+    rc.safe_ramp = 1e-3;
+    for (int k = 0; k < N; ++k) {
+        G.ref[k] = 10.0 + 0.8 * k;
+    }
+    CHECK(eha_plant_linear_init(&G.plant, 3, PHI, GAM, PSI, -10, 10, 0, 0.0, 0, 7) == EHA_OK);
+    CHECK(eha_controller_init(&G.ctl, &cc) == EHA_OK);
+    CHECK(eha_io_sim_init(&G.sim, eha_plant_linear_interface(&G.plant), plant_reset) == EHA_OK);
+    CHECK(eha_rt_init(&G.loop, &rc, &G.ctl, eha_io_sim_interface(&G.sim), G.ref, N, NULL) ==
+          EHA_OK);
+    pthread_t th;
+    CHECK(pthread_create(&th, NULL, second_signal, &G.loop) == 0);
+    CHECK(eha_rt_run(&G.loop) == EHA_STOP_REQUEST);
+    pthread_join(th, NULL);
+    CHECK(G.loop.stats.ramp_end == EHA_RAMP_SIGNAL);
+    CHECK(G.loop.stats.ramp_samples >= 1 && G.loop.stats.ramp_samples < 1000);
+    CHECK(G.sim.u_held == 0.0 && G.loop.stats.safe_confirmed);
 }
 
 static void *stopper(void *arg)
@@ -338,6 +439,30 @@ static void test_overruns_are_counted_live(void)
     CHECK(G.loop.stats.overruns >= 2);
     CHECK(eha_rt_overruns(&G.loop) == G.loop.stats.overruns);
     CHECK(eha_rt_progress(&G.loop) == G.loop.stats.samples);
+}
+
+/* A wake-up later than stall_limit is the loop's own fault, with its lateness; not the link's. */
+static void test_stall_is_the_loops_fault(void)
+{
+    eha_controller_config_t cc;
+    eha_rt_config_t rc;
+    pid_config(&cc);
+    rt_config(&rc);
+    rc.stall_limit = 0.002; /* the write of sample 20 stalls 3.5 ms: sample 21 wakes 2.5 ms late */
+    make_ref(G.ref, 40, 45);
+    CHECK(eha_plant_linear_init(&G.plant, 3, PHI, GAM, PSI, -10, 10, 0, 0.02, 0, 7) == EHA_OK);
+    CHECK(eha_controller_init(&G.ctl, &cc) == EHA_OK);
+    CHECK(eha_io_sim_init(&G.sim, eha_plant_linear_interface(&G.plant), plant_reset) == EHA_OK);
+    stall_io_t st = { eha_io_sim_interface(&G.sim), 20 };
+    const eha_io_t io = { &st,        stall_open,  stall_read, stall_write,
+                          stall_safe, stall_close, stall_error };
+    CHECK(eha_rt_init(&G.loop, &rc, &G.ctl, io, G.ref, 60, NULL) == EHA_OK);
+    CHECK(eha_rt_run(&G.loop) == EHA_STOP_FAULT);
+    CHECK(G.loop.stats.fault.cause == EHA_FAULT_STALL);
+    /* at sample 21 at the latest (a loaded machine may stall the loop even earlier) */
+    CHECK(G.loop.stats.fault.sample <= 22 && G.loop.stats.fault.lateness_us > 2000.0);
+    CHECK(G.loop.stats.fault.misses == 0);
+    CHECK(strcmp(eha_rt_fault_name(EHA_FAULT_STALL), "stall") == 0);
 }
 
 static void test_bad_settings(void)
@@ -448,8 +573,12 @@ int main(void)
     test_equals_batch();
     test_faults();
     test_safe_ramp();
+    test_safe_ramp_is_bounded();
+    test_checks_during_the_ramp();
+    test_second_signal_goes_to_null();
     test_stop_request();
     test_overruns_are_counted_live();
+    test_stall_is_the_loops_fault();
     test_bad_settings();
     return check_report("test_rt_loop");
 }

@@ -4,12 +4,15 @@
 #include "eha/rt/clock.h"
 
 #include <errno.h>
+#include <fcntl.h>
+#include <math.h>
 #include <pthread.h>
 #include <sched.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/mman.h>
 #include <time.h>
+#include <unistd.h>
 
 int64_t eha_rt_now_ns(void)
 {
@@ -55,4 +58,97 @@ void eha_rt_sched_setup(int priority, int lock_memory, eha_rt_sched_t *out)
                      used ? "; " : "", strerror(errno));
         }
     }
+}
+
+int eha_rt_cpu_latency_hold(void)
+{
+    const int fd = open("/dev/cpu_dma_latency", O_WRONLY);
+    if (fd < 0) {
+        return -1;
+    }
+    const int32_t zero = 0; /* the kernel reads a binary s32, us */
+    if (write(fd, &zero, sizeof(zero)) != (ssize_t)sizeof(zero)) {
+        close(fd);
+        return -1;
+    }
+    return fd;
+}
+
+void eha_rt_cpu_latency_release(int fd)
+{
+    if (fd >= 0) {
+        close(fd);
+    }
+}
+
+#define PROBE_BINS 20000 /* 1 us bins; the last one holds everything beyond */
+
+typedef struct {
+    double seconds, interval;
+    int priority;
+    eha_rt_latency_t *out;
+} probe_arg_t;
+
+static void *probe_thread(void *argp)
+{
+    probe_arg_t *a = argp;
+    eha_rt_latency_t *o = a->out;
+    static const size_t bins = PROBE_BINS + 1;
+    uint32_t hist[PROBE_BINS + 1];
+    memset(hist, 0, sizeof(hist));
+    eha_rt_sched_t sched;
+    eha_rt_sched_setup(a->priority, 0, &sched);
+    const int lat_fd = eha_rt_cpu_latency_hold();
+    o->fifo = sched.fifo;
+    o->cpu_latency = lat_fd >= 0;
+    const int64_t step = (int64_t)llround(a->interval * 1e9);
+    const uint64_t n = (uint64_t)llround(a->seconds / a->interval);
+    int64_t t = eha_rt_now_ns() + step;
+    double max_us = 0.0;
+    for (uint64_t i = 0; i < n; ++i, t += step) {
+        while (eha_rt_sleep_until(t) != 0) {
+        }
+        const double late = (double)(eha_rt_now_ns() - t) / 1e3;
+        const size_t bin = late <= 0.0 ? 0 : late >= PROBE_BINS ? PROBE_BINS : (size_t)late;
+        hist[bin]++;
+        max_us = late > max_us ? late : max_us;
+    }
+    eha_rt_cpu_latency_release(lat_fd);
+    o->samples = n;
+    o->max_us = max_us;
+    uint64_t acc = 0;
+    o->p50_us = o->p99_us = NAN;
+    for (size_t b = 0; b < bins; ++b) {
+        acc += hist[b];
+        if (isnan(o->p50_us) && (double)acc >= 0.5 * (double)n) {
+            o->p50_us = (double)b;
+        }
+        if (isnan(o->p99_us) && (double)acc >= 0.99 * (double)n) {
+            o->p99_us = (double)b;
+        }
+    }
+    return NULL;
+}
+
+int eha_rt_probe_latency(double seconds, double interval, int priority, eha_rt_latency_t *out)
+{
+    if (!out || !(seconds > 0.0 && seconds <= 60.0) || !(interval > 0.0 && interval <= 60.0) ||
+        interval > seconds || priority < 0 || priority > 99) {
+        return -1;
+    }
+    memset(out, 0, sizeof(*out));
+    out->seconds = seconds;
+    out->interval = interval;
+    probe_arg_t arg = { seconds, interval, priority, out };
+    pthread_t th;
+    if (pthread_create(&th, NULL, probe_thread, &arg) != 0) {
+        return -1;
+    }
+    pthread_join(th, NULL);
+    return 0;
+}
+
+size_t eha_sizeof_rt_latency(void)
+{
+    return sizeof(eha_rt_latency_t);
 }

@@ -1,4 +1,5 @@
-/* The HIL server: a plant behind UDP (protocol v2), free-running or lock-step. */
+/* The HIL server: a plant behind UDP (protocol v3), free-running or lock-step, with its own
+ * watchdog that nulls the valve of a silent owner. */
 #define _POSIX_C_SOURCE 200809L
 
 #include "eha/rt/hil.h"
@@ -78,7 +79,14 @@ eha_status_t eha_hil_init(eha_hil_t *h, const char *host, int port, eha_plant_t 
     h->stroke = stroke;
     h->lockstep = lockstep;
     h->owner_timeout = 2.0;
-    h->next_session = 1;
+    uint64_t probe;
+    if (eha_random_bytes(&probe, sizeof(probe)) != 0) {
+        snprintf(h->err, sizeof(h->err),
+                 "no random source for session tokens (getrandom, /dev/urandom)");
+        close(h->fd);
+        h->fd = -1;
+        return EHA_ERR_VALUE;
+    }
     return EHA_OK;
 }
 
@@ -95,24 +103,62 @@ void eha_hil_close(eha_hil_t *h)
     }
 }
 
-static void reply(eha_hil_t *h, const eha_msg_t *req, uint32_t status, const void *addr,
-                  socklen_t len)
+/* Answer req with status; the token is the request's (the OPEN reply's is the new session's). */
+static void reply(eha_hil_t *h, const eha_msg_t *req, uint32_t status, uint64_t token, double value,
+                  const void *addr, socklen_t len)
 {
     eha_msg_t m;
     memset(&m, 0, sizeof(m));
     m.type = (uint16_t)(req->type | EHA_PROTO_REPLY);
-    m.session = status == EHA_PST_OK ? h->session : 0;
+    m.token = token;
     m.status = status;
     m.seq = req->seq;
     m.sample = h->sample;
-    m.value = status == EHA_PST_OK ? h->y_sample : NAN;
+    m.value = value;
     m.time = (double)h->tick * h->substep;
     if (status == EHA_PST_OK) {
         m.time = (double)(h->sample * (uint64_t)h->sub) * h->substep;
     }
     unsigned char buf[EHA_PROTO_SIZE];
-    eha_proto_encode(&m, buf);
+    eha_proto_encode(&m, h->key, h->key_len, buf);
     (void)sendto(h->fd, buf, sizeof(buf), MSG_DONTWAIT, (const struct sockaddr *)addr, len);
+}
+
+static void refuse(eha_hil_t *h, const eha_msg_t *req, uint32_t status, const void *addr,
+                   socklen_t len)
+{
+    h->stats.refused++;
+    reply(h, req, status, req->token, NAN, addr, len);
+}
+
+/* The valve to the server's own safe command, from the next sub-step and at once. */
+static void apply_safe(eha_hil_t *h)
+{
+    h->u_next = h->u_held = h->safe_command;
+}
+
+/* A silent owner: null the valve, end the session, remember its token for EXPIRED. */
+static void expire_owner(eha_hil_t *h)
+{
+    apply_safe(h);
+    h->expired = 1;
+    h->expired_token = h->token;
+    memcpy(h->expired_addr, h->owner_addr, sizeof(h->expired_addr));
+    h->expired_len = h->owner_len;
+    h->owned = 0;
+    h->stats.owner_timeouts++;
+    h->stats.last_timeout_s = (double)h->tick * h->substep;
+}
+
+static uint64_t new_token(void)
+{
+    uint64_t t = 0;
+    while (t == 0) {
+        if (eha_random_bytes(&t, sizeof(t)) != 0) {
+            return 0;
+        }
+    }
+    return t;
 }
 
 static void start_session(eha_hil_t *h, double y0, int64_t now)
@@ -121,8 +167,8 @@ static void start_session(eha_hil_t *h, double y0, int64_t now)
     h->t0_ns = now;
     h->tick = 0;
     STORE(&h->sample, 0);
-    h->have_write = 0;
-    h->u_held = h->u_next = 0.0;
+    h->cmd_seq = 0;
+    h->u_held = h->u_next = h->safe_command;
     h->y_sample = h->plant.measure(h->plant.self);
     h->stats.resets++;
 }
@@ -152,91 +198,126 @@ static void run_ticks(eha_hil_t *h, int64_t now)
     }
 }
 
+static int same_addr(const void *a, socklen_t alen, const unsigned char *b, uint32_t blen)
+{
+    return alen == blen && memcmp(a, b, alen) == 0;
+}
+
+/* A command's seq must be above the last one applied and within the window. */
+static int seq_ok(eha_hil_t *h, uint64_t seq)
+{
+    return seq > h->cmd_seq && seq - h->cmd_seq <= EHA_PROTO_SEQ_WINDOW;
+}
+
 static void handle(eha_hil_t *h, const unsigned char *buf, long len, const void *addr,
                    socklen_t alen, int64_t now)
 {
     eha_msg_t m;
     h->stats.requests++;
-    if (eha_proto_decode(buf, len, &m) != 0 || (m.type & EHA_PROTO_REPLY)) {
+    const int dec = eha_proto_decode(buf, len, h->key, h->key_len, &m);
+    if (dec == -2) {
+        h->stats.unauthenticated++; /* never answered: no reflection, no oracle */
+        return;
+    }
+    if (dec != 0 || (m.type & EHA_PROTO_REPLY)) {
         h->stats.malformed++;
         return;
     }
-    const int from_owner =
-        h->owned && alen == h->owner_len && memcmp(addr, h->owner_addr, alen) == 0;
-    const int owner_gone = h->owned && (now - h->last_heard_ns) > (int64_t)(h->owner_timeout * 1e9);
+    const int from_owner_addr = h->owned && same_addr(addr, alen, h->owner_addr, h->owner_len);
     if (m.type == EHA_MSG_OPEN) {
-        if (h->owned && !from_owner && !owner_gone) {
-            h->stats.refused++;
-            reply(h, &m, EHA_PST_BUSY, addr, alen);
+        if (h->owned && !(from_owner_addr && m.token == h->token)) {
+            if (from_owner_addr) {
+                h->stats.forged++; /* the owner's address without its token */
+            } else {
+                refuse(h, &m, EHA_PST_BUSY, addr, alen);
+            }
             return;
         }
         if (!(m.value >= 0.0 && m.value <= h->stroke)) {
-            h->stats.refused++;
-            reply(h, &m, EHA_PST_BAD_VALUE, addr, alen);
+            refuse(h, &m, EHA_PST_BAD_VALUE, addr, alen);
+            return;
+        }
+        const uint64_t token = new_token();
+        if (token == 0) {
+            refuse(h, &m, EHA_PST_BUSY, addr, alen);
             return;
         }
         h->owned = 1;
         memcpy(h->owner_addr, addr, alen);
         h->owner_len = alen;
-        h->session = h->next_session++;
+        h->token = token;
+        h->expired = 0;
         h->stats.sessions++;
         h->last_heard_ns = now;
         start_session(h, m.value, now);
-        m.seq = 0;
-        reply(h, &m, EHA_PST_OK, addr, alen);
+        reply(h, &m, EHA_PST_OK, h->token, h->y_sample, addr, alen);
         return;
     }
-    if (!from_owner) {
-        h->stats.refused++;
-        if (m.type != EHA_MSG_WRITE) {
-            reply(h, &m, h->owned ? EHA_PST_BUSY : EHA_PST_NO_SESSION, addr, alen);
+    if (!h->owned) {
+        if (h->expired && m.token == h->expired_token &&
+            same_addr(addr, alen, h->expired_addr, h->expired_len)) {
+            h->stats.refused++; /* the stalled owner learns what the valve holds */
+            reply(h, &m, EHA_PST_EXPIRED, m.token, h->u_next, addr, alen);
+        } else {
+            refuse(h, &m, EHA_PST_NO_SESSION, addr, alen);
         }
         return;
     }
-    if (m.session != h->session) {
-        h->stats.refused++;
-        if (m.type != EHA_MSG_WRITE) {
-            reply(h, &m, EHA_PST_NO_SESSION, addr, alen);
-        }
+    if (!from_owner_addr) {
+        refuse(h, &m, EHA_PST_BUSY, addr, alen);
+        return;
+    }
+    if (m.token != h->token) {
+        h->stats.forged++; /* unanswered: a reply would go to the owner */
         return;
     }
     h->last_heard_ns = now;
-    switch (m.type) {
-    case EHA_MSG_READ:
-        reply(h, &m, EHA_PST_OK, addr, alen);
-        break;
-    case EHA_MSG_WRITE:
-        if (h->have_write && m.seq <= h->last_write) {
+    if (m.type == EHA_MSG_READ) {
+        reply(h, &m, EHA_PST_OK, h->token, h->y_sample, addr, alen);
+        return;
+    }
+    /* Commands: WRITE, SAFE, RESET, CLOSE. */
+    if (!seq_ok(h, m.seq)) {
+        if (m.seq <= h->cmd_seq) {
             h->stats.duplicates++; /* duplicated or overtaken: never applied twice */
-            break;
+        } else {
+            h->stats.bad_seq++;
         }
-        h->have_write = 1;
-        h->last_write = m.seq;
+        if (m.type != EHA_MSG_WRITE) {
+            reply(h, &m, EHA_PST_BAD_SEQ, h->token, NAN, addr, alen);
+        }
+        return;
+    }
+    if (m.type == EHA_MSG_RESET && !(m.value >= 0.0 && m.value <= h->stroke)) {
+        refuse(h, &m, EHA_PST_BAD_VALUE, addr, alen);
+        return;
+    }
+    h->cmd_seq = m.seq;
+    switch (m.type) {
+    case EHA_MSG_WRITE:
+        h->u_next = m.value;
         if (h->lockstep) {
             h->plant.step(h->plant.self, m.value);
             h->tick += (uint64_t)h->sub;
             STORE(&h->sample, h->sample + 1);
             h->stats.samples++;
             h->y_sample = h->plant.measure(h->plant.self);
-        } else {
-            h->u_next = m.value;
         }
+        break;
+    case EHA_MSG_SAFE:
+        h->u_next = h->u_held = m.value; /* at once, not from the next sub-step */
+        h->stats.safe_acks++;
+        reply(h, &m, EHA_PST_OK, h->token, h->u_next, addr, alen);
         break;
     case EHA_MSG_RESET:
-        if (!(m.value >= 0.0 && m.value <= h->stroke)) {
-            h->stats.refused++;
-            reply(h, &m, EHA_PST_BAD_VALUE, addr, alen);
-            break;
-        }
         start_session(h, m.value, now);
-        reply(h, &m, EHA_PST_OK, addr, alen);
+        h->cmd_seq = m.seq;
+        reply(h, &m, EHA_PST_OK, h->token, h->y_sample, addr, alen);
         break;
-    case EHA_MSG_CLOSE:
-        reply(h, &m, EHA_PST_OK, addr, alen);
-        h->owned = 0; /* the plant keeps running on the last command, as a valve would */
-        break;
-    default:
-        h->stats.malformed++;
+    default: /* CLOSE: the session ends, and the valve goes to the server's null */
+        reply(h, &m, EHA_PST_OK, h->token, h->y_sample, addr, alen);
+        apply_safe(h);
+        h->owned = 0;
         break;
     }
 }
@@ -276,7 +357,7 @@ int eha_hil_serve(eha_hil_t *h)
             handle(h, buf, (long)n, &from, fl, now);
         }
         if (h->owned && (eha_rt_now_ns() - h->last_heard_ns) > (int64_t)(h->owner_timeout * 1e9)) {
-            h->owned = 0; /* a silent owner loses the session; the plant holds its command */
+            expire_owner(h); /* the amplifier's watchdog: a silent owner's valve goes to null */
         }
         /* Sleep until the next sub-step boundary or a datagram, whichever is first. */
         int64_t wait_ns = 100000000LL;
@@ -301,10 +382,35 @@ int eha_hil_serve(eha_hil_t *h)
     return 0;
 }
 
-void eha_hil_configure(eha_hil_t *h, double owner_timeout, int priority)
+eha_status_t eha_hil_configure(eha_hil_t *h, double owner_timeout, int priority,
+                               double safe_command)
 {
-    h->owner_timeout = owner_timeout > 0.0 && isfinite(owner_timeout) ? owner_timeout : 2.0;
-    h->priority = priority < 0 ? 0 : priority > 99 ? 99 : priority;
+    if (!(owner_timeout > 0.0 && owner_timeout <= 3600.0) || !isfinite(safe_command) ||
+        priority < 0 || priority > 99) {
+        snprintf(
+            h->err, sizeof(h->err),
+            "owner timeout must be in (0, 3600] s, priority in 0..99, the safe command finite");
+        return EHA_ERR_VALUE;
+    }
+    h->owner_timeout = owner_timeout;
+    h->priority = priority;
+    h->safe_command = safe_command;
+    h->u_held = h->u_next = safe_command;
+    return EHA_OK;
+}
+
+eha_status_t eha_hil_set_key(eha_hil_t *h, const unsigned char *key, size_t len)
+{
+    if (len > EHA_KEY_MAX || (len > 0 && !key)) {
+        snprintf(h->err, sizeof(h->err), "the shared key must be 1..%d bytes", EHA_KEY_MAX);
+        return EHA_ERR_VALUE;
+    }
+    memset(h->key, 0, sizeof(h->key));
+    if (len > 0) {
+        memcpy(h->key, key, len);
+    }
+    h->key_len = len;
+    return EHA_OK;
 }
 
 int eha_hil_port(const eha_hil_t *h)

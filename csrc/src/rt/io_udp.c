@@ -1,4 +1,4 @@
-/* I/O driver: a HIL plant over UDP, protocol v2. */
+/* I/O driver: a HIL plant over UDP, protocol v3, every reply checked. */
 #define _POSIX_C_SOURCE 200809L
 
 #include "eha/rt/io_udp.h"
@@ -38,6 +38,31 @@ eha_status_t eha_io_udp_init(eha_io_udp_t *d, const char *host, int port, double
     strcpy(d->host, host);
     d->port = port;
     d->open_timeout = open_timeout;
+    d->safe_timeout = 0.5;
+    d->safe_retry = 0.02;
+    d->safe_held = NAN;
+    return EHA_OK;
+}
+
+eha_status_t eha_io_udp_configure(eha_io_udp_t *d, const unsigned char *key, size_t key_len,
+                                  double safe_timeout, double safe_retry)
+{
+    if (!d || key_len > EHA_KEY_MAX || (key_len > 0 && !key)) {
+        return EHA_ERR_ARG;
+    }
+    if (!(safe_timeout > 0.0 && safe_timeout <= 10.0) ||
+        !(safe_retry > 0.0 && safe_retry <= safe_timeout)) {
+        snprintf(d->err, sizeof(d->err),
+                 "safe acknowledgement: timeout in (0, 10] s, retry in (0, timeout] s");
+        return EHA_ERR_VALUE;
+    }
+    memset(d->key, 0, sizeof(d->key));
+    if (key_len > 0) {
+        memcpy(d->key, key, key_len);
+    }
+    d->key_len = key_len;
+    d->safe_timeout = safe_timeout;
+    d->safe_retry = safe_retry;
     return EHA_OK;
 }
 
@@ -47,10 +72,16 @@ static void set_err(eha_io_udp_t *d, const char *what, int e)
              e ? strerror(e) : "");
 }
 
-static int send_msg(eha_io_udp_t *d, const eha_msg_t *m)
+static int send_msg(eha_io_udp_t *d, uint16_t type, uint64_t token, uint64_t seq, double value)
 {
+    eha_msg_t m;
+    memset(&m, 0, sizeof(m));
+    m.type = type;
+    m.token = token;
+    m.seq = seq;
+    m.value = value;
     unsigned char buf[EHA_PROTO_SIZE];
-    eha_proto_encode(m, buf);
+    eha_proto_encode(&m, d->key, d->key_len, buf);
     const ssize_t n = send(d->fd, buf, sizeof(buf), MSG_DONTWAIT);
     if (n == (ssize_t)sizeof(buf)) {
         d->sent++;
@@ -99,13 +130,59 @@ static int wait_reply(eha_io_udp_t *d, uint16_t want, uint64_t seq, int64_t dead
             return -1;
         }
         d->received++;
-        if (eha_proto_decode(buf, (long)n, m) != 0 || m->type != (want | EHA_PROTO_REPLY) ||
-            m->seq != seq) {
-            d->dropped++;
+        const int dec = eha_proto_decode(buf, (long)n, d->key, d->key_len, m);
+        if (dec == -2) {
+            d->unauthenticated++;
+            continue;
+        }
+        if (dec != 0 || m->type != (want | EHA_PROTO_REPLY) || m->seq != seq) {
+            d->dropped++; /* garbage, or the late reply of an earlier request */
             continue;
         }
         return 1;
     }
+}
+
+/* The checks every reply of this session passes; 0, or -1 with the cause in err. */
+static int check_reply(eha_io_udp_t *d, const char *what, const eha_msg_t *r)
+{
+    if (r->token != d->token) {
+        snprintf(d->err, sizeof(d->err),
+                 "%s:%d: the reply to %s carries another session's token (%016llx, not this "
+                 "session's)",
+                 d->host, d->port, what, (unsigned long long)r->token);
+        return -1;
+    }
+    if (r->status == EHA_PST_EXPIRED) {
+        snprintf(d->err, sizeof(d->err),
+                 "%s:%d: the HIL server ended this session after its owner timeout (this client "
+                 "was silent) and holds %g V",
+                 d->host, d->port, r->value);
+        return -1;
+    }
+    if (r->status != EHA_PST_OK) {
+        snprintf(d->err, sizeof(d->err), "%s:%d: the HIL server refused %s: %s (status %u)",
+                 d->host, d->port, what, eha_proto_status_name(r->status), (unsigned)r->status);
+        return -1;
+    }
+    if (!isfinite(r->time)) {
+        snprintf(d->err, sizeof(d->err), "%s:%d: the reply to %s has a non-finite time stamp",
+                 d->host, d->port, what);
+        return -1;
+    }
+    if (r->time < d->plant_time) {
+        snprintf(d->err, sizeof(d->err),
+                 "%s:%d: the plant's time stamp ran backwards (%.9g s after %.9g s)", d->host,
+                 d->port, r->time, d->plant_time);
+        return -1;
+    }
+    if (d->have_sample && r->sample < d->last_sample) {
+        snprintf(d->err, sizeof(d->err),
+                 "%s:%d: the plant's sample index ran backwards (%llu after %llu)", d->host,
+                 d->port, (unsigned long long)r->sample, (unsigned long long)d->last_sample);
+        return -1;
+    }
+    return 0;
 }
 
 static int udp_open(void *self, double y0, double *y)
@@ -129,18 +206,20 @@ static int udp_open(void *self, double y0, double *y)
         return EHA_IO_ERROR;
     }
     freeaddrinfo(res);
-    eha_msg_t m, r;
-    memset(&m, 0, sizeof(m));
-    m.type = EHA_MSG_OPEN;
-    m.value = y0;
+    uint64_t nonce = 0;
+    if (eha_random_bytes(&nonce, sizeof(nonce)) != 0) {
+        set_err(d, "no random source (getrandom, /dev/urandom)", 0);
+        return EHA_IO_ERROR;
+    }
+    eha_msg_t r;
     const int tries = 4;
     for (int i = 0; i < tries; ++i) {
-        if (send_msg(d, &m) == -2) {
+        if (send_msg(d, EHA_MSG_OPEN, 0, nonce, y0) == -2) {
             set_err(d, "nothing listens there (connection refused)", 0);
             return EHA_IO_ERROR;
         }
         const int64_t dl = eha_rt_now_ns() + (int64_t)(d->open_timeout / tries * 1e9);
-        const int got = wait_reply(d, EHA_MSG_OPEN, 0, dl, &r);
+        const int got = wait_reply(d, EHA_MSG_OPEN, nonce, dl, &r);
         if (got < 0) {
             return EHA_IO_ERROR;
         }
@@ -150,33 +229,38 @@ static int udp_open(void *self, double y0, double *y)
                 return EHA_IO_ERROR;
             }
             if (r.status != EHA_PST_OK) {
-                snprintf(d->err, sizeof(d->err), "%s:%d refused the start position %g mm", d->host,
-                         d->port, y0);
+                snprintf(d->err, sizeof(d->err), "%s:%d refused the start position %g mm: %s",
+                         d->host, d->port, y0, eha_proto_status_name(r.status));
                 return EHA_IO_ERROR;
             }
-            d->session = r.session;
+            if (r.token == 0 || !isfinite(r.time)) {
+                set_err(d, "the HIL server's OPEN reply has no session token or time stamp", 0);
+                return EHA_IO_ERROR;
+            }
+            d->token = r.token;
             d->have_sample = 0;
-            d->last_seq = 0;
+            d->cmd_seq = 0;
             d->plant_time = r.time;
             *y = r.value;
             return EHA_IO_OK;
         }
     }
-    snprintf(d->err, sizeof(d->err), "no reply from a HIL plant at %s:%d within %g s", d->host,
-             d->port, d->open_timeout);
+    snprintf(d->err, sizeof(d->err), "no reply from a HIL plant at %s:%d within %g s%s", d->host,
+             d->port, d->open_timeout,
+             d->unauthenticated ? " (replies with the wrong key were dropped)"
+             : d->key_len       ? " (does the server have the same --key?)"
+                                : "");
     return EHA_IO_ERROR;
 }
 
 static int udp_read(void *self, uint64_t k, int64_t deadline_ns, double *y)
 {
     eha_io_udp_t *d = self;
-    eha_msg_t m, r;
-    memset(&m, 0, sizeof(m));
-    m.type = EHA_MSG_READ;
-    m.session = d->session;
-    m.seq = k;
-    const int s = send_msg(d, &m);
-    if (s == -2) {
+    eha_msg_t r;
+    if (deadline_ns <= eha_rt_now_ns()) {
+        return EHA_IO_TIMEOUT; /* the loop is late itself: a reading now would be too */
+    }
+    if (send_msg(d, EHA_MSG_READ, d->token, k, 0.0) == -2) {
         set_err(d, "the HIL plant went away (connection refused)", 0);
         return EHA_IO_ERROR;
     }
@@ -187,16 +271,15 @@ static int udp_read(void *self, uint64_t k, int64_t deadline_ns, double *y)
     if (got == 0) {
         return EHA_IO_TIMEOUT;
     }
-    if (r.status == EHA_PST_NO_SESSION || r.status == EHA_PST_BUSY) {
-        set_err(d, "the HIL plant dropped this session", 0);
+    if (check_reply(d, "READ", &r) != 0) {
         return EHA_IO_ERROR;
     }
-    if (d->have_sample && r.sample <= d->last_sample) {
+    d->plant_time = r.time;
+    if (d->have_sample && r.sample == d->last_sample) {
         return EHA_IO_STALE;
     }
     d->have_sample = 1;
     d->last_sample = r.sample;
-    d->plant_time = r.time;
     *y = r.value;
     return EHA_IO_OK;
 }
@@ -204,15 +287,8 @@ static int udp_read(void *self, uint64_t k, int64_t deadline_ns, double *y)
 static int udp_write(void *self, uint64_t k, double u)
 {
     eha_io_udp_t *d = self;
-    eha_msg_t m;
-    memset(&m, 0, sizeof(m));
-    m.type = EHA_MSG_WRITE;
-    m.session = d->session;
-    m.seq = k;
-    m.value = u;
-    d->last_seq = k;
-    const int s = send_msg(d, &m);
-    if (s == -2) {
+    d->cmd_seq = k + 1; /* commands count from 1 */
+    if (send_msg(d, EHA_MSG_WRITE, d->token, d->cmd_seq, u) == -2) {
         set_err(d, "the HIL plant went away (connection refused)", 0);
         return EHA_IO_ERROR;
     }
@@ -222,29 +298,58 @@ static int udp_write(void *self, uint64_t k, double u)
 static int udp_safe(void *self, double u)
 {
     eha_io_udp_t *d = self;
+    d->safe_tries = 0;
     if (d->fd < 0) {
+        set_err(d, "the safe command was not sent: no connection", 0);
         return EHA_IO_ERROR;
     }
-    eha_msg_t m;
-    memset(&m, 0, sizeof(m));
-    m.type = EHA_MSG_WRITE;
-    m.session = d->session;
-    m.seq = d->last_seq + 1;
-    m.value = u;
-    d->last_seq = m.seq;
-    const int a = send_msg(d, &m), b = send_msg(d, &m);
-    return (a == 0 || b == 0) ? EHA_IO_OK : EHA_IO_ERROR;
+    const int64_t t_end = eha_rt_now_ns() + (int64_t)(d->safe_timeout * 1e9);
+    const int64_t retry_ns = (int64_t)(d->safe_retry * 1e9);
+    int busy_seq = 0;
+    while (eha_rt_now_ns() < t_end) {
+        const uint64_t seq = ++d->cmd_seq;
+        d->safe_tries++;
+        if (send_msg(d, EHA_MSG_SAFE, d->token, seq, u) == -2) {
+            set_err(d, "the safe command was not acknowledged: the HIL plant went away", 0);
+            return EHA_IO_ERROR;
+        }
+        const int64_t dl = eha_rt_now_ns() + retry_ns;
+        eha_msg_t r;
+        const int got = wait_reply(d, EHA_MSG_SAFE, seq, dl < t_end ? dl : t_end, &r);
+        if (got < 0) {
+            return EHA_IO_ERROR;
+        }
+        if (got == 0) {
+            continue;
+        }
+        if (r.status == EHA_PST_BAD_SEQ && r.token == d->token && busy_seq++ < 8) {
+            continue; /* a duplicated request was applied first: try the next seq */
+        }
+        if (r.token == d->token && (r.status == EHA_PST_OK || r.status == EHA_PST_EXPIRED)) {
+            d->safe_held = r.value;
+            if (r.value == u) {
+                return r.status == EHA_PST_OK ? EHA_IO_OK : EHA_IO_HELD;
+            }
+            snprintf(d->err, sizeof(d->err),
+                     "%s:%d: the HIL server holds %g V, not the safe command %g V%s", d->host,
+                     d->port, r.value, u,
+                     r.status == EHA_PST_EXPIRED ? " (its owner timeout ended the session)" : "");
+            return EHA_IO_ERROR;
+        }
+        (void)check_reply(d, "the safe command", &r);
+        return EHA_IO_ERROR;
+    }
+    snprintf(d->err, sizeof(d->err),
+             "%s:%d: no acknowledgement of the safe command within %g s (%d tries)", d->host,
+             d->port, d->safe_timeout, d->safe_tries);
+    return EHA_IO_TIMEOUT;
 }
 
 static void udp_close(void *self)
 {
     eha_io_udp_t *d = self;
     if (d->fd >= 0) {
-        eha_msg_t m;
-        memset(&m, 0, sizeof(m));
-        m.type = EHA_MSG_CLOSE;
-        m.session = d->session;
-        (void)send_msg(d, &m);
+        (void)send_msg(d, EHA_MSG_CLOSE, d->token, ++d->cmd_seq, 0.0);
         close(d->fd);
         d->fd = -1;
     }

@@ -10,13 +10,13 @@
 #define LOAD(p)     __atomic_load_n((p), __ATOMIC_ACQUIRE)
 #define STORE(p, v) __atomic_store_n((p), (v), __ATOMIC_RELEASE)
 
-static const char *const FAULT_NAMES[] = { "none", "stroke",    "range", "rate",  "watchdog",
-                                           "io",   "nonfinite", "estop", "frozen" };
+static const char *const FAULT_NAMES[] = { "none", "stroke",    "range", "rate",   "watchdog",
+                                           "io",   "nonfinite", "estop", "frozen", "stall" };
 static const char *const STOP_NAMES[] = { "running", "end", "fault", "request", "open" };
 
 const char *eha_rt_fault_name(int cause)
 {
-    return cause >= 0 && cause <= EHA_FAULT_FROZEN ? FAULT_NAMES[cause] : "unknown";
+    return cause >= 0 && cause <= EHA_FAULT_STALL ? FAULT_NAMES[cause] : "unknown";
 }
 
 const char *eha_rt_stop_name(int stop)
@@ -38,7 +38,9 @@ eha_status_t eha_rt_init(eha_rt_loop_t *loop, const eha_rt_config_t *cfg, eha_co
     if (!isfinite(cfg->ts) || !(cfg->ts > 0.0) || !isfinite(cfg->read_timeout) ||
         !(cfg->read_timeout > 0.0) || !(cfg->read_timeout < cfg->ts) || cfg->watchdog < 0 ||
         !isfinite(cfg->u_safe) || !(cfg->u_safe >= sf->u_min && cfg->u_safe <= sf->u_max) ||
-        !isfinite(cfg->safe_ramp) || !(cfg->safe_ramp >= 0.0) || cfg->priority < 0 ||
+        !isfinite(cfg->safe_ramp) || !(cfg->safe_ramp >= 0.0) ||
+        !(cfg->safe_ramp_time >= 0.0 && cfg->safe_ramp_time <= EHA_RT_RAMP_TIME_MAX) ||
+        !(cfg->stall_limit >= 0.0 && cfg->stall_limit <= 3600.0) || cfg->priority < 0 ||
         cfg->priority > 99 || !(cfg->start_tolerance >= 0.0)) {
         return EHA_ERR_VALUE;
     }
@@ -73,7 +75,7 @@ eha_status_t eha_rt_init(eha_rt_loop_t *loop, const eha_rt_config_t *cfg, eha_co
 
 void eha_rt_request_stop(eha_rt_loop_t *loop)
 {
-    STORE(&loop->stop_request, 1);
+    __atomic_add_fetch(&loop->stop_request, 1, __ATOMIC_ACQ_REL);
 }
 
 void eha_rt_estop(eha_rt_loop_t *loop)
@@ -99,14 +101,23 @@ static double predicted_output(const eha_controller_t *ctl, double y_last)
     return ctl->kind == EHA_CTRL_PID ? y_last : eha_observer_predict(&ctl->obs);
 }
 
-static void latch(eha_rt_loop_t *loop, int cause, uint64_t k, double y, int *safe)
+/* What the loop knows about the sample a fault trips at. */
+typedef struct {
+    uint64_t k;
+    double late_us;
+    int misses;
+} where_t;
+
+static void latch(eha_rt_loop_t *loop, int cause, const where_t *at, double y, int *safe)
 {
     eha_rt_stats_t *s = &loop->stats;
     if (s->fault.cause == EHA_FAULT_NONE) {
         s->fault.cause = cause;
-        s->fault.sample = k;
-        s->fault.time = (double)k * loop->cfg.ts;
+        s->fault.sample = at->k;
+        s->fault.time = (double)at->k * loop->cfg.ts;
         s->fault.y = y;
+        s->fault.lateness_us = at->late_us;
+        s->fault.misses = at->misses;
         s->stop = EHA_STOP_FAULT;
     }
     *safe = 1;
@@ -152,6 +163,47 @@ static void copy_io_error(eha_rt_loop_t *loop)
     }
 }
 
+static void push_record(eha_rt_loop_t *loop, uint64_t k, double y, double u, double u_raw, int io,
+                        double late_us, double compute_us, double io_us)
+{
+    if (!loop->log) {
+        return;
+    }
+    const uint64_t n = loop->n;
+    eha_rt_record_t rec;
+    rec.k = k;
+    rec.t = (double)k * loop->cfg.ts;
+    rec.r = loop->ref[k < n ? k : n - 1];
+    rec.y = y;
+    rec.u = u;
+    rec.u_raw = u_raw;
+    rec.fault = loop->stats.fault.cause;
+    rec.io = io;
+    rec.lateness_us = late_us;
+    rec.compute_us = compute_us;
+    rec.io_us = io_us;
+    (void)eha_rt_log_push(loop->log, &rec);
+}
+
+/* The driver's safe() on the way out: confirmed or not, timed, and the log's last row. */
+static void final_safe(eha_rt_loop_t *loop, uint64_t k_next)
+{
+    eha_rt_stats_t *s = &loop->stats;
+    const double u_safe = loop->cfg.u_safe;
+    const int64_t t = eha_rt_now_ns();
+    const int st = loop->io.safe(loop->io.self, u_safe);
+    s->safe_us = (double)(eha_rt_now_ns() - t) / 1e3;
+    s->safe_status = st;
+    s->safe_confirmed = st == EHA_IO_OK || st == EHA_IO_HELD;
+    if (!s->safe_confirmed) {
+        const char *e = loop->io.error(loop->io.self);
+        snprintf(s->io_error, sizeof(s->io_error), "%s",
+                 e && e[0] ? e : "the driver did not confirm the safe command");
+    }
+    s->u_last = u_safe;
+    push_record(loop, k_next, NAN, u_safe, u_safe, EHA_RT_LOG_SAFE + st, NAN, NAN, s->safe_us);
+}
+
 int eha_rt_run(eha_rt_loop_t *loop)
 {
     eha_rt_stats_t *s = &loop->stats;
@@ -162,10 +214,13 @@ int eha_rt_run(eha_rt_loop_t *loop)
     const uint64_t n = loop->n;
 
     eha_rt_sched_setup(c->priority, c->lock_memory, &s->sched);
+    const int lat_fd = eha_rt_cpu_latency_hold();
+    s->sched.cpu_latency = lat_fd >= 0;
     double y_rest = NAN;
     if (io.open(io.self, ref[0], &y_rest) != EHA_IO_OK) {
         copy_io_error(loop);
         io.close(io.self);
+        eha_rt_cpu_latency_release(lat_fd);
         s->stop = EHA_STOP_OPEN;
         return s->stop;
     }
@@ -175,6 +230,7 @@ int eha_rt_run(eha_rt_loop_t *loop)
                  y_rest, ref[0], c->start_tolerance);
         io.safe(io.self, c->u_safe);
         io.close(io.self);
+        eha_rt_cpu_latency_release(lat_fd);
         s->stop = EHA_STOP_OPEN;
         return s->stop;
     }
@@ -185,18 +241,26 @@ int eha_rt_run(eha_rt_loop_t *loop)
 
     const int64_t ts_ns = (int64_t)llround(c->ts * 1e9);
     const int64_t rt_ns = (int64_t)llround(c->read_timeout * 1e9);
+    const int64_t stall_ns = c->stall_limit > 0.0 ? (int64_t)llround(c->stall_limit * 1e9)
+                                                  : (int64_t)(c->watchdog + 1) * ts_ns;
+    const double ramp_time = c->safe_ramp_time > 0.0 ? c->safe_ramp_time : EHA_RT_RAMP_TIME_MAX;
+    const uint64_t ramp_max = (uint64_t)ceil(ramp_time / c->ts - 1e-9);
     const uint64_t preview = (uint64_t)ctl->ff.preview;
-    const double ramp_step = c->safe_ramp * c->ts;
+    const double y_min = ctl->safety.y_min, y_max = ctl->safety.y_max;
     int safe = 0;
+    int ramping = 0, stops_at_safe = 0;
+    double ramp_step = 0.0;
+    uint64_t ramp_left = 0;
     int misses = 0;
     double u_last = ctl->u, y_last = ref[0];
     const int64_t t0 = eha_rt_now_ns();
 
-    for (uint64_t k = 0;; ++k) {
+    uint64_t k = 0;
+    for (;; ++k) {
         if (!safe && k >= n) {
             s->stop = EHA_STOP_END;
             safe = 1;
-            if (ramp_step <= 0.0 || u_last == c->u_safe) {
+            if (c->safe_ramp <= 0.0 || u_last == c->u_safe) {
                 break; /* nothing to ramp: the safe command is written below */
             }
         }
@@ -209,46 +273,70 @@ int eha_rt_run(eha_rt_loop_t *loop)
             s->overruns++;
             STORE(&loop->overruns_live, s->overruns);
         }
+        where_t at = { k, late_us, misses };
+        int cut_signal = 0, cut_check = 0; /* the ramp steps straight to u_safe */
         if (!safe && LOAD(&loop->estop_request)) {
-            latch(loop, EHA_FAULT_ESTOP, k, NAN, &safe);
+            latch(loop, EHA_FAULT_ESTOP, &at, NAN, &safe);
         } else if (!safe && LOAD(&loop->stop_request)) {
             s->stop = EHA_STOP_REQUEST;
             safe = 1;
+        } else if (!safe && wake - deadline > stall_ns) {
+            latch(loop, EHA_FAULT_STALL, &at, NAN, &safe); /* the loop itself, not the link */
+        } else if (ramping &&
+                   (LOAD(&loop->stop_request) > stops_at_safe || LOAD(&loop->estop_request))) {
+            cut_signal = 1; /* a second signal: no more ramp */
+            if (LOAD(&loop->estop_request)) {
+                latch(loop, EHA_FAULT_ESTOP, &at, NAN, &safe);
+            }
         }
 
         double y = NAN;
-        const int io_st = io.read(io.self, k, deadline + rt_ns, &y);
+        int io_st = io.read(io.self, k, deadline + rt_ns, &y);
+        if (io_st == EHA_IO_TIMEOUT && wake - deadline > rt_ns) {
+            io_st = EHA_IO_SKIPPED; /* the loop woke after the read's deadline: its own lateness */
+        }
         const int64_t t_read = eha_rt_now_ns();
         double y_use = y_last;
-        if (!safe) {
-            if (io_st == EHA_IO_OK) {
-                const int cause = eha_plausibility_step(&loop->plaus, y);
-                if (cause == EHA_PLAUS_RANGE) {
-                    latch(loop, EHA_FAULT_RANGE, k, y, &safe);
-                } else if (cause == EHA_PLAUS_RATE) {
-                    latch(loop, EHA_FAULT_RATE, k, y, &safe);
-                } else if (eha_frozen_step(&loop->frozen, y, u_last)) {
-                    latch(loop, EHA_FAULT_FROZEN, k, y, &safe);
-                } else {
-                    misses = 0;
-                    y_use = y_last = y;
-                }
-            } else if (io_st == EHA_IO_TIMEOUT || io_st == EHA_IO_STALE) {
-                s->lost += io_st == EHA_IO_TIMEOUT;
-                s->stale += io_st == EHA_IO_STALE;
-                eha_plausibility_skip(&loop->plaus);
-                if (++misses > c->watchdog) {
-                    latch(loop, EHA_FAULT_WATCHDOG, k, NAN, &safe);
-                } else {
-                    y_use = predicted_output(ctl, y_last);
-                    s->predicted++;
-                }
-            } else if (io_st == EHA_IO_ESTOP) {
-                latch(loop, EHA_FAULT_ESTOP, k, NAN, &safe);
+        const int was_safe = safe;
+        if (io_st == EHA_IO_OK) {
+            const int cause = eha_plausibility_step(&loop->plaus, y);
+            if (cause == EHA_PLAUS_RANGE) {
+                latch(loop, EHA_FAULT_RANGE, &at, y, &safe);
+            } else if (cause == EHA_PLAUS_RATE) {
+                latch(loop, EHA_FAULT_RATE, &at, y, &safe);
+            } else if (was_safe && !(y >= y_min && y <= y_max)) {
+                latch(loop, EHA_FAULT_STROKE, &at, y, &safe); /* the guard holds in the ramp */
+            } else if (!was_safe && eha_frozen_step(&loop->frozen, y, u_last)) {
+                latch(loop, EHA_FAULT_FROZEN, &at, y, &safe);
             } else {
-                copy_io_error(loop);
-                latch(loop, EHA_FAULT_IO, k, NAN, &safe);
+                misses = 0;
+                y_use = y_last = y;
             }
+            cut_check = was_safe && (cause || !(y >= y_min && y <= y_max));
+        } else if (io_st == EHA_IO_TIMEOUT || io_st == EHA_IO_STALE) {
+            s->lost += io_st == EHA_IO_TIMEOUT;
+            s->stale += io_st == EHA_IO_STALE;
+            eha_plausibility_skip(&loop->plaus);
+            at.misses = ++misses;
+            if (misses > c->watchdog) {
+                latch(loop, EHA_FAULT_WATCHDOG, &at, NAN, &safe);
+                cut_check = was_safe;
+            } else {
+                y_use = predicted_output(ctl, y_last);
+                s->predicted++;
+            }
+        } else if (io_st == EHA_IO_SKIPPED) {
+            s->skipped++;
+            eha_plausibility_skip(&loop->plaus);
+            y_use = predicted_output(ctl, y_last);
+            s->predicted++;
+        } else if (io_st == EHA_IO_ESTOP) {
+            latch(loop, EHA_FAULT_ESTOP, &at, NAN, &safe);
+            cut_signal = was_safe;
+        } else {
+            copy_io_error(loop);
+            latch(loop, EHA_FAULT_IO, &at, NAN, &safe);
+            cut_check = was_safe;
         }
 
         double u = u_last, u_raw = u_last, compute_us = 0.0;
@@ -259,22 +347,43 @@ int eha_rt_run(eha_rt_loop_t *loop)
             compute_us = (double)(eha_rt_now_ns() - tc) / 1e3;
             u_raw = ctl->u_raw;
             if (ctl->safety.fault) {
-                latch(loop, EHA_FAULT_STROKE, k, y_use, &safe);
+                latch(loop, EHA_FAULT_STROKE, &at, y_use, &safe);
             } else if (!isfinite(u)) {
-                latch(loop, EHA_FAULT_NONFINITE, k, y_use, &safe);
+                latch(loop, EHA_FAULT_NONFINITE, &at, y_use, &safe);
             }
         }
         if (safe) {
-            /* The safe state: step to u_safe, or ramp towards it on the sample clock. */
+            if (!ramping) {
+                /* Entering the safe state: a ramp at its rate, but never longer than ramp_time. */
+                ramping = 1;
+                stops_at_safe = LOAD(&loop->stop_request);
+                const double d = fabs(c->u_safe - u_last);
+                ramp_step = c->safe_ramp * c->ts;
+                if (ramp_step > 0.0 && d / ramp_step > (double)ramp_max) {
+                    ramp_step = d / (double)ramp_max; /* sped up to arrive within ramp_time */
+                    s->ramp_end = EHA_RAMP_TIME;
+                }
+                ramp_left = ramp_max;
+                /* the checks of the ramp judge the readings from here on */
+                eha_plausibility_reset(&loop->plaus, y_last);
+            }
             const double d = c->u_safe - u_last;
-            u = (ramp_step > 0.0 && fabs(d) > ramp_step) ? u_last + (d > 0 ? ramp_step : -ramp_step)
-                                                         : c->u_safe;
+            if (cut_signal || cut_check) {
+                s->ramp_end = cut_signal ? EHA_RAMP_SIGNAL : EHA_RAMP_CHECK;
+                u = c->u_safe;
+            } else if (ramp_step > 0.0 && fabs(d) > ramp_step && ramp_left > 1) {
+                u = u_last + (d > 0 ? ramp_step : -ramp_step);
+                ramp_left--;
+            } else {
+                u = c->u_safe;
+            }
             u = isfinite(u) ? u : c->u_safe;
+            s->ramp_samples += was_safe;
         }
         const int64_t tw = eha_rt_now_ns();
         if (io.write(io.self, k, u) != EHA_IO_OK && !safe) {
             copy_io_error(loop);
-            latch(loop, EHA_FAULT_IO, k, NAN, &safe);
+            latch(loop, EHA_FAULT_IO, &at, NAN, &safe);
         }
         const int64_t t_end = eha_rt_now_ns();
         u_last = u;
@@ -288,32 +397,17 @@ int eha_rt_run(eha_rt_loop_t *loop)
         s->io_max_us = io_us > s->io_max_us ? io_us : s->io_max_us;
         s->compute_sum_us += compute_us;
         s->io_sum_us += io_us;
-        if (loop->log) {
-            eha_rt_record_t rec;
-            rec.k = k;
-            rec.t = (double)k * c->ts;
-            rec.r = ref[k < n ? k : n - 1];
-            rec.y = y;
-            rec.u = u;
-            rec.u_raw = safe ? u : u_raw;
-            rec.fault = s->fault.cause;
-            rec.io = io_st;
-            rec.lateness_us = late_us;
-            rec.compute_us = compute_us;
-            rec.io_us = io_us;
-            (void)eha_rt_log_push(loop->log, &rec);
-        }
+        push_record(loop, k, y, u, safe ? u : u_raw, io_st, late_us, compute_us, io_us);
         STORE(&loop->progress, s->samples);
         if (safe && u == c->u_safe) {
+            ++k;
             break;
         }
     }
-    /* Every way out writes the safe command through the driver, then closes it. */
-    if (io.safe(io.self, c->u_safe) != EHA_IO_OK) {
-        copy_io_error(loop);
-    }
-    s->u_last = c->u_safe;
+    /* Every way out writes the safe command through the driver, confirms it, then closes. */
+    final_safe(loop, k);
     io.close(io.self);
+    eha_rt_cpu_latency_release(lat_fd);
     if (loop->log) {
         s->log_dropped = LOAD(&loop->log->dropped);
     }

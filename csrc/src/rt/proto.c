@@ -1,8 +1,18 @@
-/* HIL protocol v2 datagrams, little-endian on every host. */
+/* HIL protocol v3 datagrams, little-endian on every host, with an optional HMAC. */
 #include "eha/rt/proto.h"
 
 #include <math.h>
 #include <string.h>
+
+#include "eha/rt/auth.h"
+
+static const char *const STATUS_NAMES[] = { "ok",         "busy",    "bad value",
+                                            "no session", "expired", "bad seq" };
+
+const char *eha_proto_status_name(uint32_t status)
+{
+    return status <= EHA_PST_BAD_SEQ ? STATUS_NAMES[status] : "unknown";
+}
 
 static void put_u16(unsigned char *b, uint16_t v)
 {
@@ -62,36 +72,51 @@ static double get_f64(const unsigned char *b)
     return x;
 }
 
-void eha_proto_encode(const eha_msg_t *m, unsigned char *buf)
+void eha_proto_encode(const eha_msg_t *m, const unsigned char *key, size_t key_len,
+                      unsigned char *buf)
 {
-    memcpy(buf, "EHA2", 4);
+    memcpy(buf, "EHA3", 4);
     put_u16(buf + 4, EHA_PROTO_VERSION);
     put_u16(buf + 6, m->type);
-    put_u32(buf + 8, m->session);
-    put_u32(buf + 12, m->status);
-    put_u64(buf + 16, m->seq);
-    put_u64(buf + 24, m->sample);
-    put_f64(buf + 32, m->value);
-    put_f64(buf + 40, m->time);
+    put_u64(buf + 8, m->token);
+    put_u32(buf + 16, m->status);
+    put_u32(buf + 20, 0);
+    put_u64(buf + 24, m->seq);
+    put_u64(buf + 32, m->sample);
+    put_f64(buf + 40, m->value);
+    put_f64(buf + 48, m->time);
+    if (key_len > 0) {
+        eha_hmac_sha256(key, key_len, buf, EHA_PROTO_BODY, buf + EHA_PROTO_BODY);
+    } else {
+        memset(buf + EHA_PROTO_BODY, 0, EHA_PROTO_MAC);
+    }
 }
 
-int eha_proto_decode(const unsigned char *buf, long len, eha_msg_t *m)
+int eha_proto_decode(const unsigned char *buf, long len, const unsigned char *key, size_t key_len,
+                     eha_msg_t *m)
 {
-    if (len != EHA_PROTO_SIZE || memcmp(buf, "EHA2", 4) != 0 ||
-        get_u16(buf + 4) != EHA_PROTO_VERSION) {
+    if (len != EHA_PROTO_SIZE || memcmp(buf, "EHA3", 4) != 0 ||
+        get_u16(buf + 4) != EHA_PROTO_VERSION || get_u32(buf + 20) != 0) {
         return -1;
+    }
+    if (key_len > 0) {
+        unsigned char mac[EHA_SHA256_SIZE];
+        eha_hmac_sha256(key, key_len, buf, EHA_PROTO_BODY, mac);
+        if (!eha_auth_equal(mac, buf + EHA_PROTO_BODY, EHA_PROTO_MAC)) {
+            return -2;
+        }
     }
     m->type = get_u16(buf + 6);
     const unsigned base = m->type & ~(unsigned)EHA_PROTO_REPLY;
-    if (base < EHA_MSG_OPEN || base > EHA_MSG_CLOSE || (m->type & 0x7f00u)) {
+    if (base < EHA_MSG_OPEN || base > EHA_MSG_SAFE || (m->type & 0x7f00u)) {
         return -1;
     }
-    m->session = get_u32(buf + 8);
-    m->status = get_u32(buf + 12);
-    m->seq = get_u64(buf + 16);
-    m->sample = get_u64(buf + 24);
-    m->value = get_f64(buf + 32);
-    m->time = get_f64(buf + 40);
+    m->token = get_u64(buf + 8);
+    m->status = get_u32(buf + 16);
+    m->seq = get_u64(buf + 24);
+    m->sample = get_u64(buf + 32);
+    m->value = get_f64(buf + 40);
+    m->time = get_f64(buf + 48);
     /* A reply refusing a request may carry NaN; a request never may. */
     if (!(m->type & EHA_PROTO_REPLY) && (!isfinite(m->value) || !isfinite(m->time))) {
         return -1;

@@ -12,10 +12,14 @@ def register(sub) -> None:
     h = sub.add_parser(
         "hil",
         help="serve the twin (or eq. 10) as a free-running hardware-in-the-loop plant on UDP",
-        description="Serve a plant on UDP (HIL protocol v2) for `ehatrack run --io udp:HOST:PORT` and "
+        description="Serve a plant on UDP (HIL protocol v3) for `ehatrack run --io udp:HOST:PORT` and "
         "`ehatrack realtime --hil`.  Free-running: the twin runs on its own real-time clock in 1 ms "
         "sub-steps and holds the last command it received; --lockstep steps it once per command "
-        "instead (bit-exact with the batch runner).  Ctrl-C or SIGTERM stops.",
+        "instead (bit-exact with the batch runner).  Like a valve amplifier it has its own watchdog: an "
+        "owner silent for --owner-timeout, or one that closes, gets the valve set to --safe-command (logged "
+        "and counted).  A session belongs to the holder of its random token; with --key every datagram "
+        "is authenticated.  It measures the machine's wake-up latency for a second at start.  "
+        "Ctrl-C or SIGTERM stops.",
     )
     h.add_argument("--plant", choices=("twin", "linear"), default="twin", help="plant to serve (default twin)")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback)")
@@ -26,6 +30,11 @@ def register(sub) -> None:
     h.add_argument("--seed", type=int, default=1, help="sensor-noise seed")
     h.add_argument("--twin-params", type=Path, help="twin parameter file")
     h.add_argument("--duration", type=float, help="stop after this many seconds (default: until stopped)")
+    h.add_argument(
+        "--owner-timeout", type=float, default=2.0, help="s of silence after which the owner's valve is nulled (2)"
+    )
+    h.add_argument("--safe-command", type=float, default=0.0, help="V the valve gets when a session ends (0)")
+    h.add_argument("--key", type=Path, metavar="FILE", help="shared key: every datagram must carry its HMAC")
     h.set_defaults(func=run_hil)
 
     r = sub.add_parser(
@@ -74,14 +83,36 @@ def run_hil(args) -> int:
         raise EhatrackError("--duration must be a positive number of seconds")
     if not 0 <= args.priority <= 99:
         raise EhatrackError("--priority must be in 0..99")
+    if not (math.isfinite(args.owner_timeout) and 0 < args.owner_timeout <= 3600):
+        raise EhatrackError("--owner-timeout must be a number of seconds in (0, 3600]")
+    if not (math.isfinite(args.safe_command) and -10.0 <= args.safe_command <= 10.0):
+        raise EhatrackError("--safe-command must be a valve command in [-10, 10] V")
+    from ehatrack.realtime.executor import probe_latency
+    from ehatrack.realtime.key import is_loopback, load_key
+
+    key = load_key(args.key) if args.key else b""
     cfg = PlantConfig(kind=args.plant, seed=args.seed, twin_params=str(args.twin_params) if args.twin_params else None)
     server = PlantServer(
         build_plant(cfg), args.host, port, lockstep=args.lockstep, substep=args.substep_ms * 1e-3,
-        priority=args.priority,
+        priority=args.priority, owner_timeout=args.owner_timeout, safe_command=args.safe_command, key=key,
     )  # fmt: skip
     mode = "lock-step" if args.lockstep else f"free-running, {server.substep * 1e3:g} ms sub-steps"
+    if not key and not is_loopback(args.host):
+        print(
+            f"ehatrack hil: warning: serving on {args.host}, beyond this machine, without --key: anyone who can read "
+            "the traffic can take a session (give the server and `ehatrack run` the same --key FILE)",
+            file=sys.stderr,
+        )
+    probe = probe_latency(1.0, 0.001, args.priority)
     print(
-        f"serving the {args.plant} plant ({mode}) on udp://{server.host}:{server.port} (Ctrl-C stops)",
+        f"ehatrack hil: this machine's wake-up latency over {probe.seconds:g} s: p50 {probe.p50_us:.0f} us, "
+        f"p99 {probe.p99_us:.0f} us, max {probe.max_us / 1e3:.2f} ms (the plant's sub-steps are late by as much)",
+        file=sys.stderr,
+    )
+    print(
+        f"serving the {args.plant} plant ({mode}) on udp://{server.host}:{server.port}"
+        f"{' (authenticated)' if key else ''}; a session silent for {args.owner_timeout:g} s gets "
+        f"{args.safe_command:g} V (Ctrl-C stops)",
         file=sys.stderr,
         flush=True,
     )
@@ -90,16 +121,29 @@ def run_hil(args) -> int:
     signal.signal(signal.SIGINT, lambda *_: server.request_stop())
     server.start()
     t_end = None if args.duration is None else time.monotonic() + args.duration
+    timeouts = 0
     try:
         while not server.wait(0.2):
             if t_end is not None and time.monotonic() >= t_end:
                 server.request_stop()
+            s = server.stats
+            if s["owner_timeouts"] != timeouts:  # the amplifier's watchdog tripped: say so at once
+                timeouts = s["owner_timeouts"]
+                print(
+                    f"ehatrack hil: the session's owner was silent for {args.owner_timeout:g} s (plant time "
+                    f"{s['last_timeout_s']:.3f} s): valve set to the safe command {args.safe_command:g} V, session "
+                    f"ended ({timeouts} so far)",
+                    file=sys.stderr,
+                    flush=True,
+                )
     finally:
         server.stop()
     s = server.stats
     print(
         f"served {s['sessions']} session(s), {s['samples']} samples; {s['requests']} datagrams, "
-        f"{s['malformed']} malformed, {s['refused']} refused, {s['duplicates']} duplicate or stale commands dropped",
+        f"{s['malformed']} malformed, {s['refused']} refused, {s['duplicates']} duplicate or stale commands dropped, "
+        f"{s['forged']} forged (no token), {s['unauthenticated']} unauthenticated, {s['bad_seq']} beyond the seq "
+        f"window; {s['owner_timeouts']} silent owner(s) nulled, {s['safe_acks']} safe command(s) acknowledged",
         file=sys.stderr,
     )
     if server.error:
@@ -218,7 +262,7 @@ def _report(args, spec, res, metrics, windows, where, log_path):
         "controller": spec.name,
         "spec file": f"`{args.spec.name}`",
         "reference": f"the trajectory of `{args.config.name}`" if args.config else "the paper's trajectory",
-        "I/O": f"HIL server `{args.hil}` (protocol v2)" if args.hil else f"in-process {args.local} plant",
+        "I/O": f"HIL server `{args.hil}` (protocol v3)" if args.hil else f"in-process {args.local} plant",
         "period": f"{spec.ts * 1e3:g} ms",
         "duration": f"{n * spec.ts:g} s ({n} samples)",
         "pacing": pace,

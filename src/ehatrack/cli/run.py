@@ -22,9 +22,13 @@ def register(sub) -> None:
         "measurement plausibility, communication watchdog and a safe valve command on every way out are "
         "on; the log streams to OUT/rt_log.csv; the report (OUT/run.json, OUT/run.html with OUT/run.md, "
         "OUT/run.png and OUT/run_timing.png) is written even when the run ends on a fault.  Progress goes "
-        "to stderr (a bar on a terminal) unless --json or --quiet.  SIGINT/SIGTERM stop it safe; "
-        "SIGUSR1 is an e-stop (a fault).  "
-        "Exit 0: no fault; 3: ended by a fault; 2: bad input; 128+N: signal N.",
+        "to stderr (a bar on a terminal) unless --json or --quiet.  Before the first sample it measures the "
+        "machine's timer wake-up latency for about a second (as cyclictest does); --profile desktop sizes the "
+        "deadlines and the watchdog from it, for HIL simulation on an ordinary PC.  The safe command written "
+        "at the end is confirmed by the plant side (the HIL server acknowledges it) or the run says it is not.  "
+        "SIGINT/SIGTERM stop it safe (a second one skips the safe ramp); SIGUSR1 is an e-stop (a fault).  "
+        "Exit 0: no fault; 3: ended by a fault; 4: the safe command was not confirmed; 2: bad input; "
+        "128+N: signal N.",
     )
     r.add_argument("spec", type=Path, help="controller spec (.toml/.json) from `ehatrack design`")
     r.add_argument(
@@ -39,6 +43,16 @@ def register(sub) -> None:
     r.add_argument("--config", type=Path, help="experiment TOML (its [trajectory] is the reference)")
     r.add_argument("--twin-params", type=Path, help="twin parameter file (sim:twin, and the default stroke)")
     r.add_argument("--seed", type=int, default=1, help="sensor-noise seed of a sim plant")
+    r.add_argument(
+        "--profile",
+        choices=("rig", "desktop"),
+        default="rig",
+        help="rig: the rig file's hard deadlines (default); desktop: deadlines and watchdog sized from the "
+        "measured wake-up latency, for HIL simulation on an ordinary PC",
+    )
+    r.add_argument(
+        "--key", type=Path, metavar="FILE", help="the HIL server's shared key (udp): every datagram authenticated"
+    )
     r.add_argument("--json", action="store_true", help="print the run's JSON document (and no progress)")
     r.add_argument("--quiet", action="store_true", help="no progress bar or lines")
     r.add_argument(
@@ -90,12 +104,27 @@ def run(args) -> int:
     settings = {"spec file": f"`{args.spec.name}`", "reference": reference}
     if args.rig:
         settings["rig file"] = f"`{args.rig.name}`"
+    key = b""
+    if args.key:
+        from ehatrack.realtime.key import load_key
+
+        key = load_key(args.key)
+        settings["HIL key"] = f"`{args.key.name}` (every datagram authenticated)"
     session = RigRun(
         spec, io, traj.r[:n], args.out, rig=rig, twin_params=twin_params, seed=args.seed,
-        hold_windows=traj.hold_windows, settings=settings,
+        hold_windows=traj.hold_windows, settings=settings, profile=args.profile, key=key,
     )  # fmt: skip
+    if io.kind == "udp" and not key:
+        from ehatrack.realtime.key import is_loopback
+
+        if not is_loopback(io.host):
+            notes.append(
+                f"warning: {io.host} is not this machine and no --key is set: anyone on that network who "
+                "reads the traffic can take the session (give both sides the same --key FILE)"
+            )
+    session.measure()  # the machine's wake-up latency, and the profile's deadlines from it
     for note in [*notes, *session.notes]:
-        print(f"ehatrack run: note: {note}", file=sys.stderr)
+        print(f"ehatrack run: {'' if note.startswith('warning:') else 'note: '}{note}", file=sys.stderr)
     if args.export_rt:
         from ehatrack.realtime.rtconf import write_rt_config
         from ehatrack.twin import default_params
@@ -137,12 +166,30 @@ def run(args) -> int:
         )
         print(f"RMSE {m['rmse']:.4f} mm, max |e| {m['max_error']:.4f} mm; log {doc['log']}")
         print(f"report {doc['report']['html']}")
+    confirmed = doc["safe_command_confirmed"]
     for f in doc["faults"]:
         print(
-            f"ehatrack run: FAULT {f['cause']} at sample {f['sample']} (t = {f['time']:.3f} s); "
-            f"valve command set to {doc['safe_command']:g} V",
+            f"ehatrack run: FAULT {f['cause']} at sample {f['sample']} (t = {f['time']:.3f} s)"
+            + (f": {f['origin']}" if f.get("origin") else "")
+            + f"; valve command set to {doc['safe_command']:g} V",
             file=sys.stderr,
         )
     if doc["stop"] == "request":
-        print(f"ehatrack run: stopped by {doc['signal'] or 'request'}; safe command written", file=sys.stderr)
+        print(
+            f"ehatrack run: stopped by {doc['signal'] or 'request'}; safe command written"
+            + (" and confirmed" if confirmed else ""),
+            file=sys.stderr,
+        )
+    if confirmed:
+        print(
+            f"ehatrack run: safe command {doc['safe_command']:g} V confirmed "
+            f"({doc['safe_confirmation']['status']}, {doc['safe_confirmation']['ms']:.2f} ms)",
+            file=sys.stderr,
+        )
+    else:
+        print(
+            f"ehatrack run: SAFE STATE NOT CONFIRMED: the safe command {doc['safe_command']:g} V was written but not "
+            f"acknowledged ({doc['io_error'] or doc['safe_confirmation']['status']}); check the valve",
+            file=sys.stderr,
+        )
     return res.exit_code

@@ -21,7 +21,7 @@ from ehatrack.runtime import binding
 from ehatrack.runtime.controller import Controller
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["IoSpec", "parse_io", "CLoop", "LoopStats", "IO_KINDS"]
+__all__ = ["IoSpec", "parse_io", "CLoop", "LoopStats", "IO_KINDS", "LatencyProbe", "probe_latency"]
 
 #: What ``--io`` accepts.
 IO_KINDS = ("udp:HOST:PORT", "sim:twin", "sim:linear", "comedi:DEVICE")
@@ -85,15 +85,68 @@ def parse_io(text: str) -> IoSpec:
     raise EhatrackError(f"--io must be one of {', '.join(IO_KINDS)}, got {text!r}")
 
 
+@dataclass(frozen=True)
+class LatencyProbe:
+    """The machine's timer wake-up latency, measured as cyclictest does.
+
+    Attributes
+    ----------
+    seconds, interval_us : float
+        How long it measured (s) and the period of its wake-ups (µs).
+    samples : int
+        Wake-ups measured.
+    p50_us, p99_us, max_us : float
+        How late they were, µs (1 µs bins; the maximum exact).
+    sched_fifo, cpu_latency : bool
+        Whether the probe ran SCHED_FIFO and held ``/dev/cpu_dma_latency``, as the loop will.
+    """
+
+    seconds: float
+    interval_us: float
+    samples: int
+    p50_us: float
+    p99_us: float
+    max_us: float
+    sched_fifo: bool
+    cpu_latency: bool
+
+    def to_dict(self) -> dict:
+        """The ``latency_probe`` block of a run's JSON."""
+        return dict(self.__dict__)
+
+
+def probe_latency(seconds: float = 1.0, interval: float = 0.001, priority: int = 0) -> LatencyProbe:
+    """Measure the machine's wake-up latency on a C thread of its own (``eha_rt_probe_latency``).
+
+    Parameters
+    ----------
+    seconds : float
+        How long, s (in (0, 60]).
+    interval : float
+        Period of the wake-ups, s.
+    priority : int
+        SCHED_FIFO priority of the probe thread where permitted (0: normal scheduling), as the loop's.
+    """
+    so = rtlib.lib()
+    out = rtlib.Latency()
+    if so.eha_rt_probe_latency(float(seconds), float(interval), int(priority), ctypes.byref(out)) != 0:
+        raise EhatrackError(f"cannot measure the wake-up latency for {seconds} s every {interval} s")
+    return LatencyProbe(
+        float(out.seconds), float(out.interval) * 1e6, int(out.samples), float(out.p50_us), float(out.p99_us),
+        float(out.max_us), bool(out.fifo), bool(out.cpu_latency),
+    )  # fmt: skip
+
+
 @dataclass
 class LoopStats:
     """What the C loop measured, in plain numbers.
 
     Attributes
     ----------
-    samples, overruns, lost, stale, predicted, log_dropped : int
+    samples, overruns, lost, stale, skipped, predicted, log_dropped : int
         Samples run; started more than one period late; readings lost or late;
-        readings not newer than the previous; samples run on the observer's
+        readings not newer than the previous; readings not taken because the
+        loop itself woke after their deadline; samples run on the observer's
         prediction; log records lost to a full ring.
     lateness_p50_us, lateness_p99_us, lateness_max_us : float
         Wake-up lateness, us (1 us resolution).
@@ -102,11 +155,19 @@ class LoopStats:
     io_mean_us, io_max_us : float
         Read + write time, us.
     fault : dict or None
-        ``cause``, ``sample``, ``time`` (s), ``y`` (mm) of the latched fault.
+        ``cause``, ``sample``, ``time`` (s), ``y`` (mm) of the latched fault, the
+        loop's own ``lateness_ms`` at that sample and the consecutive readings
+        ``missed`` up to it.
+    safe_confirmed : bool
+        The plant side confirmed it holds the safe command (``safe_status``:
+        the driver's answer, ``safe_ms`` how long it took).
+    ramp_samples, ramp_end : int, str
+        Samples of the safe ramp and how it ended.
     stop : str
         ``end``, ``fault``, ``request`` or ``open`` (never started).
-    sched_fifo, memory_locked : bool
-        Whether SCHED_FIFO and mlockall were granted; ``sched_note`` says why not.
+    sched_fifo, memory_locked, cpu_latency : bool
+        Whether SCHED_FIFO, mlockall and the CPU-latency request were granted;
+        ``sched_note`` says why not.
     io_error : str
         The driver's message, if any.
     """
@@ -115,6 +176,7 @@ class LoopStats:
     overruns: int
     lost: int
     stale: int
+    skipped: int
     predicted: int
     log_dropped: int
     lateness_p50_us: float
@@ -131,6 +193,12 @@ class LoopStats:
     memory_locked: bool
     sched_note: str
     io_error: str
+    cpu_latency: bool = False
+    safe_confirmed: bool = False
+    safe_status: str = ""
+    safe_ms: float = float("nan")
+    ramp_samples: int = 0
+    ramp_end: str = ""
 
     def timing(self) -> dict:
         """The ``timing`` block of a run's JSON."""
@@ -146,10 +214,12 @@ class LoopStats:
             "overruns",
             "lost",
             "stale",
+            "skipped",
             "predicted",
             "samples",
             "sched_fifo",
             "memory_locked",
+            "cpu_latency",
         )
         d = {k: getattr(self, k) for k in keys}
         d["sched_note"] = self.sched_note
@@ -177,11 +247,16 @@ class CLoop:
         Fields of ``eha_comedi_config_t`` for ``comedi``.
     inject : tuple of (int, int, float), optional
         Sensor freeze sample, glitch sample, glitch size (mm); -1 disables.
+    key : bytes, optional
+        The HIL session's shared key (udp): every datagram authenticated.
+    safe_timeout : float
+        The longest the udp driver waits for the acknowledgement of the safe command, s.
     """
 
     def __init__(
-        self, spec: ControllerSpec, io: IoSpec, ref, config: dict, log_path, plant=None, comedi=None, inject=None
-    ):
+        self, spec: ControllerSpec, io: IoSpec, ref, config: dict, log_path, plant=None, comedi=None, inject=None,
+        key: bytes = b"", safe_timeout: float = 0.5,
+    ):  # fmt: skip
         so = rtlib.lib()
         self._so = so
         self.spec = spec
@@ -192,6 +267,7 @@ class CLoop:
         self.controller = Controller(spec)
         self.io_spec = io
         self._keep: list = [self.controller]
+        self._key, self._safe_timeout = bytes(key), float(safe_timeout)
         iface = self._driver(io, plant, comedi or {})
         if inject is not None and (inject[0] >= 0 or inject[1] >= 0):
             buf = binding.instance_buffer(so.eha_sizeof_io_inject())
@@ -230,6 +306,8 @@ class CLoop:
             buf = binding.instance_buffer(so.eha_sizeof_io_udp())
             if so.eha_io_udp_init(buf, io.host.encode(), io.port, 1.0) != 0:
                 raise EhatrackError(f"--io {io}: bad address")
+            if so.eha_io_udp_configure(buf, self._key, len(self._key), self._safe_timeout, 0.02) != 0:
+                raise EhatrackError(f"--io {io}: the key or the safe acknowledgement's timeout is out of range")
             self._keep.append(buf)
             return so.eha_io_udp_interface(buf)
         cfg = rtlib.comedi_config(io.device, comedi)
@@ -299,6 +377,8 @@ class CLoop:
                 "sample": int(s.fault.sample),
                 "time": float(s.fault.time),
                 "y": float(s.fault.y) if np.isfinite(s.fault.y) else None,
+                "lateness_ms": float(s.fault.lateness_us) / 1e3,
+                "missed": int(s.fault.misses),
             }
         samples = int(s.samples)
         return LoopStats(
@@ -306,6 +386,7 @@ class CLoop:
             overruns=int(s.overruns),
             lost=int(s.lost),
             stale=int(s.stale),
+            skipped=int(s.skipped),
             predicted=int(s.predicted),
             log_dropped=int(s.log_dropped),
             lateness_p50_us=float(so.eha_rt_lateness_percentile(self._loop, 50.0)) if samples else float("nan"),
@@ -322,6 +403,12 @@ class CLoop:
             memory_locked=bool(s.sched.locked),
             sched_note=s.sched.note.decode(errors="replace"),
             io_error=s.io_error.decode(errors="replace"),
+            cpu_latency=bool(s.sched.cpu_latency),
+            safe_confirmed=bool(s.safe_confirmed),
+            safe_status=rtlib.IO_STATUS.get(rtlib.SAFE_LOG_IO + int(s.safe_status), "unknown"),
+            safe_ms=float(s.safe_us) / 1e3,
+            ramp_samples=int(s.ramp_samples),
+            ramp_end=rtlib.RAMP_ENDS[s.ramp_end] if 0 <= s.ramp_end < len(rtlib.RAMP_ENDS) else "unknown",
         )
 
     def __del__(self):

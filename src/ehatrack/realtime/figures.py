@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ehatrack.realtime.report import loop_rows
+
 __all__ = ["write_run_figures", "TIMING_SERIES"]
 
 #: The log's timing columns, their labels and colours, in drawing order.
@@ -199,6 +201,8 @@ def timing_figure(path, log: dict, title: str, ts: float, fault: dict | None = N
 
     us = UNITS["us"]
     path = Path(path)
+    keep = loop_rows(log)  # the final safe write is not a sample
+    log = {c: np.asarray(v)[keep] for c, v in log.items()}
     t = log["t"]
     period_us = ts * 1e6
     series = [(c, lbl, col) for c, lbl, col in TIMING_SERIES if c in log and np.any(np.isfinite(log[c]))]

@@ -7,10 +7,14 @@ stamp, so a late, lost or jittery controller has its physical effect.
 ``lockstep=True`` keeps the plant in step with the controller (one sample per
 WRITE) for bit-exact comparisons with the batch runner.
 
-The protocol (v2, ``csrc/include/eha/rt/proto.h``, README "HIL protocol v2"):
-one session per client, duplicated or stale WRITEs never step the plant twice,
-malformed datagrams are counted and dropped, start positions are checked
-against the stroke.
+The protocol (v3, ``csrc/include/eha/rt/proto.h``, README "HIL protocol v3"):
+a session belongs to whoever holds its random token, commands carry a seq
+within a window above the last one applied (duplicated or stale WRITEs never
+step the plant twice), an optional shared key authenticates every datagram,
+malformed or forged datagrams are counted and dropped, start positions are
+checked against the stroke.  Like a valve amplifier, the server has its own
+watchdog: an owner silent for ``owner_timeout`` gets the valve set to
+``safe_command`` (counted in ``stats["owner_timeouts"]``), as does a CLOSE.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ __all__ = ["PlantServer"]
 
 
 class PlantServer:
-    """Serve a runtime plant on UDP (protocol v2).
+    """Serve a runtime plant on UDP (protocol v3).
 
     Parameters
     ----------
@@ -45,7 +49,12 @@ class PlantServer:
     priority : int
         SCHED_FIFO priority of the server thread where permitted (0: normal).
     owner_timeout : float
-        A session whose client stays silent this long (s) is released.
+        A session whose client stays silent this long (s) ends, and the valve
+        goes to ``safe_command``.
+    safe_command : float
+        What the server applies when a session ends (V; the valve's null).
+    key : bytes, optional
+        Shared key: every datagram must carry its HMAC-SHA-256 (empty: none).
     """
 
     def __init__(
@@ -57,6 +66,8 @@ class PlantServer:
         substep: float = 0.001,
         priority: int = 0,
         owner_timeout: float = 2.0,
+        safe_command: float = 0.0,
+        key: bytes = b"",
     ):
         so = rtlib.lib()
         self._so = so
@@ -102,7 +113,12 @@ class PlantServer:
             raise EhatrackError(
                 so.eha_hil_error(self._buf).decode(errors="replace") or f"cannot serve on {host}:{port}"
             )
-        so.eha_hil_configure(self._buf, float(owner_timeout), int(priority))
+        if so.eha_hil_configure(self._buf, float(owner_timeout), int(priority), float(safe_command)) != 0 or (
+            so.eha_hil_set_key(self._buf, bytes(key), len(key)) != 0
+        ):
+            so.eha_hil_close(self._buf)
+            raise EhatrackError(so.eha_hil_error(self._buf).decode(errors="replace"))
+        self.owner_timeout, self.safe_command, self.keyed = float(owner_timeout), float(safe_command), bool(key)
         self.host, self.port = host, int(so.eha_hil_port(self._buf))
         self._thread: threading.Thread | None = None
         self._closed = False
@@ -110,7 +126,9 @@ class PlantServer:
 
     @property
     def stats(self) -> dict:
-        """Counters: requests, malformed, refused, duplicates, resets, sessions, samples, substeps, overruns."""
+        """Counters: requests, malformed, refused, duplicates, resets, sessions, samples, substeps,
+        overruns, forged, unauthenticated, bad_seq, owner_timeouts, safe_acks; lateness_max_us and
+        last_timeout_s (the plant's time of the last owner timeout)."""
         s = self._so.eha_hil_stats(self._buf).contents
         return {field[0]: getattr(s, field[0]) for field in rtlib.HilStats._fields_}
 
@@ -121,7 +139,7 @@ class PlantServer:
 
     @property
     def command(self) -> float:
-        """The last command received, V (what the valve holds)."""
+        """The command the valve holds, V (the last one received, or the safe command after a session)."""
         return float(self._so.eha_hil_command(self._buf))
 
     def start(self) -> PlantServer:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ehatrack.realtime.figures import TIMING_SERIES
-from ehatrack.realtime.report import write_atomic
+from ehatrack.realtime.report import loop_rows, write_atomic
 from ehatrack.reporting.html import HtmlReport
 
 __all__ = ["timing_statistics", "run_report", "write_report"]
@@ -47,6 +47,8 @@ def timing_statistics(log: Mapping[str, np.ndarray]) -> list[dict]:
     for col, label, _ in TIMING_SERIES:
         x = np.asarray(log.get(col, []), dtype=float)
         keep = np.isfinite(x)
+        if x.size and "t" in log:
+            keep &= loop_rows(log)  # the final safe write is not a sample
         if col == "compute_us" and "fault" in log:
             keep &= np.asarray(log["fault"]) == 0
         x = x[keep]
@@ -86,6 +88,8 @@ def run_report(
     notes: Sequence[str] = (),
     footer: str | None = None,
     fault_handling: bool = True,
+    safe_confirmed: bool | None = None,
+    safe_how: str = "",
 ) -> HtmlReport:
     """The report of one real-time run.
 
@@ -119,12 +123,26 @@ def run_report(
     fault_handling : bool
         False for a loop without fail-safe behaviour (the Python loop): the
         faults section says so instead of "none".
+    safe_confirmed : bool, optional
+        Whether the plant side confirmed it holds the safe command (None: not
+        known, the Python loop); ``safe_how`` says how, or why not.  An
+        unconfirmed safe state is the report's first line.
     """
+    if safe_confirmed is False:
+        title = f"SAFE STATE NOT CONFIRMED: {title}"
     rep = HtmlReport(title, subtitle, footer)
+    if safe_confirmed is False:
+        rep.warning(
+            f"The safe command ({safe_command:g} V) was written but **not confirmed**: {safe_how}. "
+            "Check the valve before anything else."
+        )
+    written = "set to" if safe_confirmed is None else "set to (and confirmed at)" if safe_confirmed else "written as"
     for f in faults:
         rep.warning(
-            f"The run ended on a **{f['cause']}** fault at sample {f['sample']} (t = {f['time']:.3f} s); "
-            + (f"the valve command was set to the safe {safe_command:g} V." if safe_command is not None else "")
+            f"The run ended on a **{f['cause']}** fault at sample {f['sample']} (t = {f['time']:.3f} s)"
+            + (f": {f['origin']}" if f.get("origin") else "")
+            + "; "
+            + (f"the valve command was {written} the safe {safe_command:g} V." if safe_command is not None else "")
         )
     for w in warnings:
         rep.warning(w)
@@ -138,12 +156,13 @@ def run_report(
                 f["sample"],
                 f"{f['time']:.3f}",
                 "" if f.get("y") is None else f"{f['y']:.4g}",
+                "" if f.get("lateness_ms") is None else f"{f['lateness_ms']:.3g}",
                 "" if safe_command is None else f"{safe_command:g}",
             ]
             for f in faults
         ]
         rep.table(
-            ["cause", "sample", "time (s)", "y at the fault (mm)", "safe command (V)"],
+            ["cause", "sample", "time (s)", "y at the fault (mm)", "loop lateness (ms)", "safe command (V)"],
             rows,
             caption="Latched faults",
             id="fault-list",
@@ -152,7 +171,12 @@ def run_report(
         rep.text(
             "No fault: the stroke guard, the measurement plausibility check and the communication watchdog "
             "stayed quiet"
-            + (f"; the safe command ({safe_command:g} V) was written at the end." if safe_command is not None else ".")
+            + (
+                f"; the safe command ({safe_command:g} V) was "
+                f"{'written and confirmed' if safe_confirmed else 'written'} at the end."
+                if safe_command is not None
+                else "."
+            )
         )
     else:
         rep.text("This loop has no fault handling (no stroke guard, no watchdog, no safe state): on a rig use `run`.")

@@ -3,7 +3,7 @@
 The loop is paced by the wall clock (sleep, then a short spin to the
 deadline).  Each sample: read the position, ``u = Controller.step(y, r(k+P))``
 (the same C code the batch runner uses), write the command.  The I/O is a
-:class:`PlantIO`: :class:`UdpPlantIO` talks to the HIL server (protocol v2,
+:class:`PlantIO`: :class:`UdpPlantIO` talks to the HIL server (protocol v3,
 ``ehatrack hil``), :class:`LocalPlantIO` drives an in-process runtime plant,
 and a DAQ in Python (:mod:`ehatrack.realtime.nidaq`) implements the same
 methods.  Python on a desktop OS is soft real time and has none of the C
@@ -14,6 +14,10 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import hashlib
+import hmac
+import math
+import secrets
 import socket
 import struct
 import time
@@ -25,43 +29,76 @@ from ehatrack.errors import EhatrackError
 from ehatrack.runtime.controller import Controller
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["PlantIO", "LocalPlantIO", "UdpPlantIO", "RealtimeResult", "run_realtime", "PACKET", "encode", "decode"]
+__all__ = [
+    "PlantIO",
+    "LocalPlantIO",
+    "UdpPlantIO",
+    "RealtimeResult",
+    "run_realtime",
+    "PACKET",
+    "SIZE",
+    "encode",
+    "decode",
+]
 
-#: Protocol v2 datagram (csrc/include/eha/rt/proto.h): magic, version, type,
-#: session, status, seq, plant sample, value, plant time; little-endian, 48 bytes.
-PACKET = struct.Struct("<4sHHIIQQdd")
-MAGIC, VERSION, REPLY = b"EHA2", 2, 0x80
-OPEN, READ, WRITE, RESET, CLOSE = 1, 2, 3, 4, 5
-OK, BUSY, BAD_VALUE, NO_SESSION = 0, 1, 2, 3
+#: Protocol v3 datagram body (csrc/include/eha/rt/proto.h): magic, version, type, token,
+#: status, reserved, seq, plant sample, value, plant time; little-endian, 56 bytes, then its
+#: 32-byte HMAC-SHA-256 under the shared key (zeros without one): 88 bytes.
+PACKET = struct.Struct("<4sHHQIIQQdd")
+MAC_SIZE = 32
+SIZE = PACKET.size + MAC_SIZE
+MAGIC, VERSION, REPLY = b"EHA3", 3, 0x80
+OPEN, READ, WRITE, RESET, CLOSE, SAFE = 1, 2, 3, 4, 5, 6
+OK, BUSY, BAD_VALUE, NO_SESSION, EXPIRED, BAD_SEQ = 0, 1, 2, 3, 4, 5
+STATUS_NAMES = ("ok", "busy", "bad value", "no session", "expired", "bad seq")
+
+
+def _mac(body: bytes, key: bytes) -> bytes:
+    return hmac.new(key, body, hashlib.sha256).digest() if key else bytes(MAC_SIZE)
 
 
 def encode(
-    kind: int, session: int = 0, seq: int = 0, value: float = 0.0, status: int = 0, sample: int = 0, time_s: float = 0.0
+    kind: int,
+    token: int = 0,
+    seq: int = 0,
+    value: float = 0.0,
+    status: int = 0,
+    sample: int = 0,
+    time_s: float = 0.0,
+    key: bytes = b"",
 ) -> bytes:
-    """One protocol v2 datagram.
+    """One protocol v3 datagram.
 
     Parameters
     ----------
     kind : int
-        Message type (OPEN, READ, WRITE, RESET, CLOSE; ``| REPLY`` for a reply).
-    session, seq, status, sample : int
-        Session id, the client's sample index, reply status, the plant's sample index.
+        Message type (OPEN, READ, WRITE, RESET, CLOSE, SAFE; ``| REPLY`` for a reply).
+    token, seq, status, sample : int
+        Session token, seq (OPEN: a nonce; READ: the sample index; commands: their
+        number), reply status, the plant's sample index.
     value : float
         Position (mm) or command (V).
     time_s : float
         The plant's time stamp, s.
+    key : bytes
+        Shared key the datagram is authenticated with (empty: none).
     """
-    return PACKET.pack(MAGIC, VERSION, kind, session, status, seq, sample, value, time_s)
+    body = PACKET.pack(MAGIC, VERSION, kind, token, status, 0, seq, sample, value, time_s)
+    return body + _mac(body, key)
 
 
-def decode(data: bytes) -> tuple | None:
-    """``(type, session, status, seq, sample, value, time)``, or None for a malformed datagram."""
-    if len(data) != PACKET.size:
+def decode(data: bytes, key: bytes = b"") -> tuple | None:
+    """``(type, token, status, seq, sample, value, time)``, or None for a malformed datagram
+    (or, with a key, one whose MAC is not the key's)."""
+    if len(data) != SIZE:
         return None
-    magic, version, kind, session, status, seq, sample, value, t = PACKET.unpack(data)
-    if magic != MAGIC or version != VERSION:
+    body = data[: PACKET.size]
+    if key and not hmac.compare_digest(_mac(body, key), data[PACKET.size :]):
         return None
-    return kind, session, status, seq, sample, value, t
+    magic, version, kind, token, status, reserved, seq, sample, value, t = PACKET.unpack(body)
+    if magic != MAGIC or version != VERSION or reserved:
+        return None
+    return kind, token, status, seq, sample, value, t
 
 
 class PlantIO:
@@ -101,7 +138,11 @@ class LocalPlantIO(PlantIO):
 
 
 class UdpPlantIO(PlantIO):
-    """The HIL plant over UDP, protocol v2 (see :mod:`ehatrack.realtime.hil`).
+    """The HIL plant over UDP, protocol v3 (see :mod:`ehatrack.realtime.hil`).
+
+    Every reply is checked as the C driver checks it (``io_udp.h``): the
+    session's token, status OK, a finite time stamp that never runs backwards;
+    anything else is an error with its cause.
 
     Parameters
     ----------
@@ -110,51 +151,67 @@ class UdpPlantIO(PlantIO):
     timeout : float
         Reply timeout, s; a lost reply is an error (this prototyping loop
         has no watchdog: the C loop of ``ehatrack run`` rides out lost samples).
+    key : bytes
+        The server's shared key, if it has one.
     """
 
-    def __init__(self, host: str, port: int, timeout: float = 0.5):
+    def __init__(self, host: str, port: int, timeout: float = 0.5, key: bytes = b""):
         self.addr = (host, int(port))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.settimeout(timeout)
-        self.session = 0
+        self.token = 0
+        self.key = bytes(key)
+        self.cmd_seq = 0
+        self.plant_time = -math.inf
 
     def _where(self) -> str:
         return f"{self.addr[0]}:{self.addr[1]}"
 
     def _ask(self, kind: int, seq: int, value: float) -> tuple:
-        self.sock.sendto(encode(kind, self.session, seq, value), self.addr)
+        self.sock.sendto(encode(kind, self.token, seq, value, key=self.key), self.addr)
         while True:
             try:
-                data, _ = self.sock.recvfrom(64)
+                data, _ = self.sock.recvfrom(128)
             except TimeoutError:
                 raise EhatrackError(f"no reply from the plant at {self._where()} (sample {seq})") from None
             except OSError as exc:
                 raise EhatrackError(f"plant at {self._where()}: {exc}") from None
-            msg = decode(data)
+            msg = decode(data, self.key)
             if msg is not None and msg[0] == kind | REPLY and msg[3] == seq:  # replies of earlier samples are dropped
                 return msg
 
+    def _check(self, msg: tuple, what: str) -> tuple:
+        _kind, token, status, _seq, _sample, _value, t = msg
+        if token != self.token:
+            raise EhatrackError(f"the reply of {self._where()} to {what} carries another session's token")
+        if status != OK:
+            name = STATUS_NAMES[status] if status < len(STATUS_NAMES) else f"unknown status {status}"
+            raise EhatrackError(f"the HIL plant at {self._where()} refused {what}: {name}")
+        if not math.isfinite(t) or t < self.plant_time:
+            raise EhatrackError(f"the HIL plant at {self._where()} sent a time stamp {t!r} after {self.plant_time!r}")
+        self.plant_time = t
+        return msg
+
     def start(self, y0: float) -> float:
-        msg = self._ask(OPEN, 0, float(y0))
+        msg = self._ask(OPEN, secrets.randbits(64), float(y0))
         if msg[2] == BUSY:
             raise EhatrackError(f"the HIL plant at {self._where()} is in use by another client")
-        if msg[2] != OK:
+        if msg[2] != OK or msg[1] == 0:
             raise EhatrackError(f"the HIL plant at {self._where()} refused the start position {y0} mm")
-        self.session = msg[1]
+        self.token, self.cmd_seq, self.plant_time = msg[1], 0, msg[6]
         return msg[5]
 
     def read(self, k: int) -> float:
-        msg = self._ask(READ, k, 0.0)
-        if msg[2] != OK:
-            raise EhatrackError(f"the HIL plant at {self._where()} dropped this session")
-        return msg[5]
+        return self._check(self._ask(READ, k, 0.0), f"READ {k}")[5]
 
     def write(self, k: int, u: float) -> None:
-        self.sock.sendto(encode(WRITE, self.session, k, float(u)), self.addr)
+        self.cmd_seq = k + 1  # commands count from 1
+        self.sock.sendto(encode(WRITE, self.token, self.cmd_seq, float(u), key=self.key), self.addr)
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
-            self.sock.sendto(encode(CLOSE, self.session), self.addr)
+            self.cmd_seq += 1
+            self.sock.sendto(encode(CLOSE, self.token, self.cmd_seq, key=self.key), self.addr)
         self.sock.close()
 
 

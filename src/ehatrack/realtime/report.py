@@ -17,10 +17,20 @@ import numpy as np
 from ehatrack.experiment.metrics import rmse, steady_state_errors
 from ehatrack.jsonutil import dumps
 
-__all__ = ["LOG_COLUMNS", "read_log", "run_metrics", "write_atomic", "write_json"]
+__all__ = ["LOG_COLUMNS", "read_log", "run_metrics", "write_atomic", "write_json", "loop_rows"]
 
 #: Columns of the streamed log (csrc/include/eha/rt/log.h).
 LOG_COLUMNS = ("k", "t", "r", "y", "u", "u_raw", "fault", "io", "lateness_us", "compute_us", "io_us")
+#: The ``io`` codes of the log's last row, the final safe write (log.h: 10 + the driver's
+#: ``safe()`` status, which is -1..4): every io code from 9 up.
+SAFE_WRITE_IO_MIN = 9
+
+
+def loop_rows(log) -> np.ndarray:
+    """Which rows of a log are the loop's samples (True) rather than its final safe write."""
+    io = log.get("io")
+    n = np.asarray(log["t"]).size
+    return np.ones(n, dtype=bool) if io is None else np.asarray(io) < SAFE_WRITE_IO_MIN
 
 
 def read_log(path) -> dict:

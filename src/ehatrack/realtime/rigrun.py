@@ -8,8 +8,18 @@ afterwards reads the streamed log back and writes the report (JSON, figures
 and an HTML page with its markdown) atomically, also for a run that ended on a
 fault.
 
+Before the first sample it measures the machine's timer wake-up latency for
+about a second (:func:`~ehatrack.realtime.executor.probe_latency`, as
+cyclictest does) and applies the profile: ``rig`` keeps the rig file's hard
+deadlines and warns when the measured latency breaks them; ``desktop`` sizes
+the read deadline, the stall limit and the watchdog from the measurement
+(:func:`desktop_settings`), for HIL simulation on an ordinary PC, and says so
+in every output.
+
 Exit codes (:attr:`RunResult.exit_code`): 0 the run ended without a fault;
-3 it ended on a fault; 128 + signal number when stopped by SIGINT / SIGTERM.
+3 it ended on a fault; 4 the safe command was not confirmed by the plant side
+(whatever else happened: that comes first); 128 + signal number when stopped
+by SIGINT / SIGTERM.
 """
 
 from __future__ import annotations
@@ -25,16 +35,35 @@ import numpy as np
 from ehatrack import __version__
 from ehatrack.errors import EhatrackError
 from ehatrack.realtime import report
-from ehatrack.realtime.executor import CLoop, IoSpec, LoopStats
+from ehatrack.realtime.executor import CLoop, IoSpec, LatencyProbe, LoopStats, probe_latency
 from ehatrack.realtime.figures import write_run_figures
 from ehatrack.realtime.html_report import run_report, write_report
 from ehatrack.realtime.rig import RigConfig, valve_reach_mm_s
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["RigRun", "RunResult", "EXIT_FAULT", "LOG_NAME", "JSON_NAME", "FIGURE_NAME", "REPORT_STEM"]
+__all__ = [
+    "RigRun",
+    "RunResult",
+    "EXIT_FAULT",
+    "EXIT_UNCONFIRMED",
+    "PROFILES",
+    "desktop_settings",
+    "LOG_NAME",
+    "JSON_NAME",
+    "FIGURE_NAME",
+    "REPORT_STEM",
+]
 
 #: Exit code of a run that ended on a fault.
 EXIT_FAULT = 3
+#: Exit code of a run whose safe command the plant side did not confirm (it takes precedence).
+EXIT_UNCONFIRMED = 4
+#: ``--profile``: the rig file's hard deadlines, or deadlines sized from the measured latency.
+PROFILES = ("rig", "desktop")
+#: A stall limit from the measured latency: this many times its maximum, within these bounds (s).
+DESKTOP_STALL_FACTOR, DESKTOP_STALL_RANGE = 10.0, (0.1, 1.0)
+#: What the in-process plant's stall limit is: it waits for the loop, so a stall harms nothing (s).
+SIM_STALL_LIMIT = 3600.0
 LOG_NAME, JSON_NAME, FIGURE_NAME = "rt_log.csv", "run.json", "run.png"
 #: ``run.html`` / ``run.md`` (and the figures ``run.png``, ``run_timing.png``).
 REPORT_STEM = "run"
@@ -60,6 +89,38 @@ class RunResult:
     exit_code: int
     stats: LoopStats
     log: dict
+
+
+def desktop_settings(probe: LatencyProbe, ts: float, read_timeout: float, watchdog: int) -> dict:
+    """Deadlines for HIL simulation on an ordinary PC, sized from its measured wake-up latency.
+
+    The stall limit (the loop's own lateness that is a fault) is
+    ``DESKTOP_STALL_FACTOR`` times the largest wake-up latency measured,
+    within ``DESKTOP_STALL_RANGE``; the watchdog rides out as many samples of
+    silence (the server runs on the same PC and stalls alike); the read is due
+    three p99 latencies plus 0.5 ms after its instant, at most 80 % of the
+    period.  Never tighter than the rig settings given.
+
+    Parameters
+    ----------
+    probe : LatencyProbe
+        The measurement.
+    ts : float
+        Sample time, s.
+    read_timeout : float
+        The rig setting, s.
+    watchdog : int
+        The rig setting, samples.
+
+    Returns
+    -------
+    dict
+        ``read_timeout`` (s), ``watchdog`` (samples), ``stall_limit`` (s).
+    """
+    lo, hi = DESKTOP_STALL_RANGE
+    stall = min(hi, max(lo, DESKTOP_STALL_FACTOR * probe.max_us * 1e-6, (watchdog + 1) * ts))
+    rt = min(0.8 * ts, max(read_timeout, 3.0 * probe.p99_us * 1e-6 + 5e-4))
+    return {"read_timeout": rt, "watchdog": max(int(watchdog), math.ceil(stall / ts)), "stall_limit": stall}
 
 
 def _check_out(out: Path) -> Path:
@@ -97,6 +158,12 @@ class RigRun:
         The reference's steady-state windows, s (for the steady-state errors).
     settings : dict, optional
         More lines for the report's settings table (spec file, reference).
+    profile : {"rig", "desktop"}
+        Hard deadlines from the rig file, or sized from the measured latency.
+    key : bytes, optional
+        The HIL server's shared key (udp).
+    probe_s : float
+        How long to measure the wake-up latency before the run, s.
     """
 
     def __init__(
@@ -110,8 +177,21 @@ class RigRun:
         seed: int = 1,
         hold_windows=(),
         settings: dict | None = None,
+        profile: str = "rig",
+        key: bytes = b"",
+        probe_s: float = 1.0,
     ):
         from ehatrack import twin
+
+        if profile not in PROFILES:
+            raise EhatrackError(f"--profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+        if not (math.isfinite(probe_s) and 0.0 < probe_s <= 60.0):
+            raise EhatrackError(f"the latency probe takes (0, 60] s, got {probe_s!r}")
+        if key and io.kind != "udp":
+            raise EhatrackError(f"--key is for a HIL server (udp:HOST:PORT), not --io {io}")
+        self.profile, self.key, self.probe_s = profile, bytes(key), float(probe_s)
+        self.probe: LatencyProbe | None = None
+        self.profile_note = ""
 
         self.rig = rig or RigConfig()
         self.io = io
@@ -184,6 +264,10 @@ class RigRun:
             rate_max=self.rate_max,
             u_safe=self.u_safe,
             safe_ramp=float(self.rig.safe_ramp_v_s),
+            safe_ramp_time=2.0,
+            # the in-process plant waits for the loop: its stall harms nothing; a real plant's
+            # valve holds the last command while the loop stalls
+            stall_limit=SIM_STALL_LIMIT if io.kind == "sim" else (int(self.rig.watchdog_samples) + 1) * spec.ts,
             priority=int(self.rig.priority),
             lock_memory=int(self.rig.lock_memory),
             start_tolerance=float(self.rig.start_tolerance_mm),
@@ -238,6 +322,46 @@ class RigRun:
                 "every way out leaves the valve open"
             )
 
+    # --- the machine ------------------------------------------------------------
+    def measure(self) -> LatencyProbe:
+        """Measure the wake-up latency (once) and apply the profile to the loop's settings."""
+        if self.probe is not None:
+            return self.probe
+        probe = probe_latency(self.probe_s, 0.001, int(self.rig.priority))
+        self.probe = probe
+        cfg, ts = self.config, self.spec.ts
+        measured = (
+            f"the machine's wake-up latency measured for {probe.seconds:g} s: p50 {probe.p50_us:.0f} µs, "
+            f"p99 {probe.p99_us:.0f} µs, max {probe.max_us / 1e3:.2f} ms"
+        )
+        if self.profile == "desktop":
+            cfg.update(desktop_settings(probe, ts, cfg["read_timeout"], int(cfg["watchdog"])))
+            if self.io.kind == "sim":
+                cfg["stall_limit"] = SIM_STALL_LIMIT
+            self._check_config(ts)
+            self.profile_note = (
+                f"desktop profile, for HIL simulation on an ordinary PC (not for a rig): {measured}; read due "
+                f"{cfg['read_timeout'] * 1e3:.2f} ms after each instant, a stall of the loop beyond "
+                f"{cfg['stall_limit'] * 1e3:.0f} ms and {cfg['watchdog']} samples of silence are faults"
+            )
+            self.notes.append(self.profile_note)
+        else:
+            self.profile_note = f"rig profile (the rig file's hard deadlines): {measured}"
+            stall = cfg["stall_limit"]
+            broken = []
+            if self.io.kind != "sim" and probe.max_us * 1e-6 > stall:
+                broken.append(
+                    f"the stall limit of {stall * 1e3:.0f} ms (watchdog {cfg['watchdog']} samples of {ts * 1e3:g} ms)"
+                )
+            if self.io.kind != "sim" and probe.p99_us * 1e-6 > cfg["read_timeout"]:
+                broken.append(f"the read deadline of {cfg['read_timeout'] * 1e3:g} ms")
+            if broken:
+                self.notes.append(
+                    f"warning: {measured}: beyond {' and '.join(broken)}; expect a stall or watchdog fault on this "
+                    "machine. For HIL simulation on a PC use --profile desktop"
+                )
+        return probe
+
     # --- supervision ------------------------------------------------------------
     def request_stop(self, signum: int | None = None, name: str | None = None) -> None:
         """Stop the run in its safe state (from a signal handler too)."""
@@ -266,6 +390,7 @@ class RigRun:
         every : float
             Seconds between progress calls.
         """
+        self.measure()
         t_start = time.time()
         self.loop = CLoop(
             self.spec,
@@ -276,6 +401,7 @@ class RigRun:
             plant=self._plant,
             comedi=self.rig.comedi,
             inject=self._inject,
+            key=self.key,
         )
         if self._estop_early:
             self.loop.estop()
@@ -293,10 +419,29 @@ class RigRun:
         log = report.read_log(self.log_path)
         return self._report(stats, log, t_start)
 
+    def _origin(self, fault: dict) -> str:
+        """Whose failure a fault was: the loop's own process, the link, the plant or the controller."""
+        late, missed, cfg = fault["lateness_ms"], fault["missed"], self.config
+        if fault["cause"] == "stall":
+            return (
+                f"the loop's own process stalled: it woke {late:.1f} ms late, beyond its "
+                f"{cfg['stall_limit'] * 1e3:.0f} ms stall limit (the link was not at fault)"
+            )
+        if fault["cause"] == "watchdog":
+            return (
+                f"the link went silent: {missed} readings in a row lost or stale while the loop itself was "
+                f"{late:.1f} ms late (watchdog {cfg['watchdog']} samples)"
+            )
+        return ""
+
     def _report(self, stats: LoopStats, log: dict, t_start: float) -> RunResult:
         spec = self.spec
         faults = [stats.fault] if stats.fault else []
-        if stats.fault:
+        for f in faults:
+            f["origin"] = self._origin(f)
+        if not stats.safe_confirmed:
+            code = EXIT_UNCONFIRMED
+        elif stats.fault:
             code = EXIT_FAULT
         elif stats.stop == "request":
             code = 128 + (self.signal_number or 2)
@@ -322,6 +467,11 @@ class RigRun:
             "faults": faults,
             "metrics": report.run_metrics(log, int(self.ref.size), self.hold_windows),
             "safe_command": self.u_safe,
+            "safe_command_confirmed": stats.safe_confirmed,
+            "safe_confirmation": {"status": stats.safe_status, "ms": stats.safe_ms},
+            "profile": self.profile,
+            "profile_note": self.profile_note,
+            "latency_probe": self.probe.to_dict() if self.probe else None,
             "safety": {
                 "stroke_mm": self.stroke,
                 "stroke_source": self.stroke_source,
@@ -331,6 +481,9 @@ class RigRun:
                 "watchdog_samples": self.config["watchdog"],
                 "read_timeout_ms": self.config["read_timeout"] * 1e3,
                 "safe_ramp_v_s": self.config["safe_ramp"],
+                "safe_ramp_time_s": self.config["safe_ramp_time"],
+                "safe_ramp": {"samples": stats.ramp_samples, "ended": stats.ramp_end},
+                "stall_limit_ms": self.config["stall_limit"] * 1e3,
                 "frozen": {
                     "time_s": self.config["frozen_time"],
                     "tol_mm": self.config["frozen_tol"],
@@ -343,7 +496,7 @@ class RigRun:
             "report": {"json": str(self.out / JSON_NAME), "figure": str(self.out / FIGURE_NAME)},
             "notes": notes,
         }
-        title = f"{spec.name} on {self.io}, " + (
+        title = f"{spec.name} on {self.io}{' [desktop profile]' if self.profile == 'desktop' else ''}, " + (
             f"fault {stats.fault['cause']} at {stats.fault['time']:.3f} s"
             if stats.fault
             else f"{stats.samples} samples, "
@@ -391,7 +544,15 @@ class RigRun:
             f"({self.stroke:g} mm stroke from {self.stroke_source})",
             "plausible position": f"[{cfg['y_lo']:g}, {cfg['y_hi']:g}] mm, at most {self.rate_max:.0f} mm/s",
             "watchdog": f"{cfg['watchdog']} lost or late samples (read timeout {cfg['read_timeout'] * 1e3:g} ms)",
-            "safe command": f"{self.u_safe:g} V{ramp}",
+            "safe command": f"{self.u_safe:g} V{ramp} (within {cfg['safe_ramp_time']:g} s)",
+            "safe command confirmed": (
+                f"yes ({stats.safe_status}, in {stats.safe_ms:.2f} ms)"
+                if stats.safe_confirmed
+                else f"**no** ({stats.safe_status})"
+            ),
+            "stall limit": f"{cfg['stall_limit'] * 1e3:.0f} ms of the loop's own lateness"
+            + (" (off: the in-process plant waits for the loop)" if self.io.kind == "sim" else ""),
+            "profile": self.profile_note or self.profile,
             "started": doc["started"],
             "log": f"`{self.log_path.name}`",
         }
@@ -401,11 +562,16 @@ class RigRun:
                 f"Not real-time scheduled: {stats.sched_note}. Timing is what the normal scheduler gave; "
                 "run as root or grant CAP_SYS_NICE and an rtprio/memlock limit for SCHED_FIFO and mlockall."
             )
+        if self.profile == "desktop":
+            warnings.append(f"Desktop profile: {self.profile_note}.")
         if stats.stop == "request":
             warnings.append(
                 f"Stopped by {doc['signal'] or 'a request'} after {stats.samples} of {n} samples; "
-                f"the safe command ({self.u_safe:g} V) was written."
+                f"the safe command ({self.u_safe:g} V) was "
+                f"{'written and confirmed' if stats.safe_confirmed else 'written'}."
             )
+        if stats.ramp_end not in ("", "at its rate") and stats.ramp_samples:
+            warnings.append(f"The safe ramp ({stats.ramp_samples} samples) was {stats.ramp_end}.")
         if stats.overruns:
             warnings.append(f"{stats.overruns} sample(s) started more than one period ({ts * 1e3:g} ms) late.")
         if stats.log_dropped:
@@ -416,11 +582,12 @@ class RigRun:
             "overruns (started over one period late)": stats.overruns,
             "readings lost or late": stats.lost,
             "readings not newer than the last (stale)": stats.stale,
+            "readings skipped (the loop woke after their deadline)": stats.skipped,
             "samples run on the observer's prediction": stats.predicted,
             "log records lost": stats.log_dropped,
         }
         rep = run_report(
-            f"Real-time run: {spec.name} on {self.io}",
+            f"Real-time run: {spec.name} on {self.io}" + (" [desktop profile]" if self.profile == "desktop" else ""),
             f"the C real-time loop (`ehatrack run`), {title.split(', ', 1)[1]}",
             settings,
             log,
@@ -437,5 +604,7 @@ class RigRun:
             warnings,
             doc["notes"],
             f"ehatrack {__version__}; log `{self.log_path.name}`, JSON `{JSON_NAME}`",
+            safe_confirmed=stats.safe_confirmed,
+            safe_how=stats.io_error or stats.safe_status,
         )
         return rep

@@ -29,16 +29,35 @@ __all__ = [
     "FAULT_NAMES",
     "STOP_NAMES",
     "IO_STATUS",
+    "Latency",
+    "RAMP_ENDS",
+    "SAFE_LOG_IO",
 ]
 
 #: Width of the C loop's latency histograms, us (1 us bins; the last bin holds the rest).
 HIST_US = 20000
 #: ``eha_fault_t`` (loop.h), by code.
-FAULT_NAMES = ("none", "stroke", "range", "rate", "watchdog", "io", "nonfinite", "estop", "frozen")
+FAULT_NAMES = ("none", "stroke", "range", "rate", "watchdog", "io", "nonfinite", "estop", "frozen", "stall")
 #: ``eha_stop_t`` (loop.h), by code.
 STOP_NAMES = ("running", "end", "fault", "request", "open")
-#: ``eha_io_status_t`` (io.h), by code: what the log's ``io`` column means.
-IO_STATUS = {0: "ok", 1: "timeout", 2: "stale", 3: "estop", -1: "error"}
+#: The log's ``io`` column of the final safe write: this + the driver's ``safe()`` status (log.h).
+SAFE_LOG_IO = 10
+#: What the log's ``io`` column means: ``eha_io_status_t`` (io.h) of the read, and on the last
+#: row the final safe write (``SAFE_LOG_IO`` + the status of the driver's ``safe()``).
+IO_STATUS = {
+    0: "ok",
+    1: "timeout",
+    2: "stale",
+    3: "estop",
+    5: "skipped (the loop woke after the read's deadline)",
+    -1: "error",
+    SAFE_LOG_IO: "safe write, confirmed",
+    SAFE_LOG_IO + 4: "safe write, held by the plant side's own watchdog",
+    SAFE_LOG_IO + 1: "safe write, not confirmed in time",
+    SAFE_LOG_IO - 1: "safe write, refused or failed",
+}
+#: ``eha_ramp_end_t`` (loop.h), by code.
+RAMP_ENDS = ("at its rate", "cut by a second signal", "cut by a failed check", "sped up to its time limit")
 
 _vp = ctypes.c_void_p
 _u64 = ctypes.c_uint64
@@ -104,12 +123,35 @@ class _Sched(ctypes.Structure):
         ("fifo", ctypes.c_int),
         ("priority", ctypes.c_int),
         ("locked", ctypes.c_int),
+        ("cpu_latency", ctypes.c_int),
         ("note", ctypes.c_char * 192),
     ]
 
 
+class Latency(ctypes.Structure):
+    """Mirror of ``eha_rt_latency_t`` (rt/clock.h): a wake-up latency measurement."""
+
+    _fields_ = [
+        ("seconds", _dbl),
+        ("interval", _dbl),
+        ("samples", _u64),
+        ("p50_us", _dbl),
+        ("p99_us", _dbl),
+        ("max_us", _dbl),
+        ("fifo", ctypes.c_int),
+        ("cpu_latency", ctypes.c_int),
+    ]
+
+
 class _Fault(ctypes.Structure):
-    _fields_ = [("cause", ctypes.c_int), ("sample", _u64), ("time", _dbl), ("y", _dbl)]
+    _fields_ = [
+        ("cause", ctypes.c_int),
+        ("sample", _u64),
+        ("time", _dbl),
+        ("y", _dbl),
+        ("lateness_us", _dbl),
+        ("misses", ctypes.c_int),
+    ]
 
 
 class RtStats(ctypes.Structure):
@@ -121,7 +163,13 @@ class RtStats(ctypes.Structure):
         ("lost", _u64),
         ("stale", _u64),
         ("predicted", _u64),
+        ("skipped", _u64),
         ("log_dropped", _u64),
+        ("ramp_samples", _u64),
+        ("ramp_end", ctypes.c_int),
+        ("safe_status", ctypes.c_int),
+        ("safe_confirmed", ctypes.c_int),
+        ("safe_us", _dbl),
         ("lateness_max_us", _dbl),
         ("compute_max_us", _dbl),
         ("io_max_us", _dbl),
@@ -159,9 +207,15 @@ class HilStats(ctypes.Structure):
                 "samples",
                 "substeps",
                 "overruns",
+                "forged",
+                "unauthenticated",
+                "bad_seq",
+                "owner_timeouts",
+                "safe_acks",
             )
         ),
         ("lateness_max_us", _dbl),
+        ("last_timeout_s", _dbl),
     ]
 
 
@@ -189,6 +243,7 @@ def lib() -> ctypes.CDLL:
         "comedi_config",
         "hil",
         "hil_stats",
+        "rt_latency",
     ):
         _declare(so, f"eha_sizeof_{name}", sz)
     rt_cfg, cm_cfg = rt_config_type(), comedi_config_type()  # checked against the library as they are built
@@ -196,6 +251,7 @@ def lib() -> ctypes.CDLL:
         (RtStats, "rt_stats"),
         (IoInterface, "io"),
         (HilStats, "hil_stats"),
+        (Latency, "rt_latency"),
     ):
         if getattr(so, f"eha_sizeof_{name}")() != ctypes.sizeof(struct):
             raise EhatrackError(f"the C runtime does not match this ehatrack version ({name} layout); reinstall")
@@ -214,7 +270,11 @@ def lib() -> ctypes.CDLL:
     _declare(so, "eha_io_sim_init", ctypes.c_int, _vp, binding.CPlantInterface, _vp)
     _declare(so, "eha_io_sim_interface", IoInterface, _vp)
     _declare(so, "eha_io_udp_init", ctypes.c_int, _vp, cstr, ctypes.c_int, _dbl)
+    _declare(so, "eha_io_udp_configure", ctypes.c_int, _vp, ctypes.c_char_p, sz, _dbl, _dbl)
     _declare(so, "eha_io_udp_interface", IoInterface, _vp)
+    _declare(so, "eha_rt_probe_latency", ctypes.c_int, _dbl, _dbl, ctypes.c_int, ctypes.POINTER(Latency))
+    _declare(so, "eha_hmac_sha256", None, ctypes.c_char_p, sz, ctypes.c_char_p, sz, ctypes.c_char_p)
+    _declare(so, "eha_sha256", None, ctypes.c_char_p, sz, ctypes.c_char_p)
     _declare(so, "eha_io_comedi_available", ctypes.c_int)
     _declare(so, "eha_rt_config_check", ctypes.c_int, ctypes.POINTER(rt_cfg), ctypes.c_char_p, sz)
     _declare(so, "eha_comedi_config_default", None, ctypes.POINTER(cm_cfg), cstr)
@@ -226,7 +286,8 @@ def lib() -> ctypes.CDLL:
         so, "eha_hil_init", ctypes.c_int, _vp, cstr, ctypes.c_int, binding.CPlantInterface, _vp, _dbl, ctypes.c_int,
         _dbl, ctypes.c_int,
     )  # fmt: skip
-    _declare(so, "eha_hil_configure", None, _vp, _dbl, ctypes.c_int)
+    _declare(so, "eha_hil_configure", ctypes.c_int, _vp, _dbl, ctypes.c_int, _dbl)
+    _declare(so, "eha_hil_set_key", ctypes.c_int, _vp, ctypes.c_char_p, sz)
     _declare(so, "eha_hil_serve", ctypes.c_int, _vp)
     _declare(so, "eha_hil_request_stop", None, _vp)
     _declare(so, "eha_hil_close", None, _vp)

@@ -12,6 +12,7 @@
 #ifndef EHA_RT_CLOCK_H
 #define EHA_RT_CLOCK_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
@@ -27,15 +28,39 @@ int eha_rt_sleep_until(int64_t t_ns);
 
 /** What eha_rt_sched_setup() obtained. */
 typedef struct {
-    int fifo;       /**< 1: the calling thread runs SCHED_FIFO at priority */
-    int priority;   /**< the priority asked for */
-    int locked;     /**< 1: mlockall(MCL_CURRENT | MCL_FUTURE) succeeded */
-    char note[192]; /**< what failed and why, "" when everything asked for was granted */
+    int fifo;        /**< 1: the calling thread runs SCHED_FIFO at priority */
+    int priority;    /**< the priority asked for */
+    int locked;      /**< 1: mlockall(MCL_CURRENT | MCL_FUTURE) succeeded */
+    int cpu_latency; /**< 1: /dev/cpu_dma_latency is held at 0 us */
+    char note[192];  /**< what failed and why, "" when everything asked for was granted */
 } eha_rt_sched_t;
 
 /** SCHED_FIFO at priority (1..99; 0 = do not ask) for the calling thread, and
  *  mlockall when lock_memory; fills out (never fails). */
 void eha_rt_sched_setup(int priority, int lock_memory, eha_rt_sched_t *out);
+
+/** Ask the kernel for 0 us CPU wake-up latency (no deep idle states) while the
+ *  returned descriptor stays open, as cyclictest and LinuxCNC do; -1 when
+ *  /dev/cpu_dma_latency cannot be opened or written (no root). */
+int eha_rt_cpu_latency_hold(void);
+void eha_rt_cpu_latency_release(int fd);
+
+/** What eha_rt_probe_latency() measured: the machine's timer wake-up latency. */
+typedef struct {
+    double seconds;  /**< measured for, s */
+    double interval; /**< period of the wake-ups, s */
+    uint64_t samples;
+    double p50_us, p99_us, max_us;
+    int fifo;        /**< the probe thread ran SCHED_FIFO */
+    int cpu_latency; /**< it held /dev/cpu_dma_latency */
+} eha_rt_latency_t;
+
+/** Measure wake-up latency as cyclictest does: a thread of its own at
+ *  priority (0: normal scheduling) sleeps to absolute deadlines every
+ *  interval s for seconds s (each in (0, 60]) and records how late it woke.
+ *  0, or -1 for bad arguments or when no thread could be started. */
+int eha_rt_probe_latency(double seconds, double interval, int priority, eha_rt_latency_t *out);
+size_t eha_sizeof_rt_latency(void);
 
 #ifdef __cplusplus
 }

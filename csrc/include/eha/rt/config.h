@@ -45,6 +45,12 @@ extern "C" {
       "within the null band unless allowed outside it", "the valve's command range") \
     X(safe_ramp, DOUBLE, 1, 0.0, 1e4, EHA_FIELD_REQUIRED, 0.0, "V/s", "safe.ramp_v_s", "V/s", 1.0, \
       "ramp rate towards the safe command; 0 steps to it", "") \
+    X(safe_ramp_time, DOUBLE, 1, 1e-3, 2.0, 0, 2.0, "s", "", "", 1.0, \
+      "the safe ramp arrives within this: a slower rate is sped up (the loop also reads 0 as 2 s)", \
+      "a valve left open longer than 2 s on the way out is not a safe state") \
+    X(stall_limit, DOUBLE, 1, 0.0, 3600.0, 0, 0.0, "s", "", "", 1.0, \
+      "a wake-up of the loop later than this is a stall fault (the loop's own, not the link's); " \
+      "0: the watchdog's (watchdog + 1) samples", "") \
     X(priority, INT, 1, 0, 99, 0, 80, "", "scheduling.priority", "", 1.0, \
       "SCHED_FIFO priority where permitted (0: normal scheduling)", "Linux's real-time priorities") \
     X(lock_memory, BOOL, 1, 0, 1, 0, 1, "", "scheduling.lock_memory", "", 1.0, \

@@ -11,7 +11,10 @@
  *   read(k, dl, &y)      the position of sample k, mm, before the absolute
  *                        CLOCK_MONOTONIC deadline dl (ns)
  *   write(k, u)          the command of sample k, V (never blocks)
- *   safe(u)              the safe command, V, on every way out
+ *   safe(u)              the safe command, V, on every way out: EHA_IO_OK when
+ *                        the plant side confirmed it holds u, EHA_IO_HELD
+ *                        when it already held u by its own watchdog,
+ *                        EHA_IO_TIMEOUT when nothing confirmed it in time
  *   close()              release everything (after safe)
  *
  * read() returns an eha_io_status_t: a missed deadline or a reading that is
@@ -32,6 +35,8 @@ typedef enum {
     EHA_IO_TIMEOUT = 1, /**< no reading before the deadline (lost or late) */
     EHA_IO_STALE = 2,   /**< the reading is not newer than the last one */
     EHA_IO_ESTOP = 3,   /**< the plant side signals an emergency stop */
+    EHA_IO_HELD = 4,    /**< safe(): the plant side's own watchdog already applied u */
+    EHA_IO_SKIPPED = 5, /**< the loop took no reading: it woke after the read's deadline */
     EHA_IO_ERROR = -1   /**< the I/O failed (see error()) */
 } eha_io_status_t;
 

@@ -12,7 +12,11 @@
  * Columns: k,t,r,y,u,u_raw,fault,io,lateness_us,compute_us,io_us
  * (sample, nominal time s, reference mm, measured position mm, applied
  * command V, command before the safety block V, latched fault cause, I/O
- * status of the read, wake-up lateness, controller compute time, I/O time).
+ * status of the read (eha_io_status_t), wake-up lateness, controller compute
+ * time, I/O time).  The last row is the final safe write (after the loop's
+ * last sample, y NaN): io is EHA_RT_LOG_SAFE + the driver's safe() status,
+ * so 10 confirmed, 14 held by the plant side's own watchdog, 11 not
+ * confirmed in time, 9 refused or failed; io_us is how long it took.
  */
 #ifndef EHA_RT_LOG_H
 #define EHA_RT_LOG_H
@@ -26,6 +30,9 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/** The io column of the final safe write: this + the driver's safe() status. */
+#define EHA_RT_LOG_SAFE 10
 
 typedef struct {
     uint64_t k;

@@ -5,7 +5,11 @@
  *
  * Sample k starts at the absolute deadline t0 + k Ts:
  *
- *   read y(k) from the driver, due read_timeout after the deadline
+ *   a wake-up later than stall_limit (the loop's own process stalled)
+ *                                                -> fault STALL
+ *   read y(k) from the driver, due read_timeout after the deadline; a loop
+ *   that woke after that is late itself: it takes no reading (SKIPPED) and
+ *   runs the sample on the observer's prediction (not the link's fault)
  *   plausibility (range, rate) of y(k)          -> fault RANGE / RATE
  *   a reading that stays put with the valve open -> fault FROZEN
  *   lost, late or stale reading: up to watchdog consecutive samples are
@@ -13,11 +17,19 @@
  *   u(k) = controller(y(k), r(k + P)); its stroke guard -> fault STROKE
  *   write u(k); log the sample (lock-free ring, see log.h)
  *
- * Faults latch with their cause, sample and time.  On every way out (end of
- * the reference, a fault, an I/O error, a stop or e-stop request) the loop
- * enters the safe state: the command goes to u_safe, stepped or ramped at
- * safe_ramp V/s on the sample clock, and the driver's safe() writes u_safe
- * before close.  No allocation and no unbounded wait inside the loop.
+ * Faults latch with their cause, sample, time, the loop's lateness and the
+ * consecutive readings missed (so a report can tell a stalled loop from a
+ * silent link).  On every way out (end of the reference, a fault, an I/O
+ * error, a stop or e-stop request) the loop enters the safe state: the
+ * command goes to u_safe, stepped, or ramped at safe_ramp V/s (faster when
+ * needed to arrive within safe_ramp_time, at most EHA_RT_RAMP_TIME_MAX).
+ * During the ramp the readings are still checked (plausibility, stroke guard,
+ * watchdog) and a failed check, a new stop request (a second signal) or an
+ * e-stop steps straight to u_safe.  Then the driver's safe() writes u_safe
+ * and confirms it (stats.safe_confirmed), that write is the log's last row,
+ * and the driver is closed.  While it runs the loop holds the CPU-latency
+ * request (/dev/cpu_dma_latency at 0 us, as cyclictest does) where permitted.
+ * No allocation and no unbounded wait inside the loop.
  */
 #ifndef EHA_RT_LOOP_H
 #define EHA_RT_LOOP_H
@@ -46,8 +58,20 @@ typedef enum {
     EHA_FAULT_IO = 5,        /**< the driver failed */
     EHA_FAULT_NONFINITE = 6, /**< the controller produced a non-finite command */
     EHA_FAULT_ESTOP = 7,     /**< emergency stop (request or plant side) */
-    EHA_FAULT_FROZEN = 8     /**< the reading does not move while the valve is open */
+    EHA_FAULT_FROZEN = 8,    /**< the reading does not move while the valve is open */
+    EHA_FAULT_STALL = 9      /**< the loop's own process woke later than stall_limit */
 } eha_fault_t;
+
+/** The longest a safe ramp may take, s. */
+#define EHA_RT_RAMP_TIME_MAX 2.0
+
+/** How a safe ramp ended. */
+typedef enum {
+    EHA_RAMP_NONE = 0,   /**< no ramp, or it ran at its rate */
+    EHA_RAMP_SIGNAL = 1, /**< a stop request (second signal) or e-stop during it */
+    EHA_RAMP_CHECK = 2,  /**< a reading failed a check during it */
+    EHA_RAMP_TIME = 3    /**< its rate was raised to arrive within safe_ramp_time */
+} eha_ramp_end_t;
 
 /** How a run ended. */
 typedef enum {
@@ -73,8 +97,10 @@ const char *eha_rt_stop_name(int stop);
 typedef struct {
     int cause; /**< eha_fault_t */
     uint64_t sample;
-    double time; /**< s from the start */
-    double y;    /**< the reading that tripped it (NaN if none) */
+    double time;        /**< s from the start */
+    double y;           /**< the reading that tripped it (NaN if none) */
+    double lateness_us; /**< the loop's own wake-up lateness at that sample */
+    int misses;         /**< consecutive readings lost or stale up to it */
 } eha_rt_fault_t;
 
 typedef struct {
@@ -83,7 +109,13 @@ typedef struct {
     uint64_t lost;      /**< readings lost or late (TIMEOUT) */
     uint64_t stale;     /**< readings not newer than the previous */
     uint64_t predicted; /**< samples run on the observer's prediction */
+    uint64_t skipped;   /**< readings not taken: the loop woke after their deadline */
     uint64_t log_dropped;
+    uint64_t ramp_samples; /**< samples of the safe ramp */
+    int ramp_end;          /**< eha_ramp_end_t */
+    int safe_status;       /**< the driver's safe() status (eha_io_status_t) */
+    int safe_confirmed;    /**< 1: the plant side confirmed it holds u_safe */
+    double safe_us;        /**< how long the final safe write took */
     double lateness_max_us, compute_max_us, io_max_us;
     double compute_sum_us, io_sum_us;
     double u_last; /**< last command written, V */
@@ -104,9 +136,10 @@ typedef struct {
     eha_rt_log_t *log;
     eha_plausibility_t plaus;
     eha_frozen_t frozen;
-    int stop_request, estop_request; /**< atomics, set from any thread */
-    uint64_t progress;               /**< atomic: samples done */
-    uint64_t overruns_live;          /**< atomic: overruns so far */
+    int stop_request;       /**< atomic: stop requests so far (each signal adds one) */
+    int estop_request;      /**< atomic, set from any thread */
+    uint64_t progress;      /**< atomic: samples done */
+    uint64_t overruns_live; /**< atomic: overruns so far */
     eha_rt_stats_t stats;
 } eha_rt_loop_t;
 
