@@ -296,6 +296,7 @@ def test_a_flood_of_random_and_mutated_datagrams_never_stops_the_server(twin_ser
         owner.open(60.0)
         valid = encode(WRITE, owner.session, 1, 0.5)
         t_end = time.monotonic() + 10.0
+        t_alive = time.monotonic() + 0.2
         sent = 0
         while sent < 40_000 and time.monotonic() < t_end:  # bounded in count and time
             kind = rng.random()
@@ -316,8 +317,9 @@ def test_a_flood_of_random_and_mutated_datagrams_never_stops_the_server(twin_ser
             mine = len(data) == SIZE and data[8:16] == valid[8:16]
             (junk if mine or rng.random() < 0.5 else owner).send(data)
             sent += 1
-            if sent % 2000 == 0:  # the owner speaks now and then: it is not silent past its timeout
+            if time.monotonic() > t_alive:  # the owner speaks now and then: never silent past its timeout
                 owner.send(encode(READ, owner.session, sent))
+                t_alive = time.monotonic() + 0.2
         time.sleep(0.2)
         # still serving, still the owner's (a read or two may be lost to the flood's full buffer)
         replies = [owner.ask(READ, seq=k) for k in range(1, 4)]

@@ -311,10 +311,12 @@ def test_desktop_settings_are_sized_from_the_measured_latency():
     quiet = LatencyProbe(1.0, 1000.0, 1000, 60.0, 200.0, 900.0, True, True)
     loaded = LatencyProbe(1.0, 1000.0, 1000, 110.0, 660.0, 60_000.0, False, False)
     q = desktop_settings(quiet, 0.005, 0.002, 4)
-    assert q == {"read_timeout": 0.002, "watchdog": 20, "stall_limit": 0.1}  # never tighter than the floor
+    assert q == {"read_timeout": pytest.approx(0.003), "watchdog": 20, "stall_limit": 0.1}  # the floors
     d = desktop_settings(loaded, 0.005, 0.002, 4)
     assert d["stall_limit"] == pytest.approx(0.6) and d["watchdog"] == 120
-    assert d["read_timeout"] == pytest.approx(3 * 660e-6 + 5e-4)
+    assert d["read_timeout"] == pytest.approx(0.003)  # 0.6 Ts above 3 x 660 us + 0.5 ms
+    slow = desktop_settings(LatencyProbe(1.0, 1000.0, 1000, 110.0, 1100.0, 9e3, False, False), 0.005, 0.002, 4)
+    assert slow["read_timeout"] == pytest.approx(3 * 1100e-6 + 5e-4)
     worst = desktop_settings(LatencyProbe(1.0, 1000.0, 1000, 1e3, 1e4, 1e6, False, False), 0.005, 0.002, 4)
     assert worst["stall_limit"] == 1.0 and worst["read_timeout"] == pytest.approx(0.004)  # capped
 

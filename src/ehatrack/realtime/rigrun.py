@@ -62,6 +62,8 @@ EXIT_UNCONFIRMED = 4
 PROFILES = ("rig", "desktop")
 #: A stall limit from the measured latency: this many times its maximum, within these bounds (s).
 DESKTOP_STALL_FACTOR, DESKTOP_STALL_RANGE = 10.0, (0.1, 1.0)
+#: The desktop read deadline's floor, in periods.
+DESKTOP_READ_FLOOR = 0.6
 #: What the in-process plant's stall limit is: it waits for the loop, so a stall harms nothing (s).
 SIM_STALL_LIMIT = 3600.0
 LOG_NAME, JSON_NAME, FIGURE_NAME = "rt_log.csv", "run.json", "run.png"
@@ -98,8 +100,10 @@ def desktop_settings(probe: LatencyProbe, ts: float, read_timeout: float, watchd
     ``DESKTOP_STALL_FACTOR`` times the largest wake-up latency measured,
     within ``DESKTOP_STALL_RANGE``; the watchdog rides out as many samples of
     silence (the server runs on the same PC and stalls alike); the read is due
-    three p99 latencies plus 0.5 ms after its instant, at most 80 % of the
-    period.  Never tighter than the rig settings given.
+    three p99 latencies plus 0.5 ms after its instant, at least
+    ``DESKTOP_READ_FLOOR`` and at most 80 % of the period (the server, on the
+    normal scheduler of a busy PC, answers late more often than the probe's
+    thread wakes late).  Never tighter than the rig settings given.
 
     Parameters
     ----------
@@ -119,7 +123,7 @@ def desktop_settings(probe: LatencyProbe, ts: float, read_timeout: float, watchd
     """
     lo, hi = DESKTOP_STALL_RANGE
     stall = min(hi, max(lo, DESKTOP_STALL_FACTOR * probe.max_us * 1e-6, (watchdog + 1) * ts))
-    rt = min(0.8 * ts, max(read_timeout, 3.0 * probe.p99_us * 1e-6 + 5e-4))
+    rt = min(0.8 * ts, max(read_timeout, DESKTOP_READ_FLOOR * ts, 3.0 * probe.p99_us * 1e-6 + 5e-4))
     return {"read_timeout": rt, "watchdog": max(int(watchdog), math.ceil(stall / ts)), "stall_limit": stall}
 
 
