@@ -47,6 +47,11 @@ function(eha_flags target)
   target_compile_options(${target} PRIVATE ${ARGN})
   if(NOT MSVC)
     target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O2>)
+    # The same arithmetic on every path and target: no fused multiply-adds the source does not
+    # write (host, batched lanes, a Cortex-M build alike); sqrt/floor inline (errno unused); no
+    # trapping math, so that selects over the batched runner's lanes vectorise (IEEE results
+    # are the same: only exception flags, which nothing reads, may differ).
+    target_compile_options(${target} PRIVATE -ffp-contract=off -fno-math-errno -fno-trapping-math)
   endif()
   if(EHA_WERROR)
     target_compile_options(${target} PRIVATE ${EHA_WARNINGS_AS_ERRORS})

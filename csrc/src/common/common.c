@@ -1,24 +1,22 @@
 #include "eha/common.h"
 
+#include "common/internal.h"
+
 const char *eha_version(void)
 {
     return EHA_VERSION;
 }
 
-/* Both written as selects so that gcc/clang emit min/max instructions: a
- * command chattering around zero must not cost branch mispredictions. */
+/* The kernels of common/internal.h, as selects: a command chattering around zero must not cost
+ * branch mispredictions. */
 double eha_clamp(double u, double lo, double hi)
 {
-    const double a = u < hi ? u : hi;
-    return a > lo ? a : lo;
+    return eha_clamp_k(u, lo, hi);
 }
 
 double eha_deadzone(double u, double db)
 {
-    const double above = u - db, below = u + db;
-    const double a = above > 0.0 ? above : 0.0;
-    const double b = below < 0.0 ? below : 0.0;
-    return a + b; /* at most one is non-zero for db >= 0 */
+    return eha_deadzone_k(u, db);
 }
 
 int eha_real_bytes(void)

@@ -21,6 +21,35 @@
 #define EHA_UNROLL
 #endif
 
+/* Lane loops of the step kernels.  A kernel steps L independent runs side by side, with
+ * element i of lane l of a per-run array at p[i * L + l] (structure of arrays); the serial
+ * blocks call it with L = 1 (p[i], the instance struct's own arrays), the batched runner with
+ * its block of lanes, where the loop over l vectorises.  The lanes never interact. */
+#if defined(__GNUC__) && !defined(__clang__)
+#define EHA_LANES(l, L) _Pragma("GCC ivdep") for (int l = 0; l < (L); ++l)
+#else
+#define EHA_LANES(l, L) for (int l = 0; l < (L); ++l)
+#endif
+
+/* Largest number of lanes a kernel is called with (the batched runner's block). */
+#define EHA_MAX_LANES 8
+
+/* Clamp and dead zone as selects, so that gcc/clang emit min/max instructions (the public
+ * eha_clamp / eha_deadzone are these). */
+EHA_INLINE double eha_clamp_k(double u, double lo, double hi)
+{
+    const double a = u < hi ? u : hi;
+    return a > lo ? a : lo;
+}
+
+EHA_INLINE double eha_deadzone_k(double u, double db)
+{
+    const double above = u - db, below = u + db;
+    const double a = above > 0.0 ? above : 0.0;
+    const double b = below < 0.0 ? below : 0.0;
+    return a + b; /* at most one is non-zero for db >= 0 */
+}
+
 static inline int eha_all_finite(const double *v, int n)
 {
     for (int i = 0; i < n; ++i) {

@@ -106,61 +106,35 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
     ctl->u_raw = ctl->u = (eha_real_t)u0;
 }
 
-/* The state-feedback chain with the order n: a constant in the cases below, so that the
- * block kernels unroll and fuse into one body per order. */
-EHA_INLINE eha_real_t state_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview, int n)
-{
-    ctl->v = eha_ff_step_k(&ctl->ff, r_preview, &ctl->r);
-    if (ctl->ilc_on) {
-        ctl->v += (eha_real_t)eha_ilc_step(&ctl->ilc, (double)(ctl->r - y));
-    }
-    const eha_real_t *xhat = eha_observer_step_k(&ctl->obs, y, n);
-    if (!ctl->comp_on) {
-        ctl->u_raw = eha_sfb_step_k(&ctl->sfb, xhat, ctl->v, n);
-        ctl->s = ctl->sfb.s;
-        ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
-        eha_observer_commit(&ctl->obs, ctl->u);
-        return ctl->u;
-    }
-    /* the command the model asks for without feedback on the estimation error (x_d(k), before
-     * the law advances it), less the disturbance estimate the law cancels */
-    double u_nom = (double)(ctl->v - eha_dot_r(n, ctl->sfb.k, ctl->sfb.xd));
-    if (ctl->obs_dist) {
-        u_nom -= (double)(ctl->sfb.k[n - 1] * xhat[n - 1]);
-    }
-    ctl->c = (eha_real_t)eha_comp_step(&ctl->comp, u_nom, (double)r_preview);
-    ctl->u_raw = eha_sfb_step_k(&ctl->sfb, xhat, ctl->v, n) + ctl->c;
-    ctl->s = ctl->sfb.s;
-    ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
-    eha_observer_commit(&ctl->obs, ctl->u - ctl->c);
-    return ctl->u;
-}
-
 eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview)
 {
-    if (ctl->kind == EHA_CTRL_PID) {
-        ctl->v = eha_ff_step_k(&ctl->ff, r_preview, &ctl->r);
-        ctl->u_raw = eha_pid_step(&ctl->pid, ctl->r - y);
-        ctl->s = 0;
-        ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
+    const eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
+    const eha_ctl_lanes_t c = eha_ctl_lanes_of(ctl);
+    if (sh.kind == EHA_CTRL_PID) {
+        eha_controller_k(&sh, &c, 1, EHA_CTRL_PID, 0, 0, ctl, &y, &r_preview);
         return ctl->u;
     }
 #if EHA_FIXED_ORDER > 0
-    return state_step(ctl, y, r_preview, EHA_FIXED_ORDER); /* the one order init accepts */
+    /* the one order init accepts */
+    eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, EHA_FIXED_ORDER, sh.mode, ctl, &y, &r_preview);
 #elif EHA_FIXED_ORDER < 0
-    switch (ctl->obs.n) {
+    /* orders 2-4 as constants, so that the kernels unroll and fuse into one body per order */
+    switch (sh.n) {
     case 2:
-        return state_step(ctl, y, r_preview, 2);
+        eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, 2, sh.mode, ctl, &y, &r_preview);
+        break;
     case 3:
-        return state_step(ctl, y, r_preview, 3);
+        eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, 3, sh.mode, ctl, &y, &r_preview);
+        break;
     case 4:
-        return state_step(ctl, y, r_preview, 4);
+        eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, 4, sh.mode, ctl, &y, &r_preview);
+        break;
     default:
-        return state_step(ctl, y, r_preview, ctl->obs.n);
+        eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, sh.n, sh.mode, ctl, &y, &r_preview);
+        break;
     }
-#else
-    return ctl->u; /* PID only: init refuses the state kind */
-#endif
+#endif /* else PID only: init refuses the state kind */
+    return ctl->u;
 }
 
 eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, double *err, size_t len)

@@ -55,5 +55,15 @@ void eha_ff_reset(eha_ff_t *ff, double r0)
 
 eha_real_t eha_ff_step(eha_ff_t *ff, eha_real_t r_ahead, eha_real_t *r_now)
 {
-    return eha_ff_step_k(ff, r_ahead, r_now);
+    const int vh = ff->vpos;
+    const int rp = eha_ring_back(ff->rpos, ff->rlen), vp = eha_ring_back(vh, ff->vlen);
+    eha_real_t v, r;
+    eha_ff_k(1, ff->nb, ff->na, ff->preview, ff->rlen, ff->vlen, rp, vh, vp, ff->b, ff->a,
+             &ff->inv_a0, ff->rbuf, ff->vbuf, &r_ahead, &v, &r);
+    ff->rpos = rp;
+    ff->vpos = vp;
+    if (r_now) {
+        *r_now = r;
+    }
+    return v;
 }

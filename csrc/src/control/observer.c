@@ -35,7 +35,9 @@ void eha_observer_reset(eha_observer_t *obs, const double *x0, double u0)
 
 const eha_real_t *eha_observer_step(eha_observer_t *obs, eha_real_t y)
 {
-    return eha_observer_step_k(obs, y, obs->n);
+    eha_observer_k(1, obs->n, obs->phi, obs->gamma, obs->psi, obs->m, obs->xhat, &obs->u_prev, &y,
+                   &obs->innovation);
+    return obs->xhat;
 }
 
 void eha_observer_commit(eha_observer_t *obs, eha_real_t u_applied)

@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "common/internal.h"
+#include "control/kernels.h"
 
 eha_status_t eha_pid_init(eha_pid_t *pid, double kp, double ki, double kd, double alpha,
                           double u_min, double u_max)
@@ -39,17 +40,8 @@ void eha_pid_reset(eha_pid_t *pid, double integ0, double e0)
 
 eha_real_t eha_pid_step(eha_pid_t *pid, eha_real_t e)
 {
-    const eha_real_t zero = 0, one = 1;
-    pid->d = pid->alpha * pid->d + (one - pid->alpha) * (e - pid->e_prev);
-    pid->e_prev = e;
-    const eha_real_t u_pd = pid->kp * e + pid->kd * pid->d;
-    const eha_real_t integ_new = pid->integ + e;
-    const eha_real_t u_try = u_pd + pid->ki * integ_new;
-    /* Clamping anti-windup: do not integrate further into a saturated side. */
-    const int windup =
-        (u_try > pid->u_max && pid->ki * e > zero) || (u_try < pid->u_min && pid->ki * e < zero);
-    if (!windup) {
-        pid->integ = integ_new;
-    }
-    return u_pd + pid->ki * pid->integ;
+    eha_real_t u;
+    eha_pid_k(1, &pid->kp, &pid->ki, &pid->kd, &pid->alpha, &pid->u_min, &pid->u_max, &pid->integ,
+              &pid->e_prev, &pid->d, &e, &u);
+    return u;
 }

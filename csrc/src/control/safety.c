@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "common/internal.h"
+#include "control/kernels.h"
 
 eha_status_t eha_safety_init(eha_safety_t *sf, double u_min, double u_max, double du_max,
                              double y_min, double y_max, double u_fault)
@@ -39,15 +40,9 @@ void eha_safety_reset(eha_safety_t *sf, double u0)
 
 eha_real_t eha_safety_step(eha_safety_t *sf, eha_real_t u_raw, eha_real_t y)
 {
-    if (!(y >= sf->y_min && y <= sf->y_max) || !isfinite(u_raw)) {
-        sf->fault = 1;
-    }
-    eha_real_t u = sf->fault ? sf->u_fault : u_raw;
-    if (sf->du_max > 0) {
-        u = eha_clamp_r(u, sf->u_prev - sf->du_max, sf->u_prev + sf->du_max);
-    }
-    u = eha_clamp_r(u, sf->u_min, sf->u_max);
-    sf->u_prev = u;
+    eha_real_t u;
+    eha_safety_k(1, &sf->u_min, &sf->u_max, &sf->du_max, &sf->y_min, &sf->y_max, &sf->u_fault,
+                 &sf->u_prev, &sf->fault, &u_raw, &y, &u);
     return u;
 }
 

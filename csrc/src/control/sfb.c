@@ -55,5 +55,8 @@ void eha_sfb_reset(eha_sfb_t *law, const double *xd0)
 
 eha_real_t eha_sfb_step(eha_sfb_t *law, const eha_real_t *xhat, eha_real_t v)
 {
-    return eha_sfb_step_k(law, xhat, v, law->n);
+    eha_real_t u;
+    eha_sfb_k(1, law->n, (int)law->mode, law->k, law->c, &law->k_sw, &law->phi_bl, law->phi_cl,
+              law->gamma, law->xd, xhat, &v, &law->s, &u);
+    return u;
 }

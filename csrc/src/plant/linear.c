@@ -3,6 +3,7 @@
 
 #include "eha/plant/linear.h"
 #include "common/internal.h"
+#include "plant/kernels.h"
 
 eha_status_t eha_plant_linear_init(eha_plant_linear_t *p, int n, const double *phi,
                                    const double *gamma, const double *psi, double u_min,
@@ -49,25 +50,16 @@ double eha_plant_linear_position(const eha_plant_linear_t *p)
 
 double eha_plant_linear_measure(eha_plant_linear_t *p)
 {
-    double y = eha_plant_linear_position(p);
-    if (p->noise_std > 0.0) {
-        y += p->noise_std * eha_rng_normal(&p->rng);
-    }
-    if (p->quant > 0.0) {
-        y = p->quant * floor(y / p->quant + 0.5);
-    }
+    const double z = p->noise_std > 0.0 ? eha_rng_normal(&p->rng) : 0.0;
+    double y;
+    eha_sensor_k(1, p->noise_std > 0.0, p->quant > 0.0, &p->noise_std, &p->quant, &p->y, &z, &y);
     return y;
 }
 
 void eha_plant_linear_step(eha_plant_linear_t *p, double u)
 {
-    const double ue = eha_deadzone(eha_clamp(u, p->u_min, p->u_max), p->deadband);
-    double xn[EHA_MAX_ORDER];
-    eha_matvec(p->n, p->phi, p->x, xn);
-    for (int i = 0; i < p->n; ++i) {
-        p->x[i] = xn[i] + p->gamma[i] * ue;
-    }
-    p->y = eha_dot(p->n, p->psi, p->x);
+    eha_linear_k(1, p->n, p->phi, p->gamma, p->psi, &p->u_min, &p->u_max, &p->deadband, p->x, &p->y,
+                 &u);
 }
 
 static double measure_cb(void *self)

@@ -14,6 +14,7 @@ import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +30,10 @@ __all__ = [
     "MAX_FF_COEFS",
     "MAX_PREVIEW",
     "check_status",
+    "status_text",
     "Log",
+    "SIGNALS",
+    "log_arrays",
     "run_loop",
 ]
 
@@ -43,10 +47,15 @@ _STATUS = {
 _dbl_p = ctypes.POINTER(ctypes.c_double)
 
 
+def status_text(code: int) -> str:
+    """What a C status code means."""
+    return _STATUS.get(code, f"status {code}")
+
+
 def check_status(code: int, what: str) -> None:
     """Raise :class:`EhatrackError` for a non-zero C status code."""
     if code != 0:
-        raise EhatrackError(f"{what}: {_STATUS.get(code, f'status {code}')}")
+        raise EhatrackError(f"{what}: {status_text(code)}")
 
 
 class ControllerConfig(ctypes.Structure):
@@ -177,6 +186,9 @@ def lib() -> ctypes.CDLL:
     so.eha_plant_linear_interface.restype = CPlantInterface
     so.eha_run.argtypes = [vp, ctypes.POINTER(CPlantInterface), _dbl_p, ctypes.c_size_t, ctypes.POINTER(CLog)]
     so.eha_run.restype = ctypes.c_int
+    for name in ("eha_run_linear", "eha_run_twin"):
+        getattr(so, name).argtypes = [vp, vp, _dbl_p, ctypes.c_size_t, ctypes.POINTER(CLog)]
+        getattr(so, name).restype = ctypes.c_int
     if so.eha_sizeof_controller_config() != ctypes.sizeof(ControllerConfig):
         raise EhatrackError("the C runtime does not match this ehatrack version (config layout); reinstall")
     if so.eha_real_bytes() != ctypes.sizeof(ctypes.c_double):
@@ -243,27 +255,65 @@ class Plant:
         step(inst, float(u))
 
 
+#: The signals of a closed-loop log, in ``eha_log_t``'s order.
+SIGNALS = tuple(field[0] for field in CLog._fields_)
+
+
 @dataclass
 class Log:
-    """Per-sample signals of one closed-loop run (each of length N)."""
+    """Per-sample signals of one closed-loop run (each of length N; None where not asked for)."""
 
-    y_meas: np.ndarray
-    y_true: np.ndarray
-    u: np.ndarray
-    u_raw: np.ndarray
-    v: np.ndarray
-    r: np.ndarray
-    s: np.ndarray
+    y_meas: Any
+    y_true: Any
+    u: Any
+    u_raw: Any
+    v: Any
+    r: Any
+    s: Any
 
 
-def run_loop(controller_buf, plant: Plant, ref: np.ndarray) -> Log:
-    """Run the C closed-loop runner over ``ref`` (one reference sample per step)."""
-    so = lib()
-    ref_c = np.ascontiguousarray(ref, dtype=float).copy()
-    n = ref_c.size
-    arrays = {field[0]: np.empty(n) for field in CLog._fields_}
+def log_arrays(n: int, signals=SIGNALS) -> tuple[dict, CLog]:
+    """Arrays for ``signals`` (one allocation, one row per signal) and the ``eha_log_t`` on them."""
+    unknown = set(signals) - set(SIGNALS)
+    if unknown:
+        raise ValueError(f"unknown log signals {sorted(unknown)}; known: {', '.join(SIGNALS)}")
+    names = [name for name in SIGNALS if name in signals]
+    block = np.empty((len(names), n))
+    arrays = {name: block[i] for i, name in enumerate(names)}
     clog = CLog(**{k: v.ctypes.data_as(_dbl_p) for k, v in arrays.items()})
-    iface = plant.interface()
-    code = so.eha_run(controller_buf, ctypes.byref(iface), ref_c.ctypes.data_as(_dbl_p), n, ctypes.byref(clog))
+    return {name: arrays.get(name) for name in SIGNALS}, clog
+
+
+def run_loop(controller_buf, plant: Plant, ref: np.ndarray, signals=SIGNALS, generic: bool = False) -> Log:
+    """Run the C closed-loop runner over ``ref`` (one reference sample per step).
+
+    Parameters
+    ----------
+    controller_buf : ctypes buffer
+        An initialised, reset controller instance.
+    plant : Plant
+        The plant, reset.  Linear plants and the twin run in their own loops
+        (``eha_run_linear``, ``eha_run_twin``: the plant step inlined); any other
+        plant through its callbacks (``eha_run``).
+    ref : ndarray
+        Reference, mm, one sample per step.
+    signals : sequence of str
+        The signals to log (:data:`SIGNALS`); the others are None in the result
+        and cost nothing.
+    generic : bool
+        Use ``eha_run`` (the callbacks) whatever the plant: the same results, for
+        benchmarks and tests.
+    """
+    so = lib()
+    ref_c = np.ascontiguousarray(ref, dtype=float)
+    n = ref_c.size
+    arrays, clog = log_arrays(n, signals)
+    runner = None if generic else getattr(plant, "c_runner", None)
+    if runner is not None:
+        func, buf = runner()
+        code = func(controller_buf, buf, ref_c.ctypes.data_as(_dbl_p), n, ctypes.byref(clog))
+    else:
+        iface = plant.interface()
+        code = so.eha_run(controller_buf, ctypes.byref(iface), ref_c.ctypes.data_as(_dbl_p), n, ctypes.byref(clog))
     check_status(code, "closed-loop run")
     return Log(**arrays)

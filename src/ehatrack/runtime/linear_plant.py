@@ -92,6 +92,10 @@ class LinearPlant(binding.Plant):
         x0 = binding.as_c_array(self._x_eq * float(y0))
         binding.lib().eha_plant_linear_reset(self._buf, x0)
 
+    def c_runner(self):
+        """The C runner of this plant kind and the instance it steps (``binding.run_loop``)."""
+        return binding.lib().eha_run_linear, self._buf
+
     def interface(self) -> binding.CPlantInterface:
         return binding.lib().eha_plant_linear_interface(self._buf)
 

@@ -11,7 +11,7 @@ from ehatrack.runtime import binding
 from ehatrack.runtime.controller import Controller
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["SimulationResult", "simulate", "simulate_learning"]
+__all__ = ["SimulationResult", "simulate", "simulate_learning", "check_reference"]
 
 
 @dataclass
@@ -71,6 +71,16 @@ class SimulationResult:
         return frame
 
 
+def check_reference(ref) -> np.ndarray:
+    """``ref`` as a flat float array; EhatrackError if it is empty or not finite."""
+    ref = np.array(ref, dtype=float).ravel()
+    if ref.size == 0:
+        raise EhatrackError("the reference is empty")
+    if not np.all(np.isfinite(ref)):
+        raise EhatrackError("the reference contains NaN or infinite samples")
+    return ref
+
+
 def simulate(
     spec: ControllerSpec, plant: binding.Plant, ref, y0: float | None = None, controller: Controller | None = None
 ) -> SimulationResult:
@@ -96,11 +106,7 @@ def simulate(
     -------
     SimulationResult
     """
-    ref = np.array(ref, dtype=float).ravel()
-    if ref.size == 0:
-        raise EhatrackError("the reference is empty")
-    if not np.all(np.isfinite(ref)):
-        raise EhatrackError("the reference contains NaN or infinite samples")
+    ref = check_reference(ref)
     plant_ts = getattr(plant, "ts", spec.ts)
     if abs(plant_ts - spec.ts) > 1e-12:
         raise EhatrackError(f"the controller runs at Ts = {spec.ts} s but the plant at {plant_ts} s")

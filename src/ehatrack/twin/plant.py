@@ -107,6 +107,10 @@ class TwinPlant(binding.Plant):
         }
 
     # --- binding.Plant ---------------------------------------------------
+    def c_runner(self):
+        """The C runner of the twin and the instance it steps (``binding.run_loop``)."""
+        return self._so.eha_run_twin, self._buf
+
     def interface(self) -> binding.CPlantInterface:
         """The ``eha_plant_t`` view for the C runner."""
         return self._so.eha_twin_interface(self._buf)
