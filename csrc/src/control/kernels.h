@@ -65,8 +65,8 @@ EHA_INLINE int eha_ring_back(int pos, int len)
  * lengths are run-time numbers. */
 EHA_INLINE void eha_ff_k(int L, int nb, int na, int preview, int rlen, int vlen, int rp, int vh,
                          int vp, const eha_real_t *b, const eha_real_t *a, const eha_real_t *inv_a0,
-                         eha_real_t *rbuf, eha_real_t *vbuf, const eha_real_t *r_ahead, eha_real_t *v,
-                         eha_real_t *r_now)
+                         eha_real_t *rbuf, eha_real_t *vbuf, const eha_real_t *r_ahead,
+                         eha_real_t *v, eha_real_t *r_now)
 {
     eha_real_t acc[EHA_MAX_LANES];
     EHA_LANES(l, L)
@@ -132,9 +132,10 @@ EHA_INLINE void eha_observer_k(int L, int n, const eha_real_t *phi, const eha_re
 
 /* s = C (xhat - x_d);  u = v - K xhat - K_sw sw(s);  x_d <- Phi_cl x_d + Gamma v. */
 EHA_INLINE void eha_sfb_k(int L, int n, int mode, const eha_real_t *k, const eha_real_t *c,
-                          const eha_real_t *k_sw, const eha_real_t *phi_bl, const eha_real_t *phi_cl,
-                          const eha_real_t *gamma, eha_real_t *xd, const eha_real_t *xhat, const eha_real_t *v,
-                          eha_real_t *s_out, eha_real_t *u_out)
+                          const eha_real_t *k_sw, const eha_real_t *phi_bl,
+                          const eha_real_t *phi_cl, const eha_real_t *gamma, eha_real_t *xd,
+                          const eha_real_t *xhat, const eha_real_t *v, eha_real_t *s_out,
+                          eha_real_t *u_out)
 {
     EHA_LANES(l, L)
     {
@@ -196,8 +197,8 @@ EHA_INLINE void eha_sfb_k(int L, int n, int mode, const eha_real_t *k, const eha
  * frozen while the output is saturated in the direction the error pushes it. */
 EHA_INLINE void eha_pid_k(int L, const eha_real_t *kp, const eha_real_t *ki, const eha_real_t *kd,
                           const eha_real_t *alpha, const eha_real_t *u_min, const eha_real_t *u_max,
-                          eha_real_t *integ, eha_real_t *e_prev, eha_real_t *d, const eha_real_t *e_in,
-                          eha_real_t *u_out)
+                          eha_real_t *integ, eha_real_t *e_prev, eha_real_t *d,
+                          const eha_real_t *e_in, eha_real_t *u_out)
 {
     EHA_LANES(l, L)
     {
@@ -210,7 +211,8 @@ EHA_INLINE void eha_pid_k(int L, const eha_real_t *kp, const eha_real_t *ki, con
         const eha_real_t integ_new = integ[l] + e;
         const eha_real_t u_try = u_pd + ki[l] * integ_new;
         const eha_real_t kie = ki[l] * e;
-        const int windup = ((u_try > u_max[l]) & (kie > zero)) | ((u_try < u_min[l]) & (kie < zero));
+        const int windup =
+            ((u_try > u_max[l]) & (kie > zero)) | ((u_try < u_min[l]) & (kie < zero));
         const eha_real_t ig = windup ? integ[l] : integ_new;
         integ[l] = ig;
         u_out[l] = u_pd + ki[l] * ig;
@@ -218,9 +220,10 @@ EHA_INLINE void eha_pid_k(int L, const eha_real_t *kp, const eha_real_t *ki, con
 }
 
 /* Stroke guard (latched fault -> u_fault), rate limit (du_max > 0), saturation. */
-EHA_INLINE void eha_safety_k(int L, const eha_real_t *u_min, const eha_real_t *u_max, const eha_real_t *du_max,
-                             const eha_real_t *y_min, const eha_real_t *y_max, const eha_real_t *u_fault,
-                             eha_real_t *u_prev, int *fault, const eha_real_t *u_raw, const eha_real_t *y,
+EHA_INLINE void eha_safety_k(int L, const eha_real_t *u_min, const eha_real_t *u_max,
+                             const eha_real_t *du_max, const eha_real_t *y_min,
+                             const eha_real_t *y_max, const eha_real_t *u_fault, eha_real_t *u_prev,
+                             int *fault, const eha_real_t *u_raw, const eha_real_t *y,
                              eha_real_t *u_out)
 {
     EHA_LANES(l, L)
@@ -329,8 +332,8 @@ EHA_INLINE void eha_controller_k(const eha_ctl_shape_t *sh, const eha_ctl_lanes_
             e[l] = c->r[l] - y[l];
             c->s[l] = 0;
         }
-        eha_pid_k(L, c->kp, c->ki, c->kd, c->alpha, c->pid_u_min, c->pid_u_max, c->integ,
-                  c->e_prev, c->d, e, c->u_raw);
+        eha_pid_k(L, c->kp, c->ki, c->kd, c->alpha, c->pid_u_min, c->pid_u_max, c->integ, c->e_prev,
+                  c->d, e, c->u_raw);
         eha_safety_k(L, c->u_min, c->u_max, c->du_max, c->y_min, c->y_max, c->u_fault,
                      c->safe_u_prev, c->fault, c->u_raw, y, c->u);
         return;

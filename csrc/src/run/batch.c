@@ -252,8 +252,7 @@ typedef struct {
 
 /* The sample-k inputs of every lane (scalar: gathers from the lanes' own arrays), and whether a
  * lane is still running. */
-EHA_INLINE void gather_refs(const eha_batch_t *b, lanes_run_t *run, size_t k,
-                            eha_real_t *r_ahead)
+EHA_INLINE void gather_refs(const eha_batch_t *b, lanes_run_t *run, size_t k, eha_real_t *r_ahead)
 {
     const size_t preview = (size_t)b->ctl.preview;
     for (int l = 0; l < BL; ++l) {

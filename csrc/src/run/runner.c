@@ -47,8 +47,8 @@ eha_status_t eha_run(eha_controller_t *ctl, const eha_plant_t *plant, const doub
         if (!isfinite(y)) {
             return EHA_ERR_UNSTABLE;
         }
-        const double u = (double)eha_controller_step(ctl, (eha_real_t)y,
-                                                     (eha_real_t)ref[ahead(k, preview, n)]);
+        const double u =
+            (double)eha_controller_step(ctl, (eha_real_t)y, (eha_real_t)ref[ahead(k, preview, n)]);
         plant->step(plant->self, u);
         log_sample(log, k, y, y_true, ctl);
     }
@@ -126,8 +126,8 @@ eha_status_t eha_run_twin(eha_controller_t *ctl, eha_twin_t *t, const double *re
         if (!isfinite(y)) {
             return EHA_ERR_UNSTABLE;
         }
-        const double u = (double)eha_controller_step(ctl, (eha_real_t)y,
-                                                     (eha_real_t)ref[ahead(k, preview, n)]);
+        const double u =
+            (double)eha_controller_step(ctl, (eha_real_t)y, (eha_real_t)ref[ahead(k, preview, n)]);
         eha_twin_step(t, u);
         log_sample(log, k, y, y_true, ctl);
     }

@@ -55,7 +55,8 @@ typedef struct {
     eha_real_t k[EHA_MO * EHA_BL], c[EHA_MO * EHA_BL], k_sw[EHA_BL], phi_bl[EHA_BL];
     eha_real_t phi_cl[EHA_MO * EHA_MO * EHA_BL], sfb_gamma[EHA_MO * EHA_BL], xd[EHA_MO * EHA_BL];
     eha_real_t sfb_s[EHA_BL];
-    eha_real_t kp[EHA_BL], ki[EHA_BL], kd[EHA_BL], alpha[EHA_BL], pid_u_min[EHA_BL], pid_u_max[EHA_BL];
+    eha_real_t kp[EHA_BL], ki[EHA_BL], kd[EHA_BL], alpha[EHA_BL], pid_u_min[EHA_BL],
+        pid_u_max[EHA_BL];
     eha_real_t integ[EHA_BL], e_prev[EHA_BL], d[EHA_BL];
     eha_real_t u_min[EHA_BL], u_max[EHA_BL], du_max[EHA_BL], y_min[EHA_BL], y_max[EHA_BL];
     eha_real_t u_fault[EHA_BL], safe_u_prev[EHA_BL];
