@@ -1,10 +1,11 @@
 """Instruction counts of the closed loop (valgrind's callgrind): a measure that load does not move.
 
 On a shared machine wall and CPU times move with the neighbours' load; the number of instructions
-a run executes does not.  This script runs each case once under ``valgrind --tool=callgrind`` with
-collection switched on only inside the named C function, and prints instructions per sample (Ir)
-beside the branches mispredicted and the cache misses of the simulated machine left out (only
-instructions are counted: ``--cache-sim=no``).
+a run executes does not.  This script runs each case under ``valgrind --tool=callgrind`` with
+collection switched on only inside the ctypes calls into the C runtime (``ffi_call``), once for the
+full length and once for 10 samples, and prints the difference per run and sample: instructions
+(Ir), conditional branches and their mispredictions in callgrind's simple predictor model (no cache
+simulation).
 
 Cases (the paper's DSMC-2DOF unless said otherwise):
 
@@ -67,8 +68,8 @@ else:
 """
 
 
-def count(case: str) -> dict:
-    func, n, runs, what = CASES[case]
+def _events(what: str, n: int, runs: int) -> dict:
+    """Callgrind's totals over every ctypes call (``ffi_call``) of one child run."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "cg.out"
         cmd = [
@@ -76,7 +77,8 @@ def count(case: str) -> dict:
             "--tool=callgrind",
             "--cache-sim=no",
             "--branch-sim=yes",
-            f"--toggle-collect={func}",
+            "--collect-atstart=no",
+            "--toggle-collect=ffi_call*",
             f"--callgrind-out-file={out}",
             sys.executable,
             "-c",
@@ -90,9 +92,16 @@ def count(case: str) -> dict:
     m = re.search(r"^summary:\s+(.*)$", text, re.M) or re.search(r"^totals:\s+(.*)$", text, re.M)
     events = re.search(r"^events:\s+(.*)$", text, re.M)
     if not m or not events:
-        raise SystemExit(f"{case}: no totals in the callgrind output")
-    vals = dict(zip(events.group(1).split(), (int(v) for v in m.group(1).split()), strict=True))
-    per = n * runs
+        raise SystemExit(f"{what}: no totals in the callgrind output")
+    return dict(zip(events.group(1).split(), (int(v) for v in m.group(1).split()), strict=True))
+
+
+def count(case: str) -> dict:
+    """Events per run-sample: a long run less a 10-sample one (set-up and calls cancel out)."""
+    func, n, runs, what = CASES[case]
+    long, short = _events(what, n, runs), _events(what, 10, runs)
+    vals = {k: long[k] - short.get(k, 0) for k in long}
+    per = (n - 10) * runs
     return {
         "case": case,
         "function": func,

@@ -158,8 +158,14 @@ EHA_INLINE void eha_sfb_k(int L, int n, int mode, const eha_real_t *k, const eha
             /* w - K_sw sign(s) as a select: K_sw * (+1, -1, 0) is exactly (K_sw, -K_sw, +0),
              * and w - (-K_sw) is w + K_sw, w - (+0) is w, so this is the product form to the
              * bit without the int-to-double conversion and the multiply on the critical path. */
-            u = s > zero ? w - ksw : (s < zero ? w + ksw : w);
-            break;
+            {
+                /* both arms computed, then selected: no branch on s (it chatters), and a select
+             * over lanes vectorises */
+                const eha_real_t w_pos = w - ksw, w_neg = w + ksw;
+                const eha_real_t w_lo = s < zero ? w_neg : w;
+                u = s > zero ? w_pos : w_lo;
+                break;
+            }
         case EHA_SWITCH_BOUNDARY: {
             const eha_real_t q = s / phi_bl[l];
             u = w - ksw * (q > one ? one : (q < -one ? -one : q));

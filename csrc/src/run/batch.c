@@ -246,23 +246,58 @@ typedef struct {
     size_t *done;
     int *status;
     size_t n_max;
-    int filler; /* a lane with samples, whose reference the others read once theirs is done */
+    int filler;      /* a lane with samples, whose reference the others read once theirs is done */
+    int shared;      /* every lane runs the same reference over the same length */
+    size_t next_end; /* the first sample at which a live lane has run its whole reference */
+    int n_live;
     int live[BL];
 } lanes_run_t;
 
-/* The sample-k inputs of every lane (scalar: gathers from the lanes' own arrays), and whether a
- * lane is still running. */
+/* The next sample at which a live lane ends. */
+static size_t next_end(const eha_batch_t *b, const lanes_run_t *run)
+{
+    size_t e = (size_t)-1;
+    for (int l = 0; l < b->lanes; ++l) {
+        if (run->live[l] && run->n[l] < e) {
+            e = run->n[l];
+        }
+    }
+    return e;
+}
+
+static void end_lane(lanes_run_t *run, int l, int status)
+{
+    run->live[l] = 0;
+    run->status[l] = status;
+    run->n_live -= 1;
+}
+
+/* The sample-k reference of every lane (a broadcast where the lanes share one); lanes that
+ * have run their whole reference stop. */
 EHA_INLINE void gather_refs(const eha_batch_t *b, lanes_run_t *run, size_t k, eha_real_t *r_ahead)
 {
+    if (k >= run->next_end) {
+        for (int l = 0; l < b->lanes; ++l) {
+            if (run->live[l] && k >= run->n[l]) {
+                end_lane(run, l, EHA_OK);
+            }
+        }
+        run->next_end = next_end(b, run);
+    }
     const size_t preview = (size_t)b->ctl.preview;
+    if (run->shared) {
+        const size_t n = run->n[0];
+        const eha_real_t r = (eha_real_t)run->ref[0][(k + preview < n) ? k + preview : n - 1];
+        for (int l = 0; l < BL; ++l) {
+            r_ahead[l] = r;
+        }
+        return;
+    }
     for (int l = 0; l < BL; ++l) {
         const int src = (l < b->lanes && run->n[l] > 0) ? l : run->filler;
         const size_t n = run->n[src];
         const size_t ka = (k + preview < n) ? k + preview : n - 1;
         r_ahead[l] = (eha_real_t)run->ref[src][ka];
-        if (l < b->lanes && run->live[l] && k >= n) {
-            run->live[l] = 0; /* ran its whole reference */
-        }
     }
 }
 
@@ -283,36 +318,36 @@ EHA_INLINE void log_lanes(const eha_batch_t *b, lanes_run_t *run, size_t k, cons
         if (lg->y_true)
             lg->y_true[k] = y_true[l];
         if (lg->u)
-            lg->u[k] = c->u[l];
+            lg->u[k] = (double)c->u[l];
         if (lg->u_raw)
-            lg->u_raw[k] = c->u_raw[l];
+            lg->u_raw[k] = (double)c->u_raw[l];
         if (lg->v)
-            lg->v[k] = c->v[l];
+            lg->v[k] = (double)c->v[l];
         if (lg->r)
-            lg->r[k] = c->r[l];
+            lg->r[k] = (double)c->r[l];
         if (lg->s)
-            lg->s[k] = c->s[l];
+            lg->s[k] = (double)c->s[l];
     }
 }
 
-/* A non-finite measurement ends its lane there (as eha_run_linear returns at it). */
+/* A non-finite measurement ends its lane there (as eha_run_linear returns at it): one test
+ * over the lanes, the lane-by-lane look only when it fires. */
 EHA_INLINE void check_measurements(const eha_batch_t *b, lanes_run_t *run, const double *y)
 {
+    int bad = 0;
+    EHA_LANES(l, BL)
+    {
+        bad |= !isfinite(y[l]);
+    }
+    if (!bad) {
+        return;
+    }
     for (int l = 0; l < b->lanes; ++l) {
         if (run->live[l] && !isfinite(y[l])) {
-            run->live[l] = 0;
-            run->status[l] = EHA_ERR_UNSTABLE;
+            end_lane(run, l, EHA_ERR_UNSTABLE);
         }
     }
-}
-
-EHA_INLINE int any_live(const eha_batch_t *b, const lanes_run_t *run)
-{
-    int any = 0;
-    for (int l = 0; l < b->lanes; ++l) {
-        any |= run->live[l];
-    }
-    return any;
+    run->next_end = next_end(b, run);
 }
 
 /* The linear block with its shape as arguments: constants where the dispatch passes them. */
@@ -328,7 +363,7 @@ EHA_INLINE void linear_block(eha_batch_t *b, lanes_run_t *run, int kind, int ord
     eha_real_t r_ahead[BL], yr[BL];
     for (size_t k = 0; k < run->n_max; ++k) {
         gather_refs(b, run, k, r_ahead);
-        if (!any_live(b, run)) {
+        if (run->n_live == 0) {
             return;
         }
         if (has_noise) {
@@ -369,7 +404,7 @@ EHA_INLINE void twin_block(eha_batch_t *b, lanes_run_t *run, int kind, int order
     eha_real_t r_ahead[BL], yr[BL];
     for (size_t k = 0; k < run->n_max; ++k) {
         gather_refs(b, run, k, r_ahead);
-        if (!any_live(b, run)) {
+        if (run->n_live == 0) {
             return;
         }
         for (int l = 0; l < BL; ++l) {
@@ -463,7 +498,7 @@ eha_status_t eha_batch_run(eha_batch_t *b, const double *const *ref, const size_
     if (!b || !ref || !n || !done || !status || b->lanes < 1) {
         return EHA_ERR_ARG;
     }
-    lanes_run_t run = { ref, n, log, done, status, 0, -1, { 0 } };
+    lanes_run_t run = { ref, n, log, done, status, 0, -1, 1, 0, 0, { 0 } };
     for (int l = 0; l < b->lanes; ++l) {
         if (!ref[l] && n[l] > 0) {
             return EHA_ERR_ARG;
@@ -471,6 +506,8 @@ eha_status_t eha_batch_run(eha_batch_t *b, const double *const *ref, const size_
         done[l] = 0;
         status[l] = EHA_OK;
         run.live[l] = n[l] > 0;
+        run.n_live += run.live[l];
+        run.shared &= ref[l] == ref[0] && n[l] == n[0];
         run.n_max = n[l] > run.n_max ? n[l] : run.n_max;
         if (run.filler < 0 && n[l] > 0) {
             run.filler = l;
@@ -479,6 +516,7 @@ eha_status_t eha_batch_run(eha_batch_t *b, const double *const *ref, const size_
     if (run.filler < 0) {
         return EHA_OK; /* no lane has a sample to run */
     }
+    run.next_end = next_end(b, &run);
     const int isa = eha_batch_isa(b->isa);
 #if HAVE_AVX2_PATH
     if (isa == EHA_BATCH_ISA_AVX2) {

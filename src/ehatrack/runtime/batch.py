@@ -170,8 +170,10 @@ def simulate_batch(specs, plants, ref, y0=None, signals=binding.SIGNALS, isa: st
     from ehatrack.runtime.controller import Controller
     from ehatrack.runtime.simulate import SimulationResult, check_reference
 
-    refs = [ref] * len(specs) if isinstance(ref, np.ndarray) and ref.ndim == 1 else list(ref)
-    refs = [check_reference(r) for r in refs]
+    if isinstance(ref, np.ndarray) and ref.ndim == 1:
+        refs = [check_reference(ref)] * len(specs)  # one array: the C lanes share it
+    else:
+        refs = [check_reference(r) for r in ref]
     ctls = []
     for spec, plant, r in zip(specs, plants, refs, strict=True):
         plant_ts = getattr(plant, "ts", spec.ts)
