@@ -63,23 +63,35 @@ def c_runner(spec, model, ref):
 
 
 def c_run_call(spec, model, ref):
-    """The bare ``eha_run`` call on log arrays allocated once (what a batch caller reusing its
-    buffers pays; ``run_loop`` also allocates and first-touches seven fresh 40,000-sample logs)."""
-    so = binding.lib()
+    """The bare ``eha_run_linear`` call on log arrays allocated once (what a batch caller reusing
+    its buffers pays; ``run_loop`` also allocates its logs: one block for the signals asked for)."""
     plant = LinearPlant(model)
     ctl = Controller(spec)
     dbl = ctypes.POINTER(ctypes.c_double)
-    logs = {name: np.empty(ref.size) for name, _ in binding.CLog._fields_}
+    logs = {name: np.empty(ref.size) for name in binding.SIGNALS}
     clog = binding.CLog(**{k: v.ctypes.data_as(dbl) for k, v in logs.items()})
-    iface = plant.interface()
+    func, buf = plant.c_runner()
     ref_c = np.ascontiguousarray(ref, dtype=float)
     ref_p = ref_c.ctypes.data_as(dbl)
 
     def run():
         plant.reset(0.0)
         ctl.reset(0.0, ref[0])
-        binding.check_status(so.eha_run(ctl.handle, ctypes.byref(iface), ref_p, ref.size, ctypes.byref(clog)), "run")
+        binding.check_status(func(ctl.handle, buf, ref_p, ref.size, ctypes.byref(clog)), "run")
         return logs
+
+    return run
+
+
+def c_generic(spec, model, ref):
+    """``eha_run``: the plant behind its callbacks (the runner before the specialised loops)."""
+    plant = LinearPlant(model)
+    ctl = Controller(spec)
+
+    def run():
+        plant.reset(0.0)
+        ctl.reset(0.0, ref[0])
+        return binding.run_loop(ctl.handle, plant, ref, generic=True)
 
     return run
 
@@ -190,6 +202,7 @@ def numba_loop(spec, model, ref):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3, help="timed repetitions of every side (default 3)")
+    ap.add_argument("--no-reproduce", action="store_true", help="leave out the reproduce() timing")
     args = ap.parse_args()
     model = paper_model()
     spec = paper_designs()["DSMC"]
@@ -204,8 +217,8 @@ def main():
     linear_spec = dataclasses.replace(spec, k_sw=0.0, switching="none")
 
     with threadpool_limits(limits=1):
-        c_side = Side("C runner (run_loop: eha_run + 7 new log arrays)", c_runner(spec, model, ref))
-        call_side = Side("C eha_run call (log arrays reused)", c_run_call(spec, model, ref))
+        c_side = Side("C runner (run_loop: eha_run_linear, 7 signals)", c_runner(spec, model, ref))
+        call_side = Side("C eha_run_linear call (log arrays reused)", c_run_call(spec, model, ref))
         sides = [
             c_side,
             call_side,
@@ -221,9 +234,12 @@ def main():
                 lambda: (scipy.signal.lfilter(num_y[0], den, ra), scipy.signal.lfilter(num_u[0], den, ra)),
             ),
         ]
+        generic = Side("C eha_run (plant callbacks, 7 signals)", c_generic(spec, model, ref))
+        sides.append(generic)
         interleaved(sides, args.repeats)
         rep = Side("reproduce() (design + 5 runs on the twin, no figures)", lambda: reproduce(progress=False))
-        interleaved([rep], args.repeats, warmup=False)
+        if not args.no_reproduce:
+            interleaved([rep], args.repeats, warmup=False)
 
     by = {s.name: s for s in sides}
     log = c_side.result
@@ -251,10 +267,15 @@ def main():
     print("no-switching peers against the C runner's no-switching run):")
     for s in sides[2:4]:
         print(ratio_line(s, c_side, f"{s.name.split(' (')[0]} / run_loop"))
-        print(ratio_line(s, call_side, f"{s.name.split(' (')[0]} / eha_run call"))
+        print(ratio_line(s, call_side, f"{s.name.split(' (')[0]} / eha_run_linear call"))
     lin_side = by["C runner, switching off"]
-    for s in sides[5:]:
+    for s in sides[5:8]:
         print(ratio_line(s, lin_side))
+    print("the full-law C runner against lfilter on the linear loop (the goal: at or below its time):")
+    lf = by["scipy.signal.lfilter (closed-loop tf, y and u)"]
+    print(ratio_line(lf, c_side, "lfilter / run_loop (full law)"))
+    print(ratio_line(lf, call_side, "lfilter / eha_run_linear call (full law)"))
+    print(ratio_line(generic, c_side, "eha_run (callbacks) / run_loop"))
     print("agreement:")
     print(
         f"  numba vs C (full law): max |dy| {np.max(np.abs(y_nb - log.y_true)):.2e} mm, "
@@ -275,7 +296,8 @@ def main():
             f"    {name:<16s} vs C: max |dy| {np.max(np.abs(y_ - lin.y_true)):.2e} mm, "
             f"max |du| {np.max(np.abs(u_ - lin.u)):.2e} V"
         )
-    print(line(rep))
+    if not args.no_reproduce:
+        print(line(rep))
 
 
 if __name__ == "__main__":
