@@ -51,7 +51,7 @@ FLOAT_BOUND_U_V = 1e-3
 SIM_FILES = ("firmware_sim_board.c", "semihost.c", "semihost.h", "bench.h")
 SIM_BOARD_MK = (
     "BOARD_SRCS += sim/firmware_sim_board.c sim/semihost.c sim/src/plant/linear.c sim/src/common/rng.c\n"
-    "BOARD_CFLAGS += -Isim -Isim/include\n"
+    "BOARD_CFLAGS += -Isim -Isim/include -Isim/src\n"
 )
 
 
@@ -230,6 +230,8 @@ def test_project_builds_and_the_chain_is_under_8_kib(dsmc_built):
     sizes = firmware.object_sizes(d / "build/firmware.map", Path("build"))
     chain = {k: v for k, v in sizes.items() if k.startswith("eha/")}
     assert "eha/src/control/controller.c" in chain and "eha/src/control/sfb.c" in chain
+    # blocks the spec does not use are left out (EHA_WITH_COMPENSATION=0, EHA_WITH_ILC=0)
+    assert "eha/src/control/compensation.c" not in chain and "eha/src/control/ilc.c" not in chain
     assert all(v["data"] == 0 and v["bss"] == 0 for v in chain.values())  # instances are the caller's
     assert 2000 < sum(v["text"] for v in chain.values()) < 8192
     symbols = cortex_m.symbol_sizes(cortex_m.BenchBuild(d / "build/firmware.elf", d, "cortex-m4", "float", ()))
@@ -316,14 +318,21 @@ def test_float_image_on_the_emulated_board_tracks_the_host_run(specs, ref, tmp_p
 
 
 @needs_qemu
-def test_a_configuration_of_another_order_stops_at_the_safe_command(specs, ref, tmp_path):
-    d = tmp_path / "dsmc"
-    firmware.export_firmware(specs["DSMC"], d)
+@pytest.mark.parametrize(
+    "name, make_arg",
+    [
+        ("DSMC", "ORDER=2"),  # a build for order 2 handed an order-3 configuration
+        ("BEST", "COMPENSATION=0"),  # a build without the compensation handed a spec that uses it
+    ],
+)
+def test_a_configuration_the_build_cannot_run_stops_at_the_safe_command(name, make_arg, specs, ref, tmp_path):
+    d = tmp_path / name
+    firmware.export_firmware(specs[name], d)
     _with_sim_board(d, ref[:10])
-    _make(d, "ORDER=2")  # a build for order 2 handed an order-3 configuration
+    _make(d, make_arg)
     proc = _run(d, timeout=120)
     assert proc.returncode == 10 + 1, proc.stderr[-2000:]  # board_halt(FIRMWARE_HALT_INIT)
-    u_fault_uv = round(specs["DSMC"].limits.u_fault * 1e6)
+    u_fault_uv = round(specs[name].limits.u_fault * 1e6)
     assert f"command {u_fault_uv} uV written before start (exception 0)" in proc.stderr
     assert "halted with code 1 (init status -1) after 0 samples" in proc.stderr
 

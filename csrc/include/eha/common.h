@@ -48,6 +48,19 @@ typedef double eha_real_t;
 #elif EHA_FIXED_ORDER < 0 || EHA_FIXED_ORDER > EHA_MAX_ORDER
 #error "EHA_FIXED_ORDER must be 0 (PID) or a state order from 1 to EHA_MAX_ORDER"
 #endif
+/**
+ * Blocks a target's build can leave out when its spec does not use them (the firmware export
+ * sets them from the spec): 1 (the default) compiles the block into the controller; 0 leaves
+ * its code out, and init refuses a configuration that asks for it with EHA_ERR_ARG.
+ * EHA_WITH_ILC: the iterative learning (ilc.h); EHA_WITH_COMPENSATION: the valve overlap and
+ * friction compensation (compensation.h).
+ */
+#ifndef EHA_WITH_ILC
+#define EHA_WITH_ILC 1
+#endif
+#ifndef EHA_WITH_COMPENSATION
+#define EHA_WITH_COMPENSATION 1
+#endif
 /** Largest number of coefficients of a feedforward numerator or denominator. */
 #define EHA_MAX_FF_COEFS 24
 /** Largest feedforward preview, in samples. */

@@ -22,6 +22,9 @@ eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_con
         return st;
     }
     const int comp_on = cfg->comp_db != 0.0 || cfg->comp_fc != 0.0;
+    if ((comp_on && !EHA_WITH_COMPENSATION) || (cfg->ilc_gain != 0.0 && !EHA_WITH_ILC)) {
+        return EHA_ERR_ARG; /* a block this build leaves out */
+    }
     if (cfg->kind == EHA_CTRL_PID) {
         if (comp_on || cfg->ilc_gain != 0.0) {
             return EHA_ERR_VALUE; /* both act on the state chain's feedforward and observer */
@@ -53,7 +56,7 @@ eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_con
         return EHA_ERR_ARG;
     }
     ctl->obs_dist = cfg->obs_dist;
-    if (comp_on) {
+    if (EHA_WITH_COMPENSATION && comp_on) {
         st = eha_comp_init(&ctl->comp, cfg->comp_db, cfg->comp_db_width, cfg->comp_fc,
                            cfg->comp_v_width);
         if (st != EHA_OK) {
@@ -92,10 +95,10 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
             x[i] = ctl->x_eq[i] * r0;
         }
         eha_sfb_reset(&ctl->sfb, x);
-        if (ctl->comp_on) {
+        if (EHA_WITH_COMPENSATION && ctl->comp_on) {
             eha_comp_reset(&ctl->comp, r0);
         }
-        if (ctl->ilc_on) {
+        if (EHA_WITH_ILC && ctl->ilc_on) {
             eha_ilc_start(&ctl->ilc);
         }
     }
@@ -106,20 +109,49 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
     ctl->u_raw = ctl->u = (eha_real_t)u0;
 }
 
+void eha_ctl_learned(eha_controller_t *one, eha_real_t y)
+{
+#if EHA_WITH_ILC
+    one->v += (eha_real_t)eha_ilc_step(&one->ilc, (double)(one->r - y));
+#else
+    (void)one;
+    (void)y;
+#endif
+}
+
+void eha_ctl_compensate(eha_controller_t *one, eha_real_t r_ahead)
+{
+#if EHA_WITH_COMPENSATION
+    /* the command the model asks for without feedback on the estimation error (x_d(k), before
+     * the law advances it), less the disturbance estimate the law cancels */
+    const int n = one->obs.n;
+    double u_nom = (double)(one->v - eha_dot_r(n, one->sfb.k, one->sfb.xd));
+    if (one->obs_dist) {
+        u_nom -= (double)(one->sfb.k[n - 1] * one->obs.xhat[n - 1]);
+    }
+    one->c = (eha_real_t)eha_comp_step(&one->comp, u_nom, (double)r_ahead);
+#else
+    (void)one;
+    (void)r_ahead;
+#endif
+}
+
 eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview)
 {
     const eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
     const eha_ctl_lanes_t c = eha_ctl_lanes_of(ctl);
-    if (sh.kind == EHA_CTRL_PID) {
+#if EHA_FIXED_ORDER >= 0
+    /* a target's build: one body, the kind read at run time (init accepts the one order; 0 is
+     * PID only), so that each block's code is there once */
+    eha_controller_k(&sh, &c, 1, EHA_FIXED_ORDER ? sh.kind : EHA_CTRL_PID, EHA_FIXED_ORDER, sh.mode,
+                     ctl, &y, &r_preview);
+#else
+    /* the host's: orders 2-4 as constants, so that the kernels unroll and fuse into one body
+     * per order */
+    switch (sh.kind == EHA_CTRL_PID ? 0 : sh.n) {
+    case 0:
         eha_controller_k(&sh, &c, 1, EHA_CTRL_PID, 0, 0, ctl, &y, &r_preview);
-        return ctl->u;
-    }
-#if EHA_FIXED_ORDER > 0
-    /* the one order init accepts */
-    eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, EHA_FIXED_ORDER, sh.mode, ctl, &y, &r_preview);
-#elif EHA_FIXED_ORDER < 0
-    /* orders 2-4 as constants, so that the kernels unroll and fuse into one body per order */
-    switch (sh.n) {
+        break;
     case 2:
         eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, 2, sh.mode, ctl, &y, &r_preview);
         break;
@@ -133,13 +165,13 @@ eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r
         eha_controller_k(&sh, &c, 1, EHA_CTRL_STATE, sh.n, sh.mode, ctl, &y, &r_preview);
         break;
     }
-#endif /* else PID only: init refuses the state kind */
+#endif
     return ctl->u;
 }
 
 eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, double *err, size_t len)
 {
-    if (!ctl || ctl->kind != EHA_CTRL_STATE || ctl->ilc_gain == 0.0) {
+    if (!EHA_WITH_ILC || !ctl || ctl->kind != EHA_CTRL_STATE || ctl->ilc_gain == 0.0) {
         return EHA_ERR_ARG;
     }
     const eha_ff_t *ff = &ctl->ff;
@@ -159,7 +191,7 @@ eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, doub
 
 eha_status_t eha_controller_learn(eha_controller_t *ctl)
 {
-    if (!ctl || !ctl->ilc_on) {
+    if (!EHA_WITH_ILC || !ctl || !ctl->ilc_on) {
         return EHA_ERR_ARG;
     }
     return eha_ilc_update(&ctl->ilc);

@@ -314,13 +314,21 @@ EHA_INLINE eha_ctl_shape_t eha_ctl_shape_of(eha_controller_t *ctl)
     return sh;
 }
 
+/* The learned correction and the overlap/friction compensation of a serial instance: out of
+ * line (control/controller.c), as they are taken by few controllers and their state lives
+ * outside the lanes, so that the chain inlined into every caller stays small (a firmware's
+ * chain has an 8 KiB budget). */
+void eha_ctl_learned(eha_controller_t *one, eha_real_t y);
+void eha_ctl_compensate(eha_controller_t *one, eha_real_t r_ahead);
+
 /* One sample of the whole chain for L lanes: measured y(k), reference r(k+P) in; u(k) in c.u.
  * kind, n and mode are the shape's, passed separately so that a caller can make them
  * constants.  The order of the blocks is the real-time order: feedforward (plus the learned
  * correction), observer, law (plus the overlap/friction compensation), safety, then the
- * applied command goes back to the observer.  one is the serial instance (L = 1) or NULL: the
- * learning and the compensation keep state outside the lanes' arrays, and the batched runner
- * takes no controller that uses them. */
+ * applied command goes back to the observer.  Each block's kernel is inlined once, whatever
+ * the kind.  one is the serial instance (L = 1) or NULL: the learning and the compensation
+ * keep state outside the lanes' arrays, and the batched runner takes no controller that uses
+ * them. */
 EHA_INLINE void eha_controller_k(const eha_ctl_shape_t *sh, const eha_ctl_lanes_t *c, int L,
                                  int kind, int n, int mode, eha_controller_t *one,
                                  const eha_real_t *y, const eha_real_t *r_ahead)
@@ -331,47 +339,44 @@ EHA_INLINE void eha_controller_k(const eha_ctl_shape_t *sh, const eha_ctl_lanes_
              c->ff_inv_a0, c->ff_rbuf, c->ff_vbuf, r_ahead, c->v, c->r);
     *sh->rpos = rp;
     *sh->vpos = vp;
+    const int comp = EHA_WITH_COMPENSATION && kind != EHA_CTRL_PID && one && one->comp_on;
     if (kind == EHA_CTRL_PID) {
         eha_real_t e[EHA_MAX_LANES];
         EHA_LANES(l, L)
         {
             e[l] = c->r[l] - y[l];
-            c->s[l] = 0;
+            c->sfb_s[l] = 0;
         }
         eha_pid_k(L, c->kp, c->ki, c->kd, c->alpha, c->pid_u_min, c->pid_u_max, c->integ, c->e_prev,
                   c->d, e, c->u_raw);
-        eha_safety_k(L, c->u_min, c->u_max, c->du_max, c->y_min, c->y_max, c->u_fault,
-                     c->safe_u_prev, c->fault, c->u_raw, y, c->u);
-        return;
-    }
-    if (one && one->ilc_on) {
-        one->v += (eha_real_t)eha_ilc_step(&one->ilc, (double)(one->r - y[0]));
-    }
-    eha_observer_k(L, n, c->phi, c->gamma, c->psi, c->m, c->xhat, c->u_prev, y, c->innov);
-    if (one && one->comp_on) {
-        /* the command the model asks for without feedback on the estimation error (x_d(k),
-         * before the law advances it), less the disturbance estimate the law cancels */
-        double u_nom = (double)(one->v - eha_dot_r(n, one->sfb.k, one->sfb.xd));
-        if (one->obs_dist) {
-            u_nom -= (double)(one->sfb.k[n - 1] * one->obs.xhat[n - 1]);
+    } else {
+        if (EHA_WITH_ILC && one && one->ilc_on) {
+            eha_ctl_learned(one, y[0]);
         }
-        one->c = (eha_real_t)eha_comp_step(&one->comp, u_nom, (double)r_ahead[0]);
-    }
-    eha_sfb_k(L, n, mode, c->k, c->c, c->k_sw, c->phi_bl, c->phi_cl, c->sfb_gamma, c->xd, c->xhat,
-              c->v, c->sfb_s, c->u_raw);
-    const int comp = one && one->comp_on;
-    if (comp) {
-        one->u_raw = one->u_raw + one->c;
+        eha_observer_k(L, n, c->phi, c->gamma, c->psi, c->m, c->xhat, c->u_prev, y, c->innov);
+        if (comp) {
+            eha_ctl_compensate(one, r_ahead[0]);
+        }
+        eha_sfb_k(L, n, mode, c->k, c->c, c->k_sw, c->phi_bl, c->phi_cl, c->sfb_gamma, c->xd,
+                  c->xhat, c->v, c->sfb_s, c->u_raw);
+        if (comp) {
+            one->u_raw = one->u_raw + one->c;
+        }
     }
     eha_safety_k(L, c->u_min, c->u_max, c->du_max, c->y_min, c->y_max, c->u_fault, c->safe_u_prev,
                  c->fault, c->u_raw, y, c->u);
     EHA_LANES(l, L)
     {
         c->s[l] = c->sfb_s[l];
-        c->u_prev[l] = c->u[l];
     }
-    if (comp) {
-        one->obs.u_prev = one->u - one->c;
+    if (kind != EHA_CTRL_PID) {
+        EHA_LANES(l, L)
+        {
+            c->u_prev[l] = c->u[l];
+        }
+        if (comp) {
+            one->obs.u_prev = one->u - one->c;
+        }
     }
 }
 

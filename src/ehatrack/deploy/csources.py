@@ -28,6 +28,7 @@ CHAIN = (
 #: The discrete linear plant (eq. 10 with dead band, saturation, sensor noise) and its RNG.
 LINEAR_PLANT = (
     "src/plant/linear.c",
+    "src/plant/kernels.h",
     "src/common/rng.c",
     "include/eha/plant/linear.h",
     "include/eha/plant/plant.h",
