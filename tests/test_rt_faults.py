@@ -155,13 +155,17 @@ def test_a_blackout_trips_the_watchdog_and_goes_safe(tmp_path):
             time.sleep(0.02)
         seen.update(server.stats, command=server.command)
 
-    rig = RigConfig(**NO_RT, watchdog_samples=4)
+    # a loaded machine without real-time priority may wake the loop 25 ms late before the blackout: a
+    # stall fault, acknowledged safe; the blackout is what is tested (the rig file's stall limit, 1 s)
+    rig = RigConfig(**NO_RT, watchdog_samples=4, stall_ms=1000.0)
     res, _held, _ = run_through(
         lambda d, i, t: [] if t > 0.8 else [0.0], tmp_path, rig=rig, owner_timeout=0.3, after=after
     )
     # nothing acknowledged the safe command: that comes first, in the exit code and the report
-    assert res.exit_code == EXIT_UNCONFIRMED and res.doc["safe_command_confirmed"] is False
-    assert "no acknowledgement of the safe command" in res.doc["io_error"]
+    assert res.exit_code == EXIT_UNCONFIRMED and res.doc["safe_command_confirmed"] is False, res.doc["faults"]
+    sc = res.doc["safe_confirmation"]
+    assert "no acknowledgement of the safe command" in sc["error"] and sc["confirmed_by"] == ""
+    assert res.doc["io_error"] == ""  # the fault's own driver message: none, the link went silent
     assert (tmp_path / "run.md").read_text().startswith("# SAFE STATE NOT CONFIRMED")
     f = res.doc["faults"][0]
     assert f["cause"] in ("watchdog", "stall")

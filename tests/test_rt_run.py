@@ -70,7 +70,10 @@ def test_free_running_hil_over_udp(tmp_path):
     assert res.exit_code == 0, res.doc
     assert res.stats.samples == 300 and res.doc["faults"] == []
     assert held == 0.0  # the end of the run left the valve at its safe command
-    assert res.doc["safe_command_confirmed"] and res.doc["safe_confirmation"]["status"] == "safe write, confirmed"
+    assert res.doc["safe_command_confirmed"] and res.doc["safe_confirmation"]["status"].startswith(
+        "safe write, accepted"
+    )
+    assert res.doc["safe_confirmation"]["confirmed_by"] == "server ack"
     batch = simulate(spec.with_limits(spec.limits.__class__(y_min=5.0, y_max=295.0)), TwinPlant(seed=2), TRAJ.r[:300])
     rmse_batch = np.sqrt(np.mean((batch.r - batch.y) ** 2))
     assert res.doc["metrics"]["rmse"] < 3 * rmse_batch + 0.1  # a real clock, not the same numbers

@@ -264,35 +264,53 @@ def test_a_stalled_client_leaves_the_valve_at_the_safe_command(tmp_path):
     assert doc["safe_confirmation"]["status"] == "safe write, held by the plant side's own watchdog"
     rows = read_log(out / "rt_log.csv")
     assert rows["io"][-1] == 14 and rows["u"][-1] == 0.0  # the final safe write is the log's last row
-    assert "confirmed" in err
+    assert doc["safe_confirmation"]["confirmed_by"] == "server watchdog"
+    assert "safe command 0 V held by the HIL server's own watchdog" in err
 
 
 # --- the key file, and the profiles ----------------------------------------------------------------------
 
 
 def test_key_files_are_checked(tmp_path):
+    """The C library's key rules (eha_key_read), for ehatrack hil, ehatrack run and eharun alike."""
     from ehatrack.errors import EhatrackError
     from ehatrack.realtime.key import is_loopback, load_key
 
     good = tmp_path / "hil.key"
     good.write_bytes(b"0123456789abcdef0123456789abcdef\n")
-    assert load_key(good) == b"0123456789abcdef0123456789abcdef"  # one trailing newline dropped
-    short = tmp_path / "short.key"
-    short.write_text("secret\n")
-    with pytest.raises(EhatrackError, match="6 bytes; give 16 to 256"):
-        load_key(short)
+    good.chmod(0o600)
+    said = []
+    assert load_key(good, warn=said.append) == b"0123456789abcdef0123456789abcdef"  # one newline dropped
+    assert said == []
+    crlf = tmp_path / "crlf.key"
+    crlf.write_bytes(b"0123456789abcdef\r\n")
+    crlf.chmod(0o644)  # readable by others: read, with a warning
+    assert load_key(crlf, warn=said.append) == b"0123456789abcdef"
+    assert len(said) == 1 and "other users may read it (mode 644)" in said[0] and "chmod 600" in said[0]
+    for name, data, message in (
+        ("short.key", b"secret\n", "a key of 6 bytes; give 16 to 256"),
+        ("empty.key", b"", "a key of 0 bytes"),
+        ("newline.key", b"\n", "a key of 0 bytes"),
+        ("huge.key", b"k" * 10_000_000, "larger than 258 bytes: not a key file"),  # not "a key of 258 bytes"
+    ):
+        f = tmp_path / name
+        f.write_bytes(data)
+        with pytest.raises(EhatrackError, match=message):
+            load_key(f)
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
     t0 = time.monotonic()
-    with pytest.raises(EhatrackError, match="not a regular file"):
+    with pytest.raises(EhatrackError, match=r"fifo: is a named pipe \(FIFO\), not a key file"):
         load_key(fifo)
     assert time.monotonic() - t0 < 1.0
-    with pytest.raises(EhatrackError, match="not a regular file"):
+    with pytest.raises(EhatrackError, match="/dev/zero: is a character device, not a key file"):
         load_key("/dev/zero")
-    with pytest.raises(EhatrackError, match="--key"):
+    with pytest.raises(EhatrackError, match="not a key file"):
+        load_key(tmp_path)  # a folder
+    with pytest.raises(EhatrackError, match="--key: no such key file"):
         load_key(tmp_path / "missing.key")
     assert is_loopback("127.0.0.1") and is_loopback("127.3.2.1") and is_loopback("localhost")
-    assert not is_loopback("10.0.0.1") and not is_loopback("no-such-host.invalid")
+    assert not is_loopback("10.0.0.1") and not is_loopback("no-such-host.invalid") and not is_loopback("")
 
 
 def test_hil_warns_without_a_key_beyond_loopback(capsys):

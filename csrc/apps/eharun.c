@@ -2,7 +2,17 @@
  * eharun: the real-time loop as a standalone program, for a Linux computer
  * next to the rig (no Python needed).
  *
- *   eharun CONFIG [--out DIR]
+ *   eharun CONFIG [--out DIR] [--profile rig|desktop] [--key FILE]
+ *
+ * --profile rig (the default) keeps CONFIG's deadlines and warns when the
+ * machine's measured wake-up latency breaks them; --profile desktop loosens
+ * the read deadline, the stall limit and the watchdog to that latency
+ * (eha_rt_desktop_settings, the same sizing as `ehatrack run --profile
+ * desktop`), for HIL simulation on an ordinary PC, and says so on the console
+ * and in rt_summary.json.  --key FILE is the HIL server's shared key
+ * (io = udp:..., the rules of eha_key_read: a regular file of 16 to 256
+ * bytes, one trailing newline dropped); without one, a server beyond loopback
+ * gets a warning, as in `ehatrack run`.
  *
  * CONFIG is plain text, one "key = value" per line (# starts a comment,
  * arrays are numbers separated by spaces or commas), as written by
@@ -56,9 +66,11 @@
 #include "eha/control/controller.h"
 #include "eha/fields.h"
 #include "eha/plant/twin.h"
+#include "eha/rt/auth.h"
+#include "eha/rt/config.h"
+#include "eha/rt/file.h"
 #include "eha/rt/io_comedi.h"
 #include "eha/rt/io_sim.h"
-#include "eha/rt/config.h"
 #include "eha/rt/io_udp.h"
 #include "eha/rt/loop.h"
 
@@ -258,35 +270,13 @@ static void say(const char *path, int line, const char *msg)
     fputc('\n', stderr);
 }
 
-static const char *file_kind(mode_t m)
-{
-    return S_ISDIR(m)    ? "a folder"
-           : S_ISFIFO(m) ? "a named pipe (FIFO)"
-           : S_ISCHR(m)  ? "a character device"
-           : S_ISBLK(m)  ? "a block device"
-           : S_ISSOCK(m) ? "a socket"
-                         : "a special file";
-}
-
-/* Open a regular file only: a FIFO would block the open, /dev/zero would never end. */
+/* Open a regular file only (file.h): a FIFO would block the open, /dev/zero would never end. */
 static FILE *open_regular(const char *path, const char *what)
 {
-    struct stat st;
-    if (stat(path, &st) != 0) {
-        fprintf(stderr, "eharun: cannot read the %s %s: %s\n", what, path, strerror(errno));
-        return NULL;
-    }
-    if (!S_ISREG(st.st_mode)) {
-        fprintf(stderr, "eharun: %s: is %s, not a %s file\n", path, file_kind(st.st_mode), what);
-        return NULL;
-    }
-    const int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY);
-    if (fd < 0 || fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-        fprintf(stderr, "eharun: cannot read the %s %s: %s\n", what, path,
-                fd < 0 ? strerror(errno) : "not a regular file");
-        if (fd >= 0) {
-            close(fd);
-        }
+    char err[1200];
+    const int fd = eha_rt_open_regular(path, what, err, sizeof(err));
+    if (fd < 0) {
+        fprintf(stderr, "eharun: %s\n", err);
         return NULL;
     }
     FILE *f = fdopen(fd, "r");
@@ -572,14 +562,29 @@ static void json_string(FILE *f, const char *s)
     fputc('"', f);
 }
 
+/* What the run's summary says besides the loop's statistics. */
+typedef struct {
+    const char *profile;
+    char profile_note[400];
+    const eha_rt_latency_t *probe;
+    int latency_exceeded; /**< eha_rt_latency_check(): 1 flagged, 0 within, -1 not checked */
+    char latency_note[400];
+} run_info_t;
+
 static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char *log_path,
-                         const eha_rt_latency_t *probe)
+                         const run_info_t *info)
 {
-    char tmp[1100], path[1100];
+    const eha_rt_latency_t *probe = info->probe;
+    char tmp[1100], path[1100], err[1300];
     snprintf(path, sizeof(path), "%s/rt_summary.json", dir);
     snprintf(tmp, sizeof(tmp), "%s/.rt_summary.json.tmp", dir);
-    FILE *f = fopen(tmp, "w");
+    const int fd = eha_rt_create_regular(tmp, "summary", err, sizeof(err));
+    FILE *f = fd >= 0 ? fdopen(fd, "w") : NULL;
     if (!f) {
+        fprintf(stderr, "eharun: %s\n", fd >= 0 ? "cannot write the summary" : err);
+        if (fd >= 0) {
+            close(fd);
+        }
         return -1;
     }
     const eha_rt_stats_t *s = &loop->stats;
@@ -618,6 +623,23 @@ static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char 
     fprintf(f, ",\n  \"safe_command_confirmed\": %s, \"safe_status\": %d, \"safe_ms\": ",
             s->safe_confirmed ? "true" : "false", s->safe_status);
     json_double(f, s->safe_us / 1e3);
+    fprintf(f, ", \"confirmed_by\": ");
+    json_string(f, s->confirmed_by);
+    fprintf(f, ", \"safe_evidence\": ");
+    json_string(f, s->safe_confirmed ? eha_io_confirms_words(s->confirmed_by) : "");
+    fprintf(f, ", \"safe_error\": ");
+    json_string(f, s->safe_error);
+    fprintf(f, ",\n  \"profile\": ");
+    json_string(f, info->profile);
+    fprintf(f, ", \"profile_note\": ");
+    json_string(f, info->profile_note);
+    fprintf(f, ",\n  \"safety\": {\"read_timeout_ms\": ");
+    json_double(f, loop->cfg.read_timeout * 1e3);
+    fprintf(f, ", \"watchdog_samples\": %d, \"stall_limit_ms\": ", loop->cfg.watchdog);
+    json_double(f, loop->cfg.stall_limit * 1e3);
+    fprintf(f, ", \"safe_ramp_time_s\": ");
+    json_double(f, loop->cfg.safe_ramp_time);
+    fprintf(f, "}");
     fprintf(f, ",\n  \"latency_probe\": {\"seconds\": ");
     json_double(f, probe->seconds);
     fprintf(f, ", \"samples\": %llu, \"p50_us\": ", (unsigned long long)probe->samples);
@@ -626,6 +648,17 @@ static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char 
     json_double(f, probe->p99_us);
     fprintf(f, ", \"max_us\": ");
     json_double(f, probe->max_us);
+    fprintf(f, ", \"sched_fifo\": %s, \"cpu_latency\": %s}", probe->fifo ? "true" : "false",
+            probe->cpu_latency ? "true" : "false");
+    fprintf(f, ",\n  \"latency_check\": {\"probe_p99_us\": ");
+    json_double(f, probe->samples ? probe->p99_us : NAN);
+    fprintf(f, ", \"run_p99_us\": ");
+    json_double(f, eha_rt_lateness_percentile(loop, 99));
+    fprintf(f, ", \"exceeded\": %s, \"note\": ",
+            info->latency_exceeded < 0   ? "null"
+            : info->latency_exceeded > 0 ? "true"
+                                         : "false");
+    json_string(f, info->latency_note);
     fprintf(f, "}");
     fprintf(f, ",\n  \"io_error\": ");
     json_string(f, s->io_error);
@@ -640,16 +673,24 @@ static int write_summary(const char *dir, const eha_rt_loop_t *loop, const char 
 
 static int usage(void)
 {
-    fprintf(stderr, "usage: eharun CONFIG [--out DIR]\n");
+    fprintf(stderr, "usage: eharun CONFIG [--out DIR] [--profile rig|desktop] [--key FILE]\n");
     return 2;
 }
 
 int main(int argc, char **argv)
 {
-    const char *conf = NULL, *out = ".";
+    const char *conf = NULL, *out = ".", *profile = "rig", *key_path = NULL;
     for (int i = 1; i < argc; ++i) {
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             out = argv[++i];
+        } else if (strcmp(argv[i], "--profile") == 0 && i + 1 < argc) {
+            profile = argv[++i];
+            if (strcmp(profile, "rig") != 0 && strcmp(profile, "desktop") != 0) {
+                fprintf(stderr, "eharun: --profile must be rig or desktop, got %.40s\n", profile);
+                return 2;
+            }
+        } else if (strcmp(argv[i], "--key") == 0 && i + 1 < argc) {
+            key_path = argv[++i];
         } else if (argv[i][0] == '-') {
             return usage();
         } else if (!conf) {
@@ -739,10 +780,15 @@ int main(int argc, char **argv)
         char host[64];
         const char *colon = strrchr(cfg.io + 4, ':');
         char *end = NULL;
+        errno = 0;
         const long port = colon ? strtol(colon + 1, &end, 10) : -1;
         const int hl = colon ? (int)(colon - (cfg.io + 4)) : 0;
-        if (!colon || hl <= 0 || hl >= (int)sizeof(host) || !end || *end) {
+        if (!colon || hl <= 0 || hl >= (int)sizeof(host) || !end || *end || end == colon + 1) {
             fprintf(stderr, "eharun: io = udp:HOST:PORT, got %s\n", cfg.io);
+            return 2;
+        }
+        if (errno == ERANGE || port < 1 || port > 65535) { /* before the int: no wrap to 5555 */
+            fprintf(stderr, "eharun: io = %s: the port must be an integer in 1..65535\n", cfg.io);
             return 2;
         }
         snprintf(host, sizeof(host), "%.*s", hl, cfg.io + 4);
@@ -750,7 +796,35 @@ int main(int argc, char **argv)
             fprintf(stderr, "eharun: %s\n", udp.err);
             return 2;
         }
+        static unsigned char key[EHA_KEY_MAX];
+        size_t key_len = 0;
+        if (key_path) {
+            char kerr[1200];
+            const int kr = eha_key_read(key_path, key, &key_len, kerr, sizeof(kerr));
+            if (kr < 0) {
+                fprintf(stderr, "eharun: --key: %s\n", kerr);
+                return 2;
+            }
+            if (kr > 0) {
+                fprintf(stderr, "eharun: warning: --key: %s\n", kerr);
+            }
+        } else if (!eha_io_udp_loopback(host)) {
+            fprintf(stderr,
+                    "eharun: warning: %s is not this machine and no --key is set: anyone on that "
+                    "network who reads the traffic can take the session (give both sides the "
+                    "same --key FILE)\n",
+                    host);
+        }
+        if (eha_io_udp_configure(&udp, key, key_len, 0.5, 0.02) != EHA_OK) {
+            fprintf(stderr, "eharun: %s\n", udp.err);
+            return 2;
+        }
+        memset(key, 0, sizeof(key));
         io = eha_io_udp_interface(&udp);
+    } else if (key_path) {
+        fprintf(stderr, "eharun: --key is for a HIL server (io = udp:HOST:PORT), not io = %s\n",
+                cfg.io);
+        return 2;
     } else if (strncmp(cfg.io, "comedi:", 7) == 0) {
         if (strlen(cfg.io + 7) >= sizeof(cfg.comedi.device)) {
             fprintf(stderr, "eharun: comedi device name too long\n");
@@ -774,11 +848,55 @@ int main(int argc, char **argv)
                 cfg.io);
         return 2;
     }
+    /* The machine's wake-up latency, measured as the loop will run (its priority), and the
+     * profile applied to it before the loop's settings are bound. */
+    eha_rt_latency_t probe;
+    memset(&probe, 0, sizeof(probe));
+    run_info_t info = { profile, "", &probe, -1, "" };
+    const int paced = io.paced;
+    if (eha_rt_probe_latency(1.0, 0.001, cfg.rt.priority, &probe) == 0) {
+        printf("eharun: wake-up latency over %g s: p50 %.0f us, p99 %.0f us, max %.2f ms\n",
+               probe.seconds, probe.p50_us, probe.p99_us, probe.max_us / 1e3);
+        if (strcmp(profile, "desktop") == 0) {
+            const eha_rt_config_t given = cfg.rt;
+            eha_rt_desktop_settings(probe.p99_us, probe.max_us, &cfg.rt);
+            snprintf(info.profile_note, sizeof(info.profile_note),
+                     "desktop profile, for HIL simulation on an ordinary PC (not for a rig): read "
+                     "due %.2f ms after each instant (config %.2f), a stall of the loop beyond "
+                     "%.0f ms%s and %d samples of silence (config %d) are faults",
+                     cfg.rt.read_timeout * 1e3, given.read_timeout * 1e3, cfg.rt.stall_limit * 1e3,
+                     paced ? " (none: the plant waits for the loop)" : "", cfg.rt.watchdog,
+                     given.watchdog);
+            printf("eharun: note: %s\n", info.profile_note);
+        } else {
+            const double stall = eha_rt_stall_limit(&cfg.rt);
+            snprintf(info.profile_note, sizeof(info.profile_note),
+                     "rig profile (the configuration's hard deadlines)");
+            if (!paced &&
+                (probe.max_us * 1e-6 > stall || probe.p99_us * 1e-6 > cfg.rt.read_timeout)) {
+                fprintf(stderr,
+                        "eharun: warning: the wake-up latency reached p99 %.2f ms, max %.2f ms, "
+                        "beyond the stall limit of %.0f ms or the read deadline of %.2f ms: "
+                        "expect a stall or watchdog fault on this machine (for HIL simulation on "
+                        "a PC: --profile desktop)\n",
+                        probe.p99_us / 1e3, probe.max_us / 1e3, stall * 1e3,
+                        cfg.rt.read_timeout * 1e3);
+            }
+        }
+        fflush(stdout);
+    } else if (strcmp(profile, "desktop") == 0) {
+        fprintf(stderr, "eharun: --profile desktop: the wake-up latency could not be measured\n");
+        return 2;
+    }
+    if (eha_rt_config_check(&cfg.rt, err, sizeof(err)) != 0) { /* loosened: still within */
+        say(conf, 0, err);
+        return 2;
+    }
     char log_path[1100];
     snprintf(log_path, sizeof(log_path), "%s/rt_log.csv", out);
     static eha_rt_log_t log;
     if (eha_rt_log_open(&log, log_path, 1u << 15, 0.25) != EHA_OK) {
-        fprintf(stderr, "eharun: cannot write %s\n", log_path);
+        fprintf(stderr, "eharun: %s\n", eha_rt_log_error(&log));
         return 2;
     }
     static eha_rt_loop_t loop;
@@ -795,24 +913,6 @@ int main(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
     sigaction(SIGUSR1, &sa, NULL);
-
-    /* The machine's wake-up latency, measured as the loop will run (its priority). */
-    eha_rt_latency_t probe;
-    memset(&probe, 0, sizeof(probe));
-    if (eha_rt_probe_latency(1.0, 0.001, cfg.rt.priority, &probe) == 0) {
-        printf("eharun: wake-up latency over %g s: p50 %.0f us, p99 %.0f us, max %.2f ms\n",
-               probe.seconds, probe.p50_us, probe.p99_us, probe.max_us / 1e3);
-        const double stall =
-            cfg.rt.stall_limit > 0 ? cfg.rt.stall_limit : (cfg.rt.watchdog + 1) * cfg.rt.ts;
-        if (probe.max_us * 1e-6 > stall) {
-            fprintf(
-                stderr,
-                "eharun: warning: the wake-up latency reached %.2f ms, beyond the stall limit of "
-                "%.0f ms: expect a stall fault on this machine\n",
-                probe.max_us / 1e3, stall * 1e3);
-        }
-        fflush(stdout);
-    }
     const int stop = eha_rt_run(&loop);
     const int log_rc = eha_rt_log_close(&log);
     free(ref);
@@ -824,7 +924,16 @@ int main(int argc, char **argv)
     if (s->sched.note[0]) {
         fprintf(stderr, "eharun: warning: %s\n", s->sched.note);
     }
-    if (write_summary(out, &loop, log_path, &probe) != 0 || log_rc != 0) {
+    /* The run against the machine measured before it (a sample or more of lateness to judge). */
+    info.latency_exceeded = s->samples > 0
+                                ? eha_rt_latency_check(probe.samples ? probe.p99_us : NAN,
+                                                       eha_rt_lateness_percentile(&loop, 99),
+                                                       info.latency_note, sizeof(info.latency_note))
+                                : -1;
+    if (info.latency_exceeded > 0) {
+        fprintf(stderr, "eharun: warning: %s\n", info.latency_note);
+    }
+    if (write_summary(out, &loop, log_path, &info) != 0 || log_rc != 0) {
         fprintf(stderr, "eharun: warning: could not write every result into %s\n", out);
     }
     printf("%llu samples, lateness p50 %.0f us p99 %.0f us max %.0f us, compute max %.1f us, "
@@ -842,14 +951,17 @@ int main(int argc, char **argv)
                s->fault.misses);
     }
     printf("\n");
+    if (s->fault.cause == EHA_FAULT_IO && s->io_error[0]) {
+        fprintf(stderr, "eharun: the I/O driver reported: %s\n", s->io_error);
+    }
     if (s->safe_confirmed) {
-        printf("eharun: safe command %g V confirmed (%.2f ms)\n", loop.cfg.u_safe,
-               s->safe_us / 1e3);
+        printf("eharun: safe command %g V %s (%.2f ms)\n", loop.cfg.u_safe,
+               eha_io_confirms_words(s->confirmed_by), s->safe_us / 1e3);
     } else {
         fprintf(
             stderr,
             "eharun: SAFE STATE NOT CONFIRMED: the safe command %g V was not acknowledged (%s)\n",
-            loop.cfg.u_safe, s->io_error);
+            loop.cfg.u_safe, s->safe_error);
         return 4;
     }
     if (s->fault.cause) {

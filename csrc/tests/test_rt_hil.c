@@ -1,10 +1,12 @@
-/* HIL protocol v2, the HIL server and the UDP driver on loopback; the Comedi
+/* HIL protocol v3, the HIL server and the UDP driver on loopback; the Comedi
  * driver at its library boundary (no card here).  Behaviour only, no timing. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <pthread.h>
+#include <stdio.h>
 #include <string.h>
 #include <sys/socket.h>
 #include <sys/time.h>
@@ -377,6 +379,103 @@ static void test_shared_key(void)
     close(a);
 }
 
+/* Send these exact bytes (a recorded datagram) from fd. */
+static void resend(int fd, const unsigned char *buf)
+{
+    send(fd, buf, EHA_PROTO_SIZE, 0);
+}
+
+/* A shared key stops forgery, not replay: a recorded READ or WRITE of the owner, sent again
+ * from its address after it went silent, must not keep its session (and valve) alive. */
+static void test_replays_cannot_hold_a_session(void)
+{
+    static const unsigned char key[] = "0123456789abcdef0123456789abcdef";
+    server_start(&S, 0, 0.002);
+    CHECK(eha_hil_configure(&S.hil, 0.2, 0, 0.0) == EHA_OK);
+    CHECK(eha_hil_set_key(&S.hil, key, 32) == EHA_OK);
+    ASK_KEY = key;
+    ASK_KEY_LEN = 32;
+    const int a = raw_socket(S.hil.port);
+    eha_msg_t r;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 41, 50, &r) == 0 && r.status == EHA_PST_OK);
+    const uint64_t tok = r.token;
+    CHECK(ask(a, EHA_MSG_READ, tok, 7, 0, &r) == 0 && r.status == EHA_PST_OK);
+    ask(a, EHA_MSG_WRITE, tok, 8, 1.5, &r);
+    /* what an eavesdropper recorded: that READ and that WRITE, with their valid MACs */
+    unsigned char rec_read[EHA_PROTO_SIZE], rec_write[EHA_PROTO_SIZE];
+    const eha_msg_t mr = { EHA_MSG_READ, tok, 0, 7, 0, 0.0, 0 };
+    const eha_msg_t mw = { EHA_MSG_WRITE, tok, 0, 8, 0, 1.5, 0 };
+    eha_proto_encode(&mr, key, 32, rec_read);
+    eha_proto_encode(&mw, key, 32, rec_write);
+    for (int i = 0; i < 200 && eha_hil_command(&S.hil) != 1.5; ++i) {
+        nap();
+    }
+    CHECK(eha_hil_command(&S.hil) == 1.5);
+    /* the owner is silent from here on; the replayer sends for 3 owner timeouts */
+    struct timespec t0, t;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    double dt = 0.0;
+    while (dt < 0.6) {
+        resend(a, rec_read);
+        resend(a, rec_write);
+        for (int i = 0; i < 40; ++i) {
+            nap(); /* 20 ms */
+        }
+        clock_gettime(CLOCK_MONOTONIC, &t);
+        dt = (double)(t.tv_sec - t0.tv_sec) + 1e-9 * (double)(t.tv_nsec - t0.tv_nsec);
+    }
+    CHECK(S.hil.stats.owner_timeouts == 1); /* the valve amplifier's watchdog still tripped */
+    CHECK(eha_hil_command(&S.hil) == 0.0);
+    CHECK(S.hil.stats.replayed >= 1);
+    server_stop(&S);
+    ASK_KEY = NULL;
+    ASK_KEY_LEN = 0;
+    close(a);
+}
+
+/* An OPEN whose reply was lost is sent again with the same nonce: it gets the same session
+ * (the plant is not reset twice).  An OPEN nonce of an earlier session is a replay: dropped. */
+static void test_open_retries_and_replays(void)
+{
+    server_start(&S, 1, 0.005);
+    const int a = raw_socket(S.hil.port), b = raw_socket(S.hil.port);
+    eha_msg_t r;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 51, 50, &r) == 0 && r.status == EHA_PST_OK);
+    const uint64_t tok = r.token;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 51, 50, &r) == 0 && r.status == EHA_PST_OK && r.token == tok);
+    CHECK(S.hil.stats.sessions == 1 && S.hil.stats.resets == 1);
+    CHECK(ask(a, EHA_MSG_CLOSE, tok, 1, 0, &r) == 0 && r.status == EHA_PST_OK);
+    /* the recorded OPEN, replayed once the server is free: no session, no reply */
+    CHECK(ask(b, EHA_MSG_OPEN, 0, 51, 120, &r) == -1);
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 51, 120, &r) == -1);
+    CHECK(S.hil.stats.sessions == 1 && S.hil.stats.resets == 1 && S.hil.stats.replayed == 2);
+    CHECK(ask(b, EHA_MSG_OPEN, 0, 52, 60, &r) == 0 && r.status == EHA_PST_OK); /* a new one */
+    server_stop(&S);
+    close(a);
+    close(b);
+}
+
+/* The server holds the CPU-latency request while it serves, as the loop does (where this
+ * process may: the same test as the request's own open). */
+static void test_server_holds_the_cpu_latency_request(void)
+{
+    const int fd = open("/dev/cpu_dma_latency", O_WRONLY);
+    const int may = fd >= 0;
+    if (fd >= 0) {
+        close(fd);
+    }
+    server_start(&S, 0, 0.002);
+    const int a = raw_socket(S.hil.port);
+    eha_msg_t r;
+    CHECK(ask(a, EHA_MSG_OPEN, 0, 61, 50, &r) == 0 && r.status == EHA_PST_OK); /* it serves */
+    eha_hil_request_stop(&S.hil);
+    pthread_join(S.th, NULL);
+    CHECK(eha_hil_sched(&S.hil)->cpu_latency == may);
+    eha_hil_close(&S.hil);
+    close(a);
+    printf("test_rt_hil: CPU-latency request %s\n", may ? "held" : "not permitted here");
+}
+
 static eha_controller_t CTL;
 static eha_io_udp_t UDP;
 static eha_rt_loop_t LOOP;
@@ -435,6 +534,7 @@ static void test_lockstep_equals_batch(void)
     CHECK(rows == N);
     CHECK(same);
     CHECK(LOOP.stats.safe_confirmed && LOOP.stats.safe_status == EHA_IO_OK);
+    CHECK(strcmp(LOOP.stats.confirmed_by, EHA_IO_CONFIRMS_ACK) == 0);
     CHECK(S.hil.stats.sessions == 1);
 }
 
@@ -485,6 +585,10 @@ static void test_server_gone_goes_safe(void)
     CHECK(LOOP.stats.fault.cause == EHA_FAULT_IO || LOOP.stats.fault.cause == EHA_FAULT_WATCHDOG);
     CHECK(LOOP.stats.u_last == 0.0);
     CHECK(!LOOP.stats.safe_confirmed); /* nobody acknowledged it: the server is gone */
+    /* why, and why the fault: two messages, neither overwrites the other */
+    CHECK(LOOP.stats.safe_error[0] != '\0' && LOOP.stats.confirmed_by[0] == '\0');
+    CHECK(LOOP.stats.fault.cause != EHA_FAULT_IO ||
+          (LOOP.stats.io_error[0] && strcmp(LOOP.stats.io_error, LOOP.stats.safe_error) != 0));
 }
 
 static void test_udp_bad_input(void)
@@ -546,6 +650,9 @@ int main(void)
     test_sessions_and_bad_datagrams();
     test_owner_timeout_nulls_the_valve();
     test_shared_key();
+    test_replays_cannot_hold_a_session();
+    test_open_retries_and_replays();
+    test_server_holds_the_cpu_latency_request();
     test_lockstep_equals_batch();
     test_server_gone_goes_safe();
     test_udp_bad_input();

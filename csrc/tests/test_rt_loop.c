@@ -3,6 +3,7 @@
  * timing is never asserted, only behaviour. */
 #define _POSIX_C_SOURCE 200809L
 
+#include <math.h>
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
@@ -157,6 +158,7 @@ static void test_equals_batch(void)
         CHECK(G.rows[N].io == EHA_RT_LOG_SAFE + EHA_IO_OK);
     }
     CHECK(G.loop.stats.safe_confirmed == 1);
+    CHECK(strcmp(G.loop.stats.confirmed_by, EHA_IO_CONFIRMS_PLANT) == 0); /* what it means */
     CHECK(G.loop.stats.log_dropped == 0);
     /* The batch runner on fresh instances: the same numbers, bit for bit. */
     eha_plant_linear_t p;
@@ -225,6 +227,35 @@ static void test_faults(void)
     CHECK(run_rig(&G, &cc, &rc, -1, -1, 0) == EHA_STOP_FAULT);
     CHECK(G.loop.stats.fault.cause == EHA_FAULT_STROKE);
     CHECK(G.nrows > 1 && G.rows[G.nrows - 2].u == 0.0 && G.rows[G.nrows - 2].y > 42.0);
+}
+
+/* A slow ramp is for the ways out the loop can trust.  A stroke guard or a reading that
+ * tripped steps straight to null at that very sample: a ramp from the last command would go
+ * on driving the piston the way that tripped it (and undo the guard's own null). */
+static void test_tripped_faults_step_straight(void)
+{
+    eha_controller_config_t cc;
+    eha_rt_config_t rc;
+    pid_config(&cc);
+    cc.y_min = 5;
+    cc.y_max = 42;
+    rt_config(&rc);
+    rc.safe_ramp = 1e-3; /* the 2 s limit: 2000 samples */
+    make_ref(G.ref, 40, 45);
+    CHECK(run_rig(&G, &cc, &rc, -1, -1, 0) == EHA_STOP_FAULT);
+    CHECK(G.loop.stats.fault.cause == EHA_FAULT_STROKE);
+    int kf = (int)G.loop.stats.fault.sample;
+    CHECK(G.nrows == kf + 2 && G.rows[kf].u == 0.0 && G.rows[kf - 1].u != 0.0);
+    CHECK(G.loop.stats.ramp_end == EHA_RAMP_FAULT && G.loop.stats.ramp_samples == 0);
+
+    pid_config(&cc);
+    rt_config(&rc);
+    rc.safe_ramp = 1e-3;
+    CHECK(run_rig(&G, &cc, &rc, -1, 100, 1e300) == EHA_STOP_FAULT);
+    kf = (int)G.loop.stats.fault.sample;
+    CHECK(G.loop.stats.fault.cause == EHA_FAULT_RANGE && kf == 100);
+    CHECK(G.nrows == kf + 2 && G.rows[kf].u == 0.0 && G.rows[kf - 1].u != 0.0);
+    CHECK(G.loop.stats.ramp_end == EHA_RAMP_FAULT);
 }
 
 static void test_safe_ramp(void)
@@ -429,8 +460,10 @@ static void test_overruns_are_counted_live(void)
     CHECK(eha_controller_init(&G.ctl, &cc) == EHA_OK);
     CHECK(eha_io_sim_init(&G.sim, eha_plant_linear_interface(&G.plant), plant_reset) == EHA_OK);
     stall_io_t st = { eha_io_sim_interface(&G.sim), 20 };
-    const eha_io_t io = { &st,        stall_open,  stall_read, stall_write,
-                          stall_safe, stall_close, stall_error };
+    /* not paced: it stands for a real plant, whose valve holds its command while the loop stalls */
+    const eha_io_t io = { &st,        stall_open,  stall_read,  stall_write,
+                          stall_safe, stall_close, stall_error, EHA_IO_CONFIRMS_PLANT,
+                          0 };
     CHECK(eha_rt_init(&G.loop, &rc, &G.ctl, io, G.ref, 60, NULL) == EHA_OK);
     CHECK(eha_rt_overruns(&G.loop) == 0);
     eha_rt_run(&G.loop);
@@ -442,6 +475,37 @@ static void test_overruns_are_counted_live(void)
 }
 
 /* A wake-up later than stall_limit is the loop's own fault, with its lateness; not the link's. */
+/* A run's lateness against the probe's before it: flagged beyond 1.5x, never below the floor,
+ * not judged without both figures. */
+static void test_latency_check(void)
+{
+    char msg[400];
+    CHECK(eha_rt_latency_check(200.0, 300.0, msg, sizeof(msg)) == 0 && msg[0] == '\0');
+    CHECK(eha_rt_latency_check(200.0, 301.0, msg, sizeof(msg)) == 1);
+    CHECK(strstr(msg, "p99 was 301 us, 1.5x the 200 us measured before the start") != NULL);
+    /* 20 us before, 140 us during: within 1.5x the 100 us floor (timer jitter) */
+    CHECK(eha_rt_latency_check(20.0, 140.0, msg, sizeof(msg)) == 0);
+    CHECK(eha_rt_latency_check(20.0, 600.0, msg, sizeof(msg)) == 1);
+    CHECK(strstr(msg, "6.0x the 100 us floor (measured before the start: 20 us)") != NULL);
+    CHECK(eha_rt_latency_check(NAN, 600.0, msg, sizeof(msg)) == -1 && strstr(msg, "probe") != NULL);
+    CHECK(eha_rt_latency_check(100.0, -1.0, msg, sizeof(msg)) == -1 &&
+          strstr(msg, "run's") != NULL);
+    CHECK(eha_rt_latency_check(100.0, INFINITY, NULL, 0) == -1);
+}
+
+/* What each driver's confirmation is evidence of, in words: a card's write is not the valve. */
+static void test_confirmation_words(void)
+{
+    CHECK(strcmp(eha_io_confirms_words(EHA_IO_CONFIRMS_ACK), "acknowledged by the HIL server") ==
+          0);
+    CHECK(strstr(eha_io_confirms_words(EHA_IO_CONFIRMS_WRITE), "nothing reads the valve back"));
+    CHECK(strstr(eha_io_confirms_words(EHA_IO_CONFIRMS_WRITE), "confirm") == NULL);
+    CHECK(strstr(eha_io_confirms_words(EHA_IO_CONFIRMS_HELD), "watchdog") != NULL);
+    CHECK(strstr(eha_io_confirms_words(EHA_IO_CONFIRMS_PLANT), "in-process plant") != NULL);
+    CHECK(strstr(eha_io_confirms_words(NULL), "driver") != NULL);
+    CHECK(strstr(eha_io_confirms_words("unknown"), "driver") != NULL);
+}
+
 static void test_stall_is_the_loops_fault(void)
 {
     eha_controller_config_t cc;
@@ -454,8 +518,10 @@ static void test_stall_is_the_loops_fault(void)
     CHECK(eha_controller_init(&G.ctl, &cc) == EHA_OK);
     CHECK(eha_io_sim_init(&G.sim, eha_plant_linear_interface(&G.plant), plant_reset) == EHA_OK);
     stall_io_t st = { eha_io_sim_interface(&G.sim), 20 };
-    const eha_io_t io = { &st,        stall_open,  stall_read, stall_write,
-                          stall_safe, stall_close, stall_error };
+    /* not paced: it stands for a real plant, whose valve holds its command while the loop stalls */
+    const eha_io_t io = { &st,        stall_open,  stall_read,  stall_write,
+                          stall_safe, stall_close, stall_error, EHA_IO_CONFIRMS_PLANT,
+                          0 };
     CHECK(eha_rt_init(&G.loop, &rc, &G.ctl, io, G.ref, 60, NULL) == EHA_OK);
     CHECK(eha_rt_run(&G.loop) == EHA_STOP_FAULT);
     CHECK(G.loop.stats.fault.cause == EHA_FAULT_STALL);
@@ -463,6 +529,13 @@ static void test_stall_is_the_loops_fault(void)
     CHECK(G.loop.stats.fault.sample <= 22 && G.loop.stats.fault.lateness_us > 2000.0);
     CHECK(G.loop.stats.fault.misses == 0);
     CHECK(strcmp(eha_rt_fault_name(EHA_FAULT_STALL), "stall") == 0);
+    /* a plant that waits for the loop (paced, as the in-process one): the same stall is no fault */
+    const eha_io_t paced = { &st,        stall_open,  stall_read,  stall_write,
+                             stall_safe, stall_close, stall_error, EHA_IO_CONFIRMS_PLANT,
+                             1 };
+    st.stall_at = 20;
+    CHECK(eha_rt_init(&G.loop, &rc, &G.ctl, paced, G.ref, 60, NULL) == EHA_OK);
+    CHECK(eha_rt_run(&G.loop) == EHA_STOP_END && G.loop.stats.fault.cause == EHA_FAULT_NONE);
 }
 
 static void test_bad_settings(void)
@@ -572,6 +645,7 @@ int main(void)
     test_blocks();
     test_equals_batch();
     test_faults();
+    test_tripped_faults_step_straight();
     test_safe_ramp();
     test_safe_ramp_is_bounded();
     test_checks_during_the_ramp();
@@ -580,5 +654,7 @@ int main(void)
     test_overruns_are_counted_live();
     test_stall_is_the_loops_fault();
     test_bad_settings();
+    test_latency_check();
+    test_confirmation_words();
     return check_report("test_rt_loop");
 }

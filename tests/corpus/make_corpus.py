@@ -281,6 +281,18 @@ raw(
 raw("rig", "ramp-inf.toml", "[safe]\nramp_v_s = inf\n", "[safe] ramp_v_s must be a finite number")
 raw(
     "rig",
+    "ramp-time-10s.toml",
+    "[safe]\nramp_time_s = 10\n",
+    "[safe] ramp_time_s = 10 s is outside the admissible range 0.001 <= x <= 2 s",
+)
+raw(
+    "rig",
+    "stall-an-hour.toml",
+    "[watchdog]\nstall_ms = 3600000\n",
+    "[watchdog] stall_ms = 3.6e+06 ms is outside the admissible range 0 <= x <= 1000 ms",
+)
+raw(
+    "rig",
     "range-margin-1e308.toml",
     "[plant]\nrange_margin_mm = 1e308\n",
     "[plant] range_margin_mm = 1e+308 mm is outside the admissible range 0 <= x <= 1000 mm",

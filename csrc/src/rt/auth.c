@@ -5,12 +5,16 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #if defined(__linux__) && defined(__GLIBC__) && (__GLIBC__ > 2 || __GLIBC_MINOR__ >= 25)
 #include <sys/random.h>
 #define EHA_HAVE_GETRANDOM 1
 #endif
+
+#include "eha/rt/file.h"
 
 static const uint32_t K[64] = {
     0x428a2f98u, 0x71374491u, 0xb5c0fbcfu, 0xe9b5dba5u, 0x3956c25bu, 0x59f111f1u, 0x923f82a4u,
@@ -192,5 +196,66 @@ int eha_random_bytes(void *buf, size_t n)
         got += (size_t)r;
     }
     close(fd);
+    return 0;
+}
+
+int eha_key_read(const char *path, unsigned char key[EHA_KEY_MAX], size_t *len, char *err,
+                 size_t errn)
+{
+    char tmp[8];
+    if (!err || !errn) {
+        err = tmp;
+        errn = sizeof(tmp);
+    }
+    *len = 0;
+    const int fd = eha_rt_open_regular(path, "key", err, errn);
+    if (fd < 0) {
+        return -1;
+    }
+    unsigned char buf[EHA_KEY_MAX + 3]; /* the key, a CRLF, and one byte that says "too long" */
+    size_t n = 0;
+    while (n < sizeof(buf)) {
+        const ssize_t r = read(fd, buf + n, sizeof(buf) - n);
+        if (r < 0 && errno == EINTR) {
+            continue;
+        }
+        if (r < 0) {
+            snprintf(err, errn, "cannot read the key file %s: %s", path, strerror(errno));
+            close(fd);
+            return -1;
+        }
+        if (r == 0) {
+            break;
+        }
+        n += (size_t)r;
+    }
+    struct stat st;
+    const int shared = fstat(fd, &st) == 0 && (st.st_mode & (S_IRWXG | S_IRWXO));
+    close(fd);
+    if (n == sizeof(buf)) {
+        snprintf(err, errn, "%s: larger than %d bytes: not a key file", path, EHA_KEY_MAX + 2);
+        return -1;
+    }
+    if (n > 0 && buf[n - 1] == '\n') {
+        n -= 1 + (n > 1 && buf[n - 2] == '\r');
+    }
+    if (n < EHA_KEY_MIN || n > EHA_KEY_MAX) {
+        snprintf(err, errn,
+                 "%s: a key of %u bytes; give %d to %d random bytes (e.g. `head -c 32 "
+                 "/dev/urandom | base64 > hil.key`)",
+                 path, (unsigned)n, EHA_KEY_MIN, EHA_KEY_MAX);
+        return -1;
+    }
+    memcpy(key, buf, n);
+    *len = n;
+    memset(buf, 0, sizeof(buf));
+    if (shared) {
+        snprintf(err, errn,
+                 "%s: other users may read it (mode %03o): whoever reads the key can forge "
+                 "every datagram (chmod 600 it)",
+                 path, (unsigned)(st.st_mode & 0777));
+        return 1;
+    }
+    err[0] = '\0';
     return 0;
 }

@@ -152,3 +152,39 @@ size_t eha_sizeof_rt_latency(void)
 {
     return sizeof(eha_rt_latency_t);
 }
+
+int eha_rt_latency_check(double probe_p99_us, double run_p99_us, char *msg, size_t n)
+{
+    char tmp[8];
+    if (!msg || !n) {
+        msg = tmp;
+        n = sizeof(tmp);
+    }
+    msg[0] = '\0';
+    if (!(isfinite(probe_p99_us) && probe_p99_us >= 0.0) ||
+        !(isfinite(run_p99_us) && run_p99_us >= 0.0)) {
+        snprintf(msg, n, "no latency check: the %s p99 is %s",
+                 isfinite(probe_p99_us) && probe_p99_us >= 0.0 ? "run's" : "pre-start probe's",
+                 "not measured");
+        return -1;
+    }
+    const double base =
+        probe_p99_us > EHA_RT_LATENCY_FLOOR_US ? probe_p99_us : EHA_RT_LATENCY_FLOOR_US;
+    if (!(run_p99_us > EHA_RT_LATENCY_RATIO_MAX * base)) {
+        return 0;
+    }
+    char measured[96];
+    if (probe_p99_us >= EHA_RT_LATENCY_FLOOR_US) {
+        snprintf(measured, sizeof(measured), "measured before the start");
+    } else {
+        snprintf(measured, sizeof(measured), "floor (measured before the start: %.0f us)",
+                 probe_p99_us);
+    }
+    snprintf(msg, n,
+             "the run's wake-up lateness p99 was %.0f us, %.1fx the %.0f us %s, beyond %gx: the "
+             "machine was busier during the run than when it was measured; deadlines sized from "
+             "that measurement (the desktop profile's) and this run's timing are not the measured "
+             "machine's",
+             run_p99_us, run_p99_us / base, base, measured, EHA_RT_LATENCY_RATIO_MAX);
+    return 1;
+}

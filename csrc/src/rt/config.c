@@ -59,3 +59,35 @@ int eha_rt_config_check(const eha_rt_config_t *cfg, char *err, size_t errn)
     }
     return 0;
 }
+
+static double max2(double a, double b)
+{
+    return a > b ? a : b;
+}
+
+static double min2(double a, double b)
+{
+    return a < b ? a : b;
+}
+
+double eha_rt_stall_limit(const eha_rt_config_t *cfg)
+{
+    return cfg->stall_limit > 0.0 ? cfg->stall_limit
+                                  : min2(EHA_RT_STALL_MAX, (double)(cfg->watchdog + 1) * cfg->ts);
+}
+
+void eha_rt_desktop_settings(double p99_us, double max_us, eha_rt_config_t *cfg)
+{
+    const double ts = cfg->ts;
+    const double given_stall = eha_rt_stall_limit(cfg);
+    const double stall =
+        min2(EHA_RT_DESKTOP_STALL_MAX, max2(max2(EHA_RT_DESKTOP_STALL_MIN, given_stall),
+                                            EHA_RT_DESKTOP_STALL_FACTOR * max_us * 1e-6));
+    const double rt = min2(EHA_RT_DESKTOP_READ_CAP * ts,
+                           max2(EHA_RT_DESKTOP_READ_FLOOR * ts, 3.0 * p99_us * 1e-6 + 5e-4));
+    const eha_field_t *wd = eha_field_find(FIELDS, N_FIELDS, "watchdog");
+    const double samples = min2(wd->hi, ceil(stall / ts - 1e-9));
+    cfg->stall_limit = max2(cfg->stall_limit, stall);
+    cfg->read_timeout = max2(cfg->read_timeout, rt);
+    cfg->watchdog = cfg->watchdog > (int)samples ? cfg->watchdog : (int)samples;
+}

@@ -161,6 +161,17 @@ static uint64_t new_token(void)
     return t;
 }
 
+/* A nonce that opened one of the last EHA_HIL_NONCES sessions: a recorded OPEN replayed. */
+static int nonce_used(const eha_hil_t *h, uint64_t nonce)
+{
+    for (unsigned i = 0; i < EHA_HIL_NONCES; ++i) {
+        if (h->nonces[i] == nonce && nonce != 0) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
 static void start_session(eha_hil_t *h, double y0, int64_t now)
 {
     h->reset(h->plant.self, y0);
@@ -225,12 +236,21 @@ static void handle(eha_hil_t *h, const unsigned char *buf, long len, const void 
     }
     const int from_owner_addr = h->owned && same_addr(addr, alen, h->owner_addr, h->owner_len);
     if (m.type == EHA_MSG_OPEN) {
+        if (from_owner_addr && m.token == 0 && m.seq == h->open_nonce) {
+            h->stats.duplicates++; /* its reply was lost: the same one again, nothing reset */
+            reply(h, &m, EHA_PST_OK, h->token, h->y_sample, addr, alen);
+            return;
+        }
         if (h->owned && !(from_owner_addr && m.token == h->token)) {
             if (from_owner_addr) {
                 h->stats.forged++; /* the owner's address without its token */
             } else {
                 refuse(h, &m, EHA_PST_BUSY, addr, alen);
             }
+            return;
+        }
+        if (nonce_used(h, m.seq)) {
+            h->stats.replayed++; /* a recorded OPEN: no session, no reply */
             return;
         }
         if (!(m.value >= 0.0 && m.value <= h->stroke)) {
@@ -246,6 +266,9 @@ static void handle(eha_hil_t *h, const unsigned char *buf, long len, const void 
         memcpy(h->owner_addr, addr, alen);
         h->owner_len = alen;
         h->token = token;
+        h->open_nonce = m.seq;
+        h->nonces[h->nonce_next++ % EHA_HIL_NONCES] = m.seq;
+        h->have_read = 0;
         h->expired = 0;
         h->stats.sessions++;
         h->last_heard_ns = now;
@@ -271,12 +294,18 @@ static void handle(eha_hil_t *h, const unsigned char *buf, long len, const void 
         h->stats.forged++; /* unanswered: a reply would go to the owner */
         return;
     }
-    h->last_heard_ns = now;
     if (m.type == EHA_MSG_READ) {
+        if (!h->have_read || m.seq > h->read_seq) { /* fresh: the owner is alive */
+            h->have_read = 1;
+            h->read_seq = m.seq;
+            h->last_heard_ns = now;
+        } else {
+            h->stats.replayed++; /* answered, but a replay cannot hold the session */
+        }
         reply(h, &m, EHA_PST_OK, h->token, h->y_sample, addr, alen);
         return;
     }
-    /* Commands: WRITE, SAFE, RESET, CLOSE. */
+    /* Commands: WRITE, SAFE, RESET, CLOSE; only one within the window is the owner speaking. */
     if (!seq_ok(h, m.seq)) {
         if (m.seq <= h->cmd_seq) {
             h->stats.duplicates++; /* duplicated or overtaken: never applied twice */
@@ -293,6 +322,7 @@ static void handle(eha_hil_t *h, const unsigned char *buf, long len, const void 
         return;
     }
     h->cmd_seq = m.seq;
+    h->last_heard_ns = now;
     switch (m.type) {
     case EHA_MSG_WRITE:
         h->u_next = m.value;
@@ -322,12 +352,23 @@ static void handle(eha_hil_t *h, const unsigned char *buf, long len, const void 
     }
 }
 
+static int serve_loop(eha_hil_t *h);
+
 int eha_hil_serve(eha_hil_t *h)
 {
     if (h->fd < 0) {
         return -1;
     }
     eha_rt_sched_setup(h->priority, 0, &h->sched);
+    const int lat_fd = eha_rt_cpu_latency_hold();
+    h->sched.cpu_latency = lat_fd >= 0;
+    const int rc = serve_loop(h);
+    eha_rt_cpu_latency_release(lat_fd);
+    return rc;
+}
+
+static int serve_loop(eha_hil_t *h)
+{
     const int64_t step_ns = (int64_t)llround(h->substep * 1e9);
     int started = 0;
     while (!LOAD(&h->stop)) {
@@ -421,6 +462,11 @@ int eha_hil_port(const eha_hil_t *h)
 const eha_hil_stats_t *eha_hil_stats(const eha_hil_t *h)
 {
     return &h->stats;
+}
+
+const eha_rt_sched_t *eha_hil_sched(const eha_hil_t *h)
+{
+    return &h->sched;
 }
 
 const char *eha_hil_error(const eha_hil_t *h)

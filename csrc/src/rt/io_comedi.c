@@ -234,6 +234,8 @@ size_t eha_sizeof_comedi_config(void)
 
 eha_io_t eha_io_comedi_interface(eha_io_comedi_t *d)
 {
-    eha_io_t io = { d, cm_open, cm_read, cm_write, cm_safe, cm_close, cm_error };
+    eha_io_t io = { d,       cm_open,  cm_read,  cm_write,
+                    cm_safe, cm_close, cm_error, EHA_IO_CONFIRMS_WRITE,
+                    0 };
     return io;
 }

@@ -69,6 +69,14 @@ size_t eha_sizeof_io_inject(void)
 
 eha_io_t eha_io_inject_interface(eha_io_inject_t *inj)
 {
-    eha_io_t io = { inj, inj_open, inj_read, inj_write, inj_safe, inj_close, inj_error };
+    eha_io_t io = { inj,
+                    inj_open,
+                    inj_read,
+                    inj_write,
+                    inj_safe,
+                    inj_close,
+                    inj_error,
+                    inj->inner.confirms,
+                    inj->inner.paced };
     return io;
 }

@@ -77,6 +77,8 @@ size_t eha_sizeof_io_sim(void)
 
 eha_io_t eha_io_sim_interface(eha_io_sim_t *d)
 {
-    eha_io_t io = { d, sim_open, sim_read, sim_write, sim_safe, sim_close, sim_error };
+    eha_io_t io = { d,        sim_open,  sim_read,  sim_write,
+                    sim_safe, sim_close, sim_error, EHA_IO_CONFIRMS_PLANT,
+                    1 };
     return io;
 }

@@ -3,9 +3,11 @@
 
 #include "eha/rt/io_udp.h"
 
+#include <arpa/inet.h>
 #include <errno.h>
 #include <math.h>
 #include <netdb.h>
+#include <netinet/in.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/select.h>
@@ -137,6 +139,12 @@ static int wait_reply(eha_io_udp_t *d, uint16_t want, uint64_t seq, int64_t dead
         }
         if (dec != 0 || m->type != (want | EHA_PROTO_REPLY) || m->seq != seq) {
             d->dropped++; /* garbage, or the late reply of an earlier request */
+            continue;
+        }
+        if (d->key_len > 0 && want != EHA_MSG_OPEN && m->token != d->token) {
+            /* Authenticated, yet another session's: the server never sends that, so it is a
+             * recorded reply replayed.  Dropped: the server's own reply is still to come. */
+            d->replayed++;
             continue;
         }
         return 1;
@@ -368,6 +376,26 @@ size_t eha_sizeof_io_udp(void)
 
 eha_io_t eha_io_udp_interface(eha_io_udp_t *d)
 {
-    eha_io_t io = { d, udp_open, udp_read, udp_write, udp_safe, udp_close, udp_error };
+    eha_io_t io = { d,        udp_open,  udp_read,  udp_write,
+                    udp_safe, udp_close, udp_error, EHA_IO_CONFIRMS_ACK,
+                    0 };
     return io;
+}
+
+int eha_io_udp_loopback(const char *host)
+{
+    struct addrinfo hints, *res = NULL;
+    memset(&hints, 0, sizeof(hints));
+    hints.ai_family = AF_INET;
+    hints.ai_socktype = SOCK_DGRAM;
+    if (!host || !host[0] || getaddrinfo(host, NULL, &hints, &res) != 0 || !res) {
+        return 0;
+    }
+    int all = 1;
+    for (const struct addrinfo *a = res; a; a = a->ai_next) {
+        const struct sockaddr_in *sin = (const struct sockaddr_in *)(const void *)a->ai_addr;
+        all &= (ntohl(sin->sin_addr.s_addr) >> 24) == 127u;
+    }
+    freeaddrinfo(res);
+    return all;
 }

@@ -7,6 +7,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
+
+#include "eha/rt/file.h"
 
 /* GCC/Clang atomics: C99 has none of its own. */
 #define LOAD_ACQ(p)     __atomic_load_n((p), __ATOMIC_ACQUIRE)
@@ -59,27 +62,44 @@ static void *writer(void *arg)
 eha_status_t eha_rt_log_open(eha_rt_log_t *log, const char *path, size_t capacity,
                              double flush_period)
 {
-    if (!log || !path || capacity < 2 || !(flush_period > 0.0 && flush_period <= 1.0)) {
+    if (!log) {
         return EHA_ERR_ARG;
     }
     memset(log, 0, sizeof(*log));
+    if (!path || capacity < 2 || !(flush_period > 0.0 && flush_period <= 1.0)) {
+        snprintf(log->err, sizeof(log->err), "log: invalid settings");
+        return EHA_ERR_ARG;
+    }
     uint64_t cap = 2;
     while (cap < capacity) {
         cap <<= 1;
     }
     log->ring = calloc((size_t)cap, sizeof(eha_rt_record_t));
     if (!log->ring) {
+        snprintf(log->err, sizeof(log->err), "log: no memory for %llu records",
+                 (unsigned long long)cap);
         return EHA_ERR_ARG;
+    }
+    /* Touch every page now: calloc maps zero pages lazily, and the loop would otherwise take
+     * a page fault (and zero a page) at each new one it pushes into, without mlockall. */
+    volatile unsigned char *page = (volatile unsigned char *)log->ring;
+    for (size_t b = 0; b < (size_t)cap * sizeof(eha_rt_record_t); b += 4096) {
+        page[b] = 0;
     }
     log->cap = cap;
     log->flush_period_ns = (int64_t)(flush_period * 1e9);
-    log->f = fopen(path, "w");
+    const int fd = eha_rt_create_regular(path, "log", log->err, sizeof(log->err));
+    log->f = fd >= 0 ? fdopen(fd, "w") : NULL;
     if (!log->f) {
+        if (fd >= 0) {
+            close(fd);
+        }
         free(log->ring);
         log->ring = NULL;
         return EHA_ERR_VALUE;
     }
     if (fputs(HEADER, log->f) < 0 || fflush(log->f) != 0) {
+        snprintf(log->err, sizeof(log->err), "cannot write the log file %s", path);
         fclose(log->f);
         free(log->ring);
         log->ring = NULL;
@@ -123,4 +143,9 @@ int eha_rt_log_close(eha_rt_log_t *log)
     free(log->ring);
     log->ring = NULL;
     return rc || log->failed ? -1 : 0;
+}
+
+const char *eha_rt_log_error(const eha_rt_log_t *log)
+{
+    return log->err;
 }

@@ -40,7 +40,7 @@ eha_status_t eha_rt_init(eha_rt_loop_t *loop, const eha_rt_config_t *cfg, eha_co
         !isfinite(cfg->u_safe) || !(cfg->u_safe >= sf->u_min && cfg->u_safe <= sf->u_max) ||
         !isfinite(cfg->safe_ramp) || !(cfg->safe_ramp >= 0.0) ||
         !(cfg->safe_ramp_time >= 0.0 && cfg->safe_ramp_time <= EHA_RT_RAMP_TIME_MAX) ||
-        !(cfg->stall_limit >= 0.0 && cfg->stall_limit <= 3600.0) || cfg->priority < 0 ||
+        !(cfg->stall_limit >= 0.0 && cfg->stall_limit <= EHA_RT_STALL_MAX) || cfg->priority < 0 ||
         cfg->priority > 99 || !(cfg->start_tolerance >= 0.0)) {
         return EHA_ERR_VALUE;
     }
@@ -195,13 +195,53 @@ static void final_safe(eha_rt_loop_t *loop, uint64_t k_next)
     s->safe_us = (double)(eha_rt_now_ns() - t) / 1e3;
     s->safe_status = st;
     s->safe_confirmed = st == EHA_IO_OK || st == EHA_IO_HELD;
-    if (!s->safe_confirmed) {
+    const char *by = st == EHA_IO_HELD   ? EHA_IO_CONFIRMS_HELD
+                     : loop->io.confirms ? loop->io.confirms
+                                         : "driver";
+    snprintf(s->confirmed_by, sizeof(s->confirmed_by), "%s", s->safe_confirmed ? by : "");
+    if (!s->safe_confirmed) { /* its own message: the fault's (io_error) is kept */
         const char *e = loop->io.error(loop->io.self);
-        snprintf(s->io_error, sizeof(s->io_error), "%s",
+        snprintf(s->safe_error, sizeof(s->safe_error), "%s",
                  e && e[0] ? e : "the driver did not confirm the safe command");
     }
     s->u_last = u_safe;
     push_record(loop, k_next, NAN, u_safe, u_safe, EHA_RT_LOG_SAFE + st, NAN, NAN, s->safe_us);
+}
+
+const char *eha_io_confirms_words(const char *confirms)
+{
+    static const char *const words[][2] = {
+        { EHA_IO_CONFIRMS_ACK, "acknowledged by the HIL server" },
+        { EHA_IO_CONFIRMS_HELD, "held by the HIL server's own watchdog" },
+        { EHA_IO_CONFIRMS_PLANT, "taken by the in-process plant" },
+        { EHA_IO_CONFIRMS_WRITE,
+          "written to the DAQ card (its driver reported success; nothing reads the valve back)" },
+    };
+    for (size_t i = 0; confirms && i < sizeof(words) / sizeof(words[0]); ++i) {
+        if (strcmp(confirms, words[i][0]) == 0) {
+            return words[i][1];
+        }
+    }
+    return "accepted by the driver (it says no more)";
+}
+
+/* Faults a reading or the command tripped, and an e-stop: no ramp, it would go on driving the
+ * piston the way that tripped them. */
+static int steps_straight(int cause)
+{
+    return cause == EHA_FAULT_STROKE || cause == EHA_FAULT_RANGE || cause == EHA_FAULT_RATE ||
+           cause == EHA_FAULT_FROZEN || cause == EHA_FAULT_NONFINITE || cause == EHA_FAULT_ESTOP;
+}
+
+/* Touch the stack the loop will use, so that no sample pays a page fault for it (a locked
+ * process has it resident from here on). */
+#define STACK_PREFAULT (64 * 1024)
+static void prefault_stack(void)
+{
+    volatile unsigned char buf[STACK_PREFAULT];
+    for (size_t i = 0; i < sizeof(buf); i += 1024) {
+        buf[i] = 0;
+    }
 }
 
 int eha_rt_run(eha_rt_loop_t *loop)
@@ -214,6 +254,7 @@ int eha_rt_run(eha_rt_loop_t *loop)
     const uint64_t n = loop->n;
 
     eha_rt_sched_setup(c->priority, c->lock_memory, &s->sched);
+    prefault_stack();
     const int lat_fd = eha_rt_cpu_latency_hold();
     s->sched.cpu_latency = lat_fd >= 0;
     double y_rest = NAN;
@@ -241,8 +282,7 @@ int eha_rt_run(eha_rt_loop_t *loop)
 
     const int64_t ts_ns = (int64_t)llround(c->ts * 1e9);
     const int64_t rt_ns = (int64_t)llround(c->read_timeout * 1e9);
-    const int64_t stall_ns = c->stall_limit > 0.0 ? (int64_t)llround(c->stall_limit * 1e9)
-                                                  : (int64_t)(c->watchdog + 1) * ts_ns;
+    const int64_t stall_ns = (int64_t)llround(eha_rt_stall_limit(c) * 1e9);
     const double ramp_time = c->safe_ramp_time > 0.0 ? c->safe_ramp_time : EHA_RT_RAMP_TIME_MAX;
     const uint64_t ramp_max = (uint64_t)ceil(ramp_time / c->ts - 1e-9);
     const uint64_t preview = (uint64_t)ctl->ff.preview;
@@ -280,7 +320,7 @@ int eha_rt_run(eha_rt_loop_t *loop)
         } else if (!safe && LOAD(&loop->stop_request)) {
             s->stop = EHA_STOP_REQUEST;
             safe = 1;
-        } else if (!safe && wake - deadline > stall_ns) {
+        } else if (!safe && !io.paced && wake - deadline > stall_ns) {
             latch(loop, EHA_FAULT_STALL, &at, NAN, &safe); /* the loop itself, not the link */
         } else if (ramping &&
                    (LOAD(&loop->stop_request) > stops_at_safe || LOAD(&loop->estop_request))) {
@@ -366,6 +406,10 @@ int eha_rt_run(eha_rt_loop_t *loop)
                 ramp_left = ramp_max;
                 /* the checks of the ramp judge the readings from here on */
                 eha_plausibility_reset(&loop->plaus, y_last);
+                if (steps_straight(s->fault.cause) && ramp_step > 0.0 && d > 0.0) {
+                    s->ramp_end = EHA_RAMP_FAULT;
+                    ramp_step = 0.0; /* straight to u_safe, now */
+                }
             }
             const double d = c->u_safe - u_last;
             if (cut_signal || cut_check) {

@@ -90,7 +90,11 @@ def run_hil(args) -> int:
     from ehatrack.realtime.executor import probe_latency
     from ehatrack.realtime.key import is_loopback, load_key
 
-    key = load_key(args.key) if args.key else b""
+    key = (
+        load_key(args.key, warn=lambda msg: print(f"ehatrack hil: warning: {msg}", file=sys.stderr))
+        if args.key
+        else b""
+    )
     cfg = PlantConfig(kind=args.plant, seed=args.seed, twin_params=str(args.twin_params) if args.twin_params else None)
     server = PlantServer(
         build_plant(cfg), args.host, port, lockstep=args.lockstep, substep=args.substep_ms * 1e-3,
@@ -143,7 +147,8 @@ def run_hil(args) -> int:
         f"served {s['sessions']} session(s), {s['samples']} samples; {s['requests']} datagrams, "
         f"{s['malformed']} malformed, {s['refused']} refused, {s['duplicates']} duplicate or stale commands dropped, "
         f"{s['forged']} forged (no token), {s['unauthenticated']} unauthenticated, {s['bad_seq']} beyond the seq "
-        f"window; {s['owner_timeouts']} silent owner(s) nulled, {s['safe_acks']} safe command(s) acknowledged",
+        f"window, {s['replayed']} replayed; {s['owner_timeouts']} silent owner(s) nulled, {s['safe_acks']} safe "
+        f"command(s) acknowledged; {server.sched}",
         file=sys.stderr,
     )
     if server.error:

@@ -108,7 +108,7 @@ def run(args) -> int:
     if args.key:
         from ehatrack.realtime.key import load_key
 
-        key = load_key(args.key)
+        key = load_key(args.key, warn=lambda msg: notes.append(f"warning: {msg}"))
         settings["HIL key"] = f"`{args.key.name}` (every datagram authenticated)"
     session = RigRun(
         spec, io, traj.r[:n], args.out, rig=rig, twin_params=twin_params, seed=args.seed,
@@ -177,19 +177,23 @@ def run(args) -> int:
     if doc["stop"] == "request":
         print(
             f"ehatrack run: stopped by {doc['signal'] or 'request'}; safe command written"
-            + (" and confirmed" if confirmed else ""),
+            + ("" if confirmed else ", not confirmed"),
             file=sys.stderr,
         )
+    check = doc["latency_check"]
+    if check and check["exceeded"]:
+        print(f"ehatrack run: warning: {check['note']}", file=sys.stderr)
+    sc = doc["safe_confirmation"]
     if confirmed:
         print(
-            f"ehatrack run: safe command {doc['safe_command']:g} V confirmed "
-            f"({doc['safe_confirmation']['status']}, {doc['safe_confirmation']['ms']:.2f} ms)",
+            f"ehatrack run: safe command {doc['safe_command']:g} V {sc['evidence']} "
+            f"({sc['status']}, {sc['ms']:.2f} ms)",
             file=sys.stderr,
         )
     else:
         print(
             f"ehatrack run: SAFE STATE NOT CONFIRMED: the safe command {doc['safe_command']:g} V was written but not "
-            f"acknowledged ({doc['io_error'] or doc['safe_confirmation']['status']}); check the valve",
+            f"acknowledged ({sc['error'] or sc['status']}); check the valve",
             file=sys.stderr,
         )
     return res.exit_code

@@ -137,6 +137,41 @@ def probe_latency(seconds: float = 1.0, interval: float = 0.001, priority: int =
     )  # fmt: skip
 
 
+def latency_check(probe: LatencyProbe | None, run_p99_us: float) -> dict:
+    """A run's wake-up lateness against the probe's before the start (``eha_rt_latency_check``).
+
+    Parameters
+    ----------
+    probe : LatencyProbe or None
+        The pre-start measurement (None: there was none).
+    run_p99_us : float
+        The run's lateness p99, µs.
+
+    Returns
+    -------
+    dict
+        The ``latency_check`` block of a run's JSON: ``probe_p99_us``, ``run_p99_us``,
+        ``exceeded`` (True when the run's p99 is beyond 1.5 times the probe's, at least
+        100 µs; None when either was not measured) and ``note`` (the one-line warning).
+    """
+    probe_p99 = float(probe.p99_us) if probe is not None and probe.samples else float("nan")
+    msg = ctypes.create_string_buffer(512)
+    rc = rtlib.lib().eha_rt_latency_check(probe_p99, float(run_p99_us), msg, len(msg))
+    return {
+        "probe_p99_us": probe_p99,
+        "run_p99_us": float(run_p99_us),
+        "exceeded": None if rc < 0 else bool(rc),
+        "note": msg.value.decode(errors="replace"),
+    }
+
+
+def safe_evidence(confirmed_by: str) -> str:
+    """What a confirmed safe command's ``confirmed_by`` is evidence of, as the end of "the safe
+    command 0 V was ..." (``eha_io_confirms_words``): "acknowledged by the HIL server", "written
+    to the DAQ card (its driver reported success; nothing reads the valve back)", ..."""
+    return rtlib.lib().eha_io_confirms_words(confirmed_by.encode()).decode(errors="replace")
+
+
 @dataclass
 class LoopStats:
     """What the C loop measured, in plain numbers.
@@ -160,7 +195,10 @@ class LoopStats:
         ``missed`` up to it.
     safe_confirmed : bool
         The plant side confirmed it holds the safe command (``safe_status``:
-        the driver's answer, ``safe_ms`` how long it took).
+        the driver's answer, ``safe_ms`` how long it took, ``confirmed_by``
+        what the confirmation is evidence of: ``"server ack"``, ``"server
+        watchdog"``, ``"driver write"`` (a DAQ card's write succeeded, nothing
+        read back) or ``"in-process plant"``; ``safe_error`` why not).
     ramp_samples, ramp_end : int, str
         Samples of the safe ramp and how it ended.
     stop : str
@@ -169,7 +207,7 @@ class LoopStats:
         Whether SCHED_FIFO, mlockall and the CPU-latency request were granted;
         ``sched_note`` says why not.
     io_error : str
-        The driver's message, if any.
+        The driver's message, if it failed during the run.
     """
 
     samples: int
@@ -199,6 +237,8 @@ class LoopStats:
     safe_ms: float = float("nan")
     ramp_samples: int = 0
     ramp_end: str = ""
+    confirmed_by: str = ""
+    safe_error: str = ""
 
     def timing(self) -> dict:
         """The ``timing`` block of a run's JSON."""
@@ -280,7 +320,7 @@ class CLoop:
         self.log_path = str(log_path)
         cap = 1 << 16  # 5.5 min of samples at 5 ms: the writer drains every 0.2 s
         if so.eha_rt_log_open(self._log, self.log_path.encode(), cap, 0.2) != 0:
-            raise EhatrackError(f"cannot write the log {self.log_path}")
+            raise EhatrackError(so.eha_rt_log_error(self._log).decode(errors="replace"))
         self._log_open = True
         self._loop = binding.instance_buffer(so.eha_sizeof_rt_loop())
         code = so.eha_rt_init(
@@ -291,6 +331,11 @@ class CLoop:
             raise EhatrackError(f"invalid real-time settings ({binding._STATUS.get(code, code)}): {config}")
         self._thread: threading.Thread | None = None
         self.stop_code: int | None = None
+
+    @property
+    def paced(self) -> bool:
+        """True when the driver's plant waits for the loop (in-process): a stall is no fault."""
+        return bool(self.iface.paced)
 
     def _driver(self, io: IoSpec, plant, comedi: dict) -> rtlib.IoInterface:
         so = self._so
@@ -409,6 +454,8 @@ class CLoop:
             safe_ms=float(s.safe_us) / 1e3,
             ramp_samples=int(s.ramp_samples),
             ramp_end=rtlib.RAMP_ENDS[s.ramp_end] if 0 <= s.ramp_end < len(rtlib.RAMP_ENDS) else "unknown",
+            confirmed_by=s.confirmed_by.decode(errors="replace"),
+            safe_error=s.safe_error.decode(errors="replace"),
         )
 
     def __del__(self):

@@ -133,6 +133,16 @@ class PlantServer:
         return {field[0]: getattr(s, field[0]) for field in rtlib.HilStats._fields_}
 
     @property
+    def sched(self) -> str:
+        """What the serving thread obtained, in words (valid once it has served): SCHED_FIFO or
+        not, and whether it held the CPU-latency request (/dev/cpu_dma_latency at 0 us)."""
+        s = self._so.eha_hil_sched(self._buf).contents
+        fifo = f"SCHED_FIFO {s.priority}" if s.fifo else "normal scheduling"
+        lat = "held" if s.cpu_latency else "could not hold (not root?)"
+        note = s.note.decode(errors="replace")
+        return f"{fifo}, {lat} the CPU-latency request" + (f" ({note})" if note else "")
+
+    @property
     def samples(self) -> int:
         """The plant's present sample index."""
         return int(self._so.eha_hil_sample(self._buf))

@@ -125,7 +125,9 @@ def run_report(
         faults section says so instead of "none".
     safe_confirmed : bool, optional
         Whether the plant side confirmed it holds the safe command (None: not
-        known, the Python loop); ``safe_how`` says how, or why not.  An
+        known, the Python loop); ``safe_how`` says how (the end of "the safe
+        command was ...": "acknowledged by the HIL server", "written to the
+        DAQ card (... nothing reads the valve back)"), or why not.  An
         unconfirmed safe state is the report's first line.
     """
     if safe_confirmed is False:
@@ -136,13 +138,19 @@ def run_report(
             f"The safe command ({safe_command:g} V) was written but **not confirmed**: {safe_how}. "
             "Check the valve before anything else."
         )
-    written = "set to" if safe_confirmed is None else "set to (and confirmed at)" if safe_confirmed else "written as"
+    if safe_confirmed is None:
+        how = ""
+    elif safe_confirmed:
+        how = f", {safe_how}" if safe_how else ", confirmed"
+    else:
+        how = ", not confirmed"
+    written = "set to" if safe_confirmed is None or safe_confirmed else "written as"
     for f in faults:
         rep.warning(
             f"The run ended on a **{f['cause']}** fault at sample {f['sample']} (t = {f['time']:.3f} s)"
             + (f": {f['origin']}" if f.get("origin") else "")
             + "; "
-            + (f"the valve command was {written} the safe {safe_command:g} V." if safe_command is not None else "")
+            + (f"the valve command was {written} the safe {safe_command:g} V{how}." if safe_command is not None else "")
         )
     for w in warnings:
         rep.warning(w)
@@ -172,8 +180,7 @@ def run_report(
             "No fault: the stroke guard, the measurement plausibility check and the communication watchdog "
             "stayed quiet"
             + (
-                f"; the safe command ({safe_command:g} V) was "
-                f"{'written and confirmed' if safe_confirmed else 'written'} at the end."
+                f"; the safe command ({safe_command:g} V) was written at the end{how}."
                 if safe_command is not None
                 else "."
             )

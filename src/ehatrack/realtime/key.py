@@ -4,63 +4,63 @@ With a key, every protocol v3 datagram carries its HMAC-SHA-256 (``proto.h``),
 so a peer that can read the traffic still cannot forge or alter a command.
 Without one, the session's random token holds only against senders that cannot
 read the traffic: fine on loopback, not on a shared network.
+
+The rules are the C library's (``eha_key_read`` and ``eha_io_udp_loopback``,
+``csrc/include/eha/rt/auth.h`` and ``io_udp.h``), so that ``ehatrack hil``,
+``ehatrack run`` and the standalone ``eharun --key`` read a key file alike.
 """
 
 from __future__ import annotations
 
-import ipaddress
+import ctypes
 import os
-import socket
-import stat
-from pathlib import Path
 
 from ehatrack.errors import EhatrackError
 
-__all__ = ["load_key", "is_loopback", "KEY_MIN", "KEY_MAX"]
+__all__ = ["load_key", "is_loopback"]
 
-#: Shortest key accepted, bytes (128 bits); longest (the C runtime's EHA_KEY_MAX).
-KEY_MIN, KEY_MAX = 16, 256
+#: Room for the key read (at least the library's EHA_KEY_MAX) and for its messages.
+_KEY_BUF, _ERR_BUF = 1024, 2048
 
 
-def load_key(path) -> bytes:
-    """The key in ``path``: its bytes, without one trailing newline (``KEY_MIN``..``KEY_MAX`` bytes).
+def load_key(path, warn=None) -> bytes:
+    """The key in ``path``: its bytes without one trailing newline (``eha_key_read``'s rules).
 
     Only a regular file is read (a FIFO or a device would block or never end),
-    and at most ``KEY_MAX + 2`` bytes of it.
+    and at most a few bytes beyond the longest key; 16 to 256 bytes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The key file.
+    warn : callable, optional
+        Called with a one-line warning when other users may read the file.
+
+    Raises
+    ------
+    EhatrackError
+        ``"--key: PATH: is a named pipe (FIFO), not a key file"``, ``"--key: no
+        such key file: PATH"``, ``"--key: PATH: a key of 6 bytes; give 16 to 256
+        ..."`` and the like.
     """
-    path = Path(path)
-    try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise EhatrackError(f"--key {path}: {exc.strerror or exc}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise EhatrackError(f"--key {path}: not a regular file")
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # never blocks on a swapped-in FIFO
-        with os.fdopen(fd, "rb") as f:
-            data = f.read(KEY_MAX + 2)
-    except OSError as exc:
-        raise EhatrackError(f"--key {path}: {exc.strerror or exc}") from None
-    if data.endswith(b"\n"):
-        data = data[:-1]
-        if data.endswith(b"\r"):
-            data = data[:-1]
-    if not KEY_MIN <= len(data) <= KEY_MAX:
-        raise EhatrackError(
-            f"--key {path}: a key of {len(data)} bytes; give {KEY_MIN} to {KEY_MAX} random bytes "
-            "(e.g. `head -c 32 /dev/urandom | base64 > hil.key`)"
-        )
+    from ehatrack.realtime import rtlib
+
+    key = ctypes.create_string_buffer(_KEY_BUF)
+    err = ctypes.create_string_buffer(_ERR_BUF)
+    n = ctypes.c_size_t(0)
+    rc = rtlib.lib().eha_key_read(os.fsencode(path), key, ctypes.byref(n), err, len(err))
+    msg = err.value.decode(errors="replace")
+    if rc < 0:
+        raise EhatrackError(f"--key: {msg}")
+    if rc > 0 and warn is not None:
+        warn(f"--key: {msg}")
+    data = key.raw[: n.value]
+    ctypes.memset(key, 0, len(key))
     return data
 
 
 def is_loopback(host: str) -> bool:
-    """True when ``host`` names this machine only (127.0.0.0/8, ::1, or a name resolving there)."""
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        pass
-    try:
-        infos = socket.getaddrinfo(host, None, socket.AF_INET)
-    except OSError:
-        return False
-    return bool(infos) and all(ipaddress.ip_address(i[4][0]).is_loopback for i in infos)
+    """True when ``host`` names this machine only (every IPv4 address it resolves to in 127.0.0.0/8)."""
+    from ehatrack.realtime import rtlib
+
+    return bool(rtlib.lib().eha_io_udp_loopback(str(host).encode()))

@@ -17,9 +17,12 @@ the same one.  Example::
     [watchdog]
     samples = 4                # consecutive lost / late readings ridden out on the observer
     read_timeout_ms = 2.0      # a reading is due this long after the sample instant
+    stall_ms = 0.0             # a loop waking later is a stall fault (0: samples + 1 periods; <= 1 s)
 
     [safe]
     command_v = 0.0            # the valve's null (default: the spec's limits.u_fault)
+    ramp_v_s = 0.0             # ramp to it at this rate (0: a step) ...
+    ramp_time_s = 2.0          # ... arriving within this (<= 2 s: a faster rate if need be)
     null_band_v = 0.2          # the safe command must lie within +-null_band_v ...
     allow_outside_null_band = false   # ... unless this says the valve's safe state is open
 
@@ -136,8 +139,10 @@ _ATTRS = {
     "start_tolerance_mm": ("plant", "start_tolerance_mm"),
     "watchdog_samples": ("watchdog", "samples"),
     "read_timeout_ms": ("watchdog", "read_timeout_ms"),
+    "stall_ms": ("watchdog", "stall_ms"),
     "safe_command_v": ("safe", "command_v"),
     "safe_ramp_v_s": ("safe", "ramp_v_s"),
+    "safe_ramp_time_s": ("safe", "ramp_time_s"),
     "safe_null_band_v": ("safe", "null_band_v"),
     "safe_allow_outside_null_band": ("safe", "allow_outside_null_band"),
     "frozen_time_s": ("frozen", "time_s"),
@@ -179,10 +184,15 @@ class RigConfig:
         Consecutive lost, late or stale readings ridden out on the observer's prediction.
     read_timeout_ms : float
         A reading is due this long after its sample instant, ms (below the sample time).
+    stall_ms : float
+        A wake-up of the loop later than this is a stall fault, ms (at most 1 s; 0: the
+        watchdog's ``samples + 1`` periods).
     safe_command_v : float or None
         Safe valve command, V; None: the spec's ``limits.u_fault``.
     safe_ramp_v_s : float
         Ramp rate to the safe command, V/s; 0 steps to it.
+    safe_ramp_time_s : float
+        The ramp arrives within this, s (at most 2 s; a slower rate is sped up).
     safe_null_band_v : float
         The valve's null band, V: the safe command must lie within it ...
     safe_allow_outside_null_band : bool
@@ -209,8 +219,10 @@ class RigConfig:
     start_tolerance_mm: float = _default("start_tolerance_mm")
     watchdog_samples: int = _default("watchdog_samples")
     read_timeout_ms: float = _default("read_timeout_ms")
+    stall_ms: float = _default("stall_ms")
     safe_command_v: float | None = _default("safe_command_v")
     safe_ramp_v_s: float = _default("safe_ramp_v_s")
+    safe_ramp_time_s: float = _default("safe_ramp_time_s")
     safe_null_band_v: float = _default("safe_null_band_v")
     safe_allow_outside_null_band: bool = _default("safe_allow_outside_null_band")
     frozen_time_s: float = _default("frozen_time_s")

@@ -13,8 +13,9 @@ about a second (:func:`~ehatrack.realtime.executor.probe_latency`, as
 cyclictest does) and applies the profile: ``rig`` keeps the rig file's hard
 deadlines and warns when the measured latency breaks them; ``desktop`` sizes
 the read deadline, the stall limit and the watchdog from the measurement
-(:func:`desktop_settings`), for HIL simulation on an ordinary PC, and says so
-in every output.
+(:func:`desktop_settings`, the C library's ``eha_rt_desktop_settings``, which
+``eharun --profile desktop`` applies alike), for HIL simulation on an ordinary
+PC, and says so in every output, naming each rig setting it loosened.
 
 Exit codes (:attr:`RunResult.exit_code`): 0 the run ended without a fault;
 3 it ended on a fault; 4 the safe command was not confirmed by the plant side
@@ -24,6 +25,7 @@ by SIGINT / SIGTERM.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import time
@@ -35,7 +37,15 @@ import numpy as np
 from ehatrack import __version__
 from ehatrack.errors import EhatrackError
 from ehatrack.realtime import report
-from ehatrack.realtime.executor import CLoop, IoSpec, LatencyProbe, LoopStats, probe_latency
+from ehatrack.realtime.executor import (
+    CLoop,
+    IoSpec,
+    LatencyProbe,
+    LoopStats,
+    latency_check,
+    probe_latency,
+    safe_evidence,
+)
 from ehatrack.realtime.figures import write_run_figures
 from ehatrack.realtime.html_report import run_report, write_report
 from ehatrack.realtime.rig import RigConfig, valve_reach_mm_s
@@ -60,12 +70,6 @@ EXIT_FAULT = 3
 EXIT_UNCONFIRMED = 4
 #: ``--profile``: the rig file's hard deadlines, or deadlines sized from the measured latency.
 PROFILES = ("rig", "desktop")
-#: A stall limit from the measured latency: this many times its maximum, within these bounds (s).
-DESKTOP_STALL_FACTOR, DESKTOP_STALL_RANGE = 10.0, (0.1, 1.0)
-#: The desktop read deadline's floor, in periods.
-DESKTOP_READ_FLOOR = 0.6
-#: What the in-process plant's stall limit is: it waits for the loop, so a stall harms nothing (s).
-SIM_STALL_LIMIT = 3600.0
 LOG_NAME, JSON_NAME, FIGURE_NAME = "rt_log.csv", "run.json", "run.png"
 #: ``run.html`` / ``run.md`` (and the figures ``run.png``, ``run_timing.png``).
 REPORT_STEM = "run"
@@ -93,17 +97,19 @@ class RunResult:
     log: dict
 
 
-def desktop_settings(probe: LatencyProbe, ts: float, read_timeout: float, watchdog: int) -> dict:
+def desktop_settings(
+    probe: LatencyProbe, ts: float, read_timeout: float, watchdog: int, stall_limit: float = 0.0
+) -> dict:
     """Deadlines for HIL simulation on an ordinary PC, sized from its measured wake-up latency.
 
-    The stall limit (the loop's own lateness that is a fault) is
-    ``DESKTOP_STALL_FACTOR`` times the largest wake-up latency measured,
-    within ``DESKTOP_STALL_RANGE``; the watchdog rides out as many samples of
-    silence (the server runs on the same PC and stalls alike); the read is due
-    three p99 latencies plus 0.5 ms after its instant, at least
-    ``DESKTOP_READ_FLOOR`` and at most 80 % of the period (the server, on the
-    normal scheduler of a busy PC, answers late more often than the probe's
-    thread wakes late).  Never tighter than the rig settings given.
+    The C library's rule (``eha_rt_desktop_settings``, ``eha/rt/config.h``), which
+    ``eharun --profile desktop`` applies too: the stall limit (the loop's own
+    lateness that is a fault) is 10 times the largest wake-up latency measured,
+    within 0.1 to 1 s; the watchdog rides out as many samples of silence (the
+    server runs on the same PC and stalls alike); the read is due three p99
+    latencies plus 0.5 ms after its instant, within 0.6 and 0.8 periods (the
+    server, on the normal scheduler of a busy PC, answers late more often than
+    the probe's thread wakes late).  Never tighter than the rig settings given.
 
     Parameters
     ----------
@@ -115,16 +121,31 @@ def desktop_settings(probe: LatencyProbe, ts: float, read_timeout: float, watchd
         The rig setting, s.
     watchdog : int
         The rig setting, samples.
+    stall_limit : float
+        The rig setting, s (0: the watchdog's ``watchdog + 1`` periods).
 
     Returns
     -------
     dict
         ``read_timeout`` (s), ``watchdog`` (samples), ``stall_limit`` (s).
     """
-    lo, hi = DESKTOP_STALL_RANGE
-    stall = min(hi, max(lo, DESKTOP_STALL_FACTOR * probe.max_us * 1e-6, (watchdog + 1) * ts))
-    rt = min(0.8 * ts, max(read_timeout, DESKTOP_READ_FLOOR * ts, 3.0 * probe.p99_us * 1e-6 + 5e-4))
-    return {"read_timeout": rt, "watchdog": max(int(watchdog), math.ceil(stall / ts)), "stall_limit": stall}
+    from ehatrack.realtime import rtlib
+    from ehatrack.runtime import cfields
+
+    given = {"ts": ts, "read_timeout": read_timeout, "watchdog": int(watchdog), "stall_limit": stall_limit}
+    cfg = cfields.fill(rtlib.rt_config_type(), rtlib.rt_config_fields(), given)
+    rtlib.lib().eha_rt_desktop_settings(float(probe.p99_us), float(probe.max_us), ctypes.byref(cfg))
+    return {"read_timeout": cfg.read_timeout, "watchdog": int(cfg.watchdog), "stall_limit": cfg.stall_limit}
+
+
+def _stall_limit(ts: float, config: dict) -> float:
+    """The stall limit ``config`` asks for, s (``eha_rt_stall_limit``: 0 is the watchdog's, at most 1 s)."""
+    from ehatrack.realtime import rtlib
+    from ehatrack.runtime import cfields
+
+    keys = ("read_timeout", "watchdog", "stall_limit")
+    cfg = cfields.fill(rtlib.rt_config_type(), rtlib.rt_config_fields(), {"ts": ts, **{k: config[k] for k in keys}})
+    return float(rtlib.lib().eha_rt_stall_limit(ctypes.byref(cfg)))
 
 
 def _check_out(out: Path) -> Path:
@@ -268,10 +289,10 @@ class RigRun:
             rate_max=self.rate_max,
             u_safe=self.u_safe,
             safe_ramp=float(self.rig.safe_ramp_v_s),
-            safe_ramp_time=2.0,
-            # the in-process plant waits for the loop: its stall harms nothing; a real plant's
-            # valve holds the last command while the loop stalls
-            stall_limit=SIM_STALL_LIMIT if io.kind == "sim" else (int(self.rig.watchdog_samples) + 1) * spec.ts,
+            safe_ramp_time=float(self.rig.safe_ramp_time_s),
+            # a real plant's valve holds the last command while the loop stalls; the in-process
+            # plant waits for the loop (its driver is paced: the C loop checks no stall there)
+            stall_limit=self.rig.stall_ms * 1e-3,  # 0: the watchdog's, made explicit below
             priority=int(self.rig.priority),
             lock_memory=int(self.rig.lock_memory),
             start_tolerance=float(self.rig.start_tolerance_mm),
@@ -282,6 +303,7 @@ class RigRun:
             safe_open=int(self.rig.safe_allow_outside_null_band),
         )
         self._check_config(spec.ts)
+        self.config["stall_limit"] = _stall_limit(spec.ts, self.config)
         inject = None
         if self.rig.inject_freeze_at_s >= 0 or self.rig.inject_glitch_at_s >= 0:
             at = [
@@ -301,6 +323,7 @@ class RigRun:
         self.log_path = self.out / LOG_NAME
         self._plant, self._inject = plant, inject
         self.loop: CLoop | None = None
+        self._io_error = ""
         self.signal_name: str | None = None
         self.signal_number: int | None = None
         self._stop_early = self._estop_early = False
@@ -339,14 +362,21 @@ class RigRun:
             f"p99 {probe.p99_us:.0f} µs, max {probe.max_us / 1e3:.2f} ms"
         )
         if self.profile == "desktop":
-            cfg.update(desktop_settings(probe, ts, cfg["read_timeout"], int(cfg["watchdog"])))
-            if self.io.kind == "sim":
-                cfg["stall_limit"] = SIM_STALL_LIMIT
+            given = {k: cfg[k] for k in ("read_timeout", "watchdog", "stall_limit")}
+            cfg.update(desktop_settings(probe, ts, given["read_timeout"], int(given["watchdog"]), given["stall_limit"]))
             self._check_config(ts)
+
+            def was(key, fmt):  # the rig setting it loosened, said beside the new one
+                return f" (the rig's {fmt(given[key])})" if cfg[key] != given[key] else ""
+
+            stall_none = " (none: the in-process plant waits for the loop)" if self.io.kind == "sim" else ""
             self.profile_note = (
                 f"desktop profile, for HIL simulation on an ordinary PC (not for a rig): {measured}; read due "
-                f"{cfg['read_timeout'] * 1e3:.2f} ms after each instant, a stall of the loop beyond "
-                f"{cfg['stall_limit'] * 1e3:.0f} ms and {cfg['watchdog']} samples of silence are faults"
+                f"{cfg['read_timeout'] * 1e3:.2f} ms after each instant"
+                f"{was('read_timeout', lambda v: f'{v * 1e3:g} ms')}, "
+                f"a stall of the loop beyond {cfg['stall_limit'] * 1e3:.0f} ms"
+                f"{was('stall_limit', lambda v: f'{v * 1e3:.0f} ms')}{stall_none} and {cfg['watchdog']} samples of "
+                f"silence{was('watchdog', lambda v: f'{v}')} are faults"
             )
             self.notes.append(self.profile_note)
         else:
@@ -433,13 +463,16 @@ class RigRun:
             )
         if fault["cause"] == "watchdog":
             return (
-                f"the link went silent: {missed} readings in a row lost or stale while the loop itself was "
-                f"{late:.1f} ms late (watchdog {cfg['watchdog']} samples)"
+                f"the link went silent: {missed} reading{'s' if missed != 1 else ''} in a row lost or stale while "
+                f"the loop itself was {late:.1f} ms late (watchdog {cfg['watchdog']} samples)"
             )
+        if fault["cause"] == "io" and self._io_error:
+            return f"the I/O driver failed: {self._io_error}"
         return ""
 
     def _report(self, stats: LoopStats, log: dict, t_start: float) -> RunResult:
         spec = self.spec
+        self._io_error = stats.io_error
         faults = [stats.fault] if stats.fault else []
         for f in faults:
             f["origin"] = self._origin(f)
@@ -472,10 +505,17 @@ class RigRun:
             "metrics": report.run_metrics(log, int(self.ref.size), self.hold_windows),
             "safe_command": self.u_safe,
             "safe_command_confirmed": stats.safe_confirmed,
-            "safe_confirmation": {"status": stats.safe_status, "ms": stats.safe_ms},
+            "safe_confirmation": {
+                "status": stats.safe_status,
+                "ms": stats.safe_ms,
+                "confirmed_by": stats.confirmed_by,  # server ack | server watchdog | driver write | ...
+                "evidence": safe_evidence(stats.confirmed_by) if stats.safe_confirmed else "",
+                "error": stats.safe_error,
+            },
             "profile": self.profile,
             "profile_note": self.profile_note,
             "latency_probe": self.probe.to_dict() if self.probe else None,
+            "latency_check": latency_check(self.probe, stats.lateness_p99_us) if stats.samples else None,
             "safety": {
                 "stroke_mm": self.stroke,
                 "stroke_source": self.stroke_source,
@@ -488,6 +528,7 @@ class RigRun:
                 "safe_ramp_time_s": self.config["safe_ramp_time"],
                 "safe_ramp": {"samples": stats.ramp_samples, "ended": stats.ramp_end},
                 "stall_limit_ms": self.config["stall_limit"] * 1e3,
+                "stall_checked": not self.loop.paced if self.loop else self.io.kind != "sim",
                 "frozen": {
                     "time_s": self.config["frozen_time"],
                     "tol_mm": self.config["frozen_tol"],
@@ -550,7 +591,8 @@ class RigRun:
             "watchdog": f"{cfg['watchdog']} lost or late samples (read timeout {cfg['read_timeout'] * 1e3:g} ms)",
             "safe command": f"{self.u_safe:g} V{ramp} (within {cfg['safe_ramp_time']:g} s)",
             "safe command confirmed": (
-                f"yes ({stats.safe_status}, in {stats.safe_ms:.2f} ms)"
+                ("not read back" if stats.confirmed_by == "driver write" else "yes")
+                + f": {doc['safe_confirmation']['evidence']} ({stats.safe_status}, in {stats.safe_ms:.2f} ms)"
                 if stats.safe_confirmed
                 else f"**no** ({stats.safe_status})"
             ),
@@ -572,7 +614,8 @@ class RigRun:
             warnings.append(
                 f"Stopped by {doc['signal'] or 'a request'} after {stats.samples} of {n} samples; "
                 f"the safe command ({self.u_safe:g} V) was "
-                f"{'written and confirmed' if stats.safe_confirmed else 'written'}."
+                + (doc["safe_confirmation"]["evidence"] if stats.safe_confirmed else "written, not confirmed")
+                + "."
             )
         if stats.ramp_end not in ("", "at its rate") and stats.ramp_samples:
             warnings.append(f"The safe ramp ({stats.ramp_samples} samples) was {stats.ramp_end}.")
@@ -582,6 +625,16 @@ class RigRun:
             warnings.append(f"{stats.log_dropped} log records were lost to a full ring: the log has gaps.")
         if stats.io_error:
             warnings.append(f"The I/O driver reported: {stats.io_error}")
+        if stats.safe_error:
+            warnings.append(f"The safe command was not confirmed: {stats.safe_error}")
+        if stats.confirmed_by == "driver write":
+            warnings.append(
+                f"The safe command ({self.u_safe:g} V) was {doc['safe_confirmation']['evidence']}: "
+                "the card took it, nobody confirmed the valve's position."
+            )
+        check = doc["latency_check"]
+        if check and check["exceeded"]:
+            warnings.append(f"Timing: {check['note']}.")
         counts = {
             "overruns (started over one period late)": stats.overruns,
             "readings lost or late": stats.lost,
@@ -609,6 +662,8 @@ class RigRun:
             doc["notes"],
             f"ehatrack {__version__}; log `{self.log_path.name}`, JSON `{JSON_NAME}`",
             safe_confirmed=stats.safe_confirmed,
-            safe_how=stats.io_error or stats.safe_status,
+            safe_how=doc["safe_confirmation"]["evidence"]
+            if stats.safe_confirmed
+            else stats.safe_error or stats.safe_status,
         )
         return rep

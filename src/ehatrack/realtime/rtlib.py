@@ -51,13 +51,19 @@ IO_STATUS = {
     3: "estop",
     5: "skipped (the loop woke after the read's deadline)",
     -1: "error",
-    SAFE_LOG_IO: "safe write, confirmed",
+    SAFE_LOG_IO: "safe write, accepted",
     SAFE_LOG_IO + 4: "safe write, held by the plant side's own watchdog",
     SAFE_LOG_IO + 1: "safe write, not confirmed in time",
     SAFE_LOG_IO - 1: "safe write, refused or failed",
 }
 #: ``eha_ramp_end_t`` (loop.h), by code.
-RAMP_ENDS = ("at its rate", "cut by a second signal", "cut by a failed check", "sped up to its time limit")
+RAMP_ENDS = (
+    "at its rate",
+    "cut by a second signal",
+    "cut by a failed check",
+    "sped up to its time limit",
+    "skipped: the fault steps straight to the safe command",
+)
 
 _vp = ctypes.c_void_p
 _u64 = ctypes.c_uint64
@@ -182,13 +188,20 @@ class RtStats(ctypes.Structure):
         ("late_hist", ctypes.c_uint32 * (HIST_US + 1)),
         ("compute_hist", ctypes.c_uint32 * (HIST_US + 1)),
         ("io_error", ctypes.c_char * 160),
+        ("safe_error", ctypes.c_char * 160),
+        ("confirmed_by", ctypes.c_char * 32),
     ]
 
 
 class IoInterface(ctypes.Structure):
-    """Mirror of ``eha_io_t`` (rt/io.h): an instance and its six operations."""
+    """Mirror of ``eha_io_t`` (rt/io.h): an instance, its six operations, what its confirmed
+    ``safe()`` means (``confirms``) and whether it paces the plant itself (``paced``)."""
 
-    _fields_ = [(name, _vp) for name in ("self", "open", "read", "write", "safe", "close", "error")]
+    _fields_ = [
+        *((name, _vp) for name in ("self", "open", "read", "write", "safe", "close", "error")),
+        ("confirms", ctypes.c_char_p),
+        ("paced", ctypes.c_int),
+    ]
 
 
 class HilStats(ctypes.Structure):
@@ -212,6 +225,7 @@ class HilStats(ctypes.Structure):
                 "bad_seq",
                 "owner_timeouts",
                 "safe_acks",
+                "replayed",
             )
         ),
         ("lateness_max_us", _dbl),
@@ -267,6 +281,13 @@ def lib() -> ctypes.CDLL:
     _declare(so, "eha_rt_compute_percentile", _dbl, _vp, _dbl)
     _declare(so, "eha_rt_log_open", ctypes.c_int, _vp, cstr, sz, _dbl)
     _declare(so, "eha_rt_log_close", ctypes.c_int, _vp)
+    _declare(so, "eha_rt_log_error", cstr, _vp)
+    _declare(so, "eha_key_read", ctypes.c_int, cstr, ctypes.c_char_p, ctypes.POINTER(sz), ctypes.c_char_p, sz)
+    _declare(so, "eha_io_udp_loopback", ctypes.c_int, cstr)
+    _declare(so, "eha_rt_desktop_settings", None, _dbl, _dbl, ctypes.POINTER(rt_cfg))
+    _declare(so, "eha_rt_stall_limit", _dbl, ctypes.POINTER(rt_cfg))
+    _declare(so, "eha_rt_latency_check", ctypes.c_int, _dbl, _dbl, ctypes.c_char_p, sz)
+    _declare(so, "eha_io_confirms_words", cstr, cstr)
     _declare(so, "eha_io_sim_init", ctypes.c_int, _vp, binding.CPlantInterface, _vp)
     _declare(so, "eha_io_sim_interface", IoInterface, _vp)
     _declare(so, "eha_io_udp_init", ctypes.c_int, _vp, cstr, ctypes.c_int, _dbl)
@@ -293,6 +314,7 @@ def lib() -> ctypes.CDLL:
     _declare(so, "eha_hil_close", None, _vp)
     _declare(so, "eha_hil_port", ctypes.c_int, _vp)
     _declare(so, "eha_hil_stats", ctypes.POINTER(HilStats), _vp)
+    _declare(so, "eha_hil_sched", ctypes.POINTER(_Sched), _vp)
     _declare(so, "eha_hil_error", cstr, _vp)
     _declare(so, "eha_hil_sample", _u64, _vp)
     _declare(so, "eha_hil_command", _dbl, _vp)

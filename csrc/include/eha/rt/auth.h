@@ -21,6 +21,8 @@ extern "C" {
 
 #define EHA_SHA256_SIZE  32
 #define EHA_SHA256_BLOCK 64
+/** Shortest shared key a HIL session takes, bytes (128 bits). */
+#define EHA_KEY_MIN 16
 /** Longest shared key a HIL session takes, bytes (longer files are refused). */
 #define EHA_KEY_MAX 256
 
@@ -43,6 +45,14 @@ void eha_hmac_sha256(const unsigned char *key, size_t key_len, const void *msg, 
 
 /** Compare n bytes in time independent of where they differ; 1 when equal. */
 int eha_auth_equal(const unsigned char *a, const unsigned char *b, size_t n);
+
+/** Read a shared key file (`--key FILE` of ehatrack hil, ehatrack run and eharun): its
+ *  bytes without one trailing newline (LF or CRLF), EHA_KEY_MIN..EHA_KEY_MAX of them, from a
+ *  regular file only (file.h), read at most EHA_KEY_MAX + 2 bytes.  Returns 0; 1 when the key
+ *  was read but others may read the file too (group or world permission bits: err holds the
+ *  warning); -1 with the reason in err (one line that names the path). */
+int eha_key_read(const char *path, unsigned char key[EHA_KEY_MAX], size_t *len, char *err,
+                 size_t errn);
 
 /** n random bytes from the OS (getrandom, else /dev/urandom); 0, or -1 when neither works. */
 int eha_random_bytes(void *buf, size_t n);

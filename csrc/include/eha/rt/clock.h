@@ -62,6 +62,19 @@ typedef struct {
 int eha_rt_probe_latency(double seconds, double interval, int priority, eha_rt_latency_t *out);
 size_t eha_sizeof_rt_latency(void);
 
+/* The run against its pre-start measurement: the desktop profile sizes its deadlines from the
+ * probe, and any profile's timing figures assume the machine stayed as it was measured. */
+#define EHA_RT_LATENCY_RATIO_MAX 1.5 /**< a run's p99 lateness beyond this x the probe's: flagged */
+#define EHA_RT_LATENCY_FLOOR_US                                                                    \
+    100.0 /**< p99s below this are the timer's own jitter: never flagged */
+
+/** Compare a run's wake-up lateness p99 with the probe's before the start.  Returns 1 when
+ *  run_p99_us exceeds EHA_RT_LATENCY_RATIO_MAX x max(probe_p99_us, EHA_RT_LATENCY_FLOOR_US)
+ *  (the machine got busier during the run than when it was measured) and writes one line
+ *  into msg saying both figures; 0 when it did not (msg ""), -1 when either figure is not a
+ *  finite number >= 0 (no run or no probe: msg says which). */
+int eha_rt_latency_check(double probe_p99_us, double run_p99_us, char *msg, size_t n);
+
 #ifdef __cplusplus
 }
 #endif

@@ -22,6 +22,9 @@
 extern "C" {
 #endif
 
+/** The longest stall of the loop that is not a fault, s (the stall_limit field's maximum). */
+#define EHA_RT_STALL_MAX 1.0
+
 /* clang-format off */
 #define EHA_RT_CONFIG_FIELDS(X) \
     X(ts, DOUBLE, 1, 1e-4, 1.0, EHA_FIELD_REQUIRED, NAN, "s", "", "", 1.0, \
@@ -45,12 +48,14 @@ extern "C" {
       "within the null band unless allowed outside it", "the valve's command range") \
     X(safe_ramp, DOUBLE, 1, 0.0, 1e4, EHA_FIELD_REQUIRED, 0.0, "V/s", "safe.ramp_v_s", "V/s", 1.0, \
       "ramp rate towards the safe command; 0 steps to it", "") \
-    X(safe_ramp_time, DOUBLE, 1, 1e-3, 2.0, 0, 2.0, "s", "", "", 1.0, \
+    X(safe_ramp_time, DOUBLE, 1, 1e-3, 2.0, 0, 2.0, "s", "safe.ramp_time_s", "s", 1.0, \
       "the safe ramp arrives within this: a slower rate is sped up (the loop also reads 0 as 2 s)", \
       "a valve left open longer than 2 s on the way out is not a safe state") \
-    X(stall_limit, DOUBLE, 1, 0.0, 3600.0, 0, 0.0, "s", "", "", 1.0, \
+    X(stall_limit, DOUBLE, 1, 0.0, EHA_RT_STALL_MAX, 0, 0.0, "s", "watchdog.stall_ms", "ms", 1e-3, \
       "a wake-up of the loop later than this is a stall fault (the loop's own, not the link's); " \
-      "0: the watchdog's (watchdog + 1) samples", "") \
+      "0: the watchdog's (watchdog + 1) samples, at most 1 s; none for a plant that waits for the loop (sim)", \
+      "a loop asleep for longer than a second has left the valve on its last command: " \
+      "a larger limit would switch the stall check off") \
     X(priority, INT, 1, 0, 99, 0, 80, "", "scheduling.priority", "", 1.0, \
       "SCHED_FIFO priority where permitted (0: normal scheduling)", "Linux's real-time priorities") \
     X(lock_memory, BOOL, 1, 0, 1, 0, 1, "", "scheduling.lock_memory", "", 1.0, \
@@ -89,9 +94,31 @@ const eha_field_t *eha_rt_config_fields(size_t *n);
  *  braces; the rig file's loader writes its keys). */
 int eha_rt_config_check(const eha_rt_config_t *cfg, char *err, size_t errn);
 
+/** The stall limit cfg asks for, s: stall_limit, or when that is 0 the watchdog's
+ *  (watchdog + 1) periods, at most EHA_RT_STALL_MAX. */
+double eha_rt_stall_limit(const eha_rt_config_t *cfg);
+
 /** Every setting at its declared default (ts, y_lo, y_hi, rate_max, u_safe
  *  have none: NAN, which the check refuses until they are set). */
 void eha_rt_config_default(eha_rt_config_t *cfg);
+
+/* The desktop profile (`--profile desktop` of ehatrack run and eharun): deadlines sized from
+ * the machine's measured wake-up latency, for HIL simulation on an ordinary PC. */
+#define EHA_RT_DESKTOP_STALL_FACTOR 10.0 /**< the stall limit: this many times the max latency */
+#define EHA_RT_DESKTOP_STALL_MIN    0.1  /**< s */
+#define EHA_RT_DESKTOP_STALL_MAX    EHA_RT_STALL_MAX /**< s */
+#define EHA_RT_DESKTOP_READ_FLOOR   0.6 /**< the read deadline at least this many periods */
+#define EHA_RT_DESKTOP_READ_CAP     0.8 /**< and at most this many */
+
+/** Loosen cfg's read_timeout, stall_limit and watchdog for a machine whose timer wake-up
+ *  latency is p99_us / max_us (eha_rt_probe_latency()), never tightening what cfg has:
+ *  the stall limit is EHA_RT_DESKTOP_STALL_FACTOR x max, within [EHA_RT_DESKTOP_STALL_MIN,
+ *  EHA_RT_DESKTOP_STALL_MAX] s; the watchdog rides out as many samples of silence (the HIL
+ *  server runs on the same PC and stalls alike; at most the field's maximum); the read is due
+ *  3 x p99 + 0.5 ms after its instant, within [EHA_RT_DESKTOP_READ_FLOOR,
+ *  EHA_RT_DESKTOP_READ_CAP] periods (the server, on the normal scheduler of a busy PC,
+ *  answers late more often than the probe's thread wakes late). */
+void eha_rt_desktop_settings(double p99_us, double max_us, eha_rt_config_t *cfg);
 
 #ifdef __cplusplus
 }

@@ -18,7 +18,14 @@
  * until the owner closes or goes silent; a datagram from the owner's address
  * without its token (a forged one) is counted and dropped unanswered, as is
  * one whose MAC is not the shared key's.  Commands carry a seq within the
- * window above the last one applied.  OPEN/RESET positions must be finite and
+ * window above the last one applied.  Only a fresh datagram of the owner keeps
+ * its session alive: a command within the window, or a READ whose seq is above
+ * every READ before it; a recorded datagram replayed (which a shared key does
+ * not stop) is answered or dropped as before but never holds the session, so
+ * it cannot defeat the watchdog below.  An OPEN whose reply was lost may be
+ * sent again (same nonce, same address): it gets the same reply.  An OPEN
+ * nonce that opened one of the last EHA_HIL_NONCES sessions is a replay and is
+ * dropped unanswered (counted).  OPEN/RESET positions must be finite and
  * within [0, stroke] (BAD_VALUE otherwise).  Malformed datagrams are counted
  * and dropped; nothing a client sends stops the server.
  *
@@ -53,9 +60,13 @@ typedef struct {
     uint64_t bad_seq;         /**< commands beyond the seq window */
     uint64_t owner_timeouts;  /**< silent owners whose valve the server nulled */
     uint64_t safe_acks;       /**< SAFE requests applied and acknowledged */
+    uint64_t replayed;        /**< OPENs with a used nonce, READs not newer than the last */
     double lateness_max_us;
     double last_timeout_s; /**< session time of the last owner timeout, s */
 } eha_hil_stats_t;
+
+/** OPEN nonces the server remembers (a replayed OPEN of one of these sessions is dropped). */
+#define EHA_HIL_NONCES 256
 
 typedef struct {
     int fd;
@@ -76,10 +87,15 @@ typedef struct {
     int owned;
     unsigned char owner_addr[128]; /**< struct sockaddr_storage bytes */
     uint32_t owner_len;
-    uint64_t token;   /**< the owner's random token */
-    uint64_t cmd_seq; /**< seq of the last command applied */
-    int64_t last_heard_ns;
-    int expired; /**< the last session timed out: its token gets EXPIRED */
+    uint64_t token;      /**< the owner's random token */
+    uint64_t cmd_seq;    /**< seq of the last command applied */
+    uint64_t open_nonce; /**< the nonce of the OPEN that started the session */
+    uint64_t read_seq;   /**< seq of the newest READ of the session */
+    int have_read;
+    uint64_t nonces[EHA_HIL_NONCES]; /**< nonces of recent OPENs (a ring) */
+    unsigned nonce_next;
+    int64_t last_heard_ns; /**< the owner's last fresh datagram */
+    int expired;           /**< the last session timed out: its token gets EXPIRED */
     uint64_t expired_token;
     unsigned char expired_addr[128];
     uint32_t expired_len;
@@ -100,7 +116,9 @@ typedef struct {
 eha_status_t eha_hil_init(eha_hil_t *h, const char *host, int port, eha_plant_t plant,
                           void (*reset)(void *self, double y0), double substep, int sub,
                           double stroke, int lockstep);
-/** Serve until eha_hil_request_stop(); returns 0, or -1 on a socket error. */
+/** Serve until eha_hil_request_stop(); returns 0, or -1 on a socket error.  While it serves
+ *  it holds the CPU-latency request (/dev/cpu_dma_latency at 0 us, where permitted), as the
+ *  loop does: the plant's sub-steps wake on time. */
 int eha_hil_serve(eha_hil_t *h);
 void eha_hil_request_stop(eha_hil_t *h);
 void eha_hil_close(eha_hil_t *h);
@@ -115,6 +133,8 @@ eha_status_t eha_hil_configure(eha_hil_t *h, double owner_timeout, int priority,
 eha_status_t eha_hil_set_key(eha_hil_t *h, const unsigned char *key, size_t len);
 int eha_hil_port(const eha_hil_t *h);
 const eha_hil_stats_t *eha_hil_stats(const eha_hil_t *h);
+/** What the server's scheduling request obtained (valid once serve has started). */
+const eha_rt_sched_t *eha_hil_sched(const eha_hil_t *h);
 const char *eha_hil_error(const eha_hil_t *h);
 /** The plant's present sample index and its time, s (for status lines). */
 uint64_t eha_hil_sample(const eha_hil_t *h);

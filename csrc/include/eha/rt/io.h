@@ -19,6 +19,12 @@
  *
  * read() returns an eha_io_status_t: a missed deadline or a reading that is
  * not new is not an error, the loop's watchdog decides what it means.
+ *
+ * Two facts about the driver go with the operations: confirms says what its
+ * safe() returning EHA_IO_OK is evidence of (EHA_IO_CONFIRMS_*: a HIL server's
+ * acknowledgement is not a DAQ card's successful write, and neither is a
+ * read-back of the valve), and paced is 1 for a plant that waits for the loop
+ * (in-process): a stall of the loop then harms nothing and is no fault.
  */
 #ifndef EHA_RT_IO_H
 #define EHA_RT_IO_H
@@ -40,6 +46,20 @@ typedef enum {
     EHA_IO_ERROR = -1   /**< the I/O failed (see error()) */
 } eha_io_status_t;
 
+/** What a driver's confirmed safe() is evidence of (eha_io_t.confirms). */
+#define EHA_IO_CONFIRMS_ACK   "server ack"   /**< the HIL server acknowledged the command */
+#define EHA_IO_CONFIRMS_WRITE "driver write" /**< the DAQ card's write succeeded, no read-back */
+#define EHA_IO_CONFIRMS_PLANT "in-process plant" /**< the simulated plant took the command */
+/** What EHA_IO_HELD is evidence of: the plant side's own watchdog (the HIL server's). */
+#define EHA_IO_CONFIRMS_HELD "server watchdog"
+
+/** What confirms (EHA_IO_CONFIRMS_*) is evidence of, as the end of a sentence "the safe
+ *  command 0 V was ...": "acknowledged by the HIL server", "held by the HIL server's own
+ *  watchdog", "taken by the in-process plant", and for a DAQ card "written to the card (its
+ *  driver reported success; nothing reads the valve back)".  Reports and consoles (eharun's,
+ *  ehatrack run's) say this, never a bare "confirmed" for a write nobody read back. */
+const char *eha_io_confirms_words(const char *confirms);
+
 typedef struct {
     void *self;
     int (*open)(void *self, double y0, double *y);
@@ -48,6 +68,8 @@ typedef struct {
     int (*safe)(void *self, double u);
     void (*close)(void *self);
     const char *(*error)(void *self); /**< last error, "" if none */
+    const char *confirms;             /**< EHA_IO_CONFIRMS_*: what safe()'s EHA_IO_OK means */
+    int paced;                        /**< 1: the plant waits for the loop (a stall is no fault) */
 } eha_io_t;
 
 /**

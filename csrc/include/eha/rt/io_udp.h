@@ -17,7 +17,10 @@
  * EHA_IO_TIMEOUT when no acknowledgement came, EHA_IO_ERROR when it was
  * refused or another command is held.  close() sends CLOSE.  With a shared
  * key, every datagram is authenticated both ways (replies without the key's
- * MAC are dropped and counted).
+ * MAC are dropped and counted), and an authenticated reply with another
+ * session's token, which the server never sends, is a recorded one replayed:
+ * dropped and counted, not a fault (without a key it is a fault: a server or a
+ * spoofer that lies).
  */
 #ifndef EHA_RT_IO_UDP_H
 #define EHA_RT_IO_UDP_H
@@ -49,8 +52,9 @@ typedef struct {
     double plant_time;                /**< plant time of the last reply, s */
     uint64_t sent, received, dropped; /**< datagrams; dropped: not for us or late */
     uint64_t unauthenticated;         /**< replies whose MAC was not the key's */
-    int safe_tries;                   /**< SAFE requests sent by the last safe() */
-    double safe_held;                 /**< the command the server said it holds, V */
+    uint64_t replayed; /**< keyed replies of another session (recorded, replayed): dropped */
+    int safe_tries;    /**< SAFE requests sent by the last safe() */
+    double safe_held;  /**< the command the server said it holds, V */
     char err[320];
 } eha_io_udp_t;
 
@@ -63,6 +67,10 @@ eha_status_t eha_io_udp_init(eha_io_udp_t *d, const char *host, int port, double
 eha_status_t eha_io_udp_configure(eha_io_udp_t *d, const unsigned char *key, size_t key_len,
                                   double safe_timeout, double safe_retry);
 eha_io_t eha_io_udp_interface(eha_io_udp_t *d);
+/** 1 when host names this machine only (every IPv4 address it resolves to is in 127.0.0.0/8):
+ *  without a shared key, a session beyond loopback can be taken by whoever reads the traffic,
+ *  and ehatrack run, ehatrack hil and eharun warn so. */
+int eha_io_udp_loopback(const char *host);
 size_t eha_sizeof_io_udp(void);
 
 #ifdef __cplusplus

@@ -53,12 +53,16 @@ typedef struct {
     int failed; /**< a write error ended the stream */
     FILE *f;
     pthread_t thread;
+    char err[320]; /**< why open failed */
 } eha_rt_log_t;
 
-/** Create path (truncating it), write the header and start the writer.
- *  capacity: records (rounded up to a power of two); flush_period s in (0, 1]. */
+/** Create path (truncating it; never through a symbolic link, only a regular file: see
+ *  file.h), write the header and start the writer.  capacity: records (rounded up to a
+ *  power of two); flush_period s in (0, 1].  On failure the reason is in log->err. */
 eha_status_t eha_rt_log_open(eha_rt_log_t *log, const char *path, size_t capacity,
                              double flush_period);
+/** Why eha_rt_log_open failed ("" if it did not). */
+const char *eha_rt_log_error(const eha_rt_log_t *log);
 /** Append one record (lock-free, never blocks); 0, or -1 if the ring was full. */
 int eha_rt_log_push(eha_rt_log_t *log, const eha_rt_record_t *rec);
 /** Write everything left, stop the writer, close the file; 0 or -1 on a write error. */

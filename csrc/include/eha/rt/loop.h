@@ -23,13 +23,22 @@
  * error, a stop or e-stop request) the loop enters the safe state: the
  * command goes to u_safe, stepped, or ramped at safe_ramp V/s (faster when
  * needed to arrive within safe_ramp_time, at most EHA_RT_RAMP_TIME_MAX).
- * During the ramp the readings are still checked (plausibility, stroke guard,
- * watchdog) and a failed check, a new stop request (a second signal) or an
- * e-stop steps straight to u_safe.  Then the driver's safe() writes u_safe
- * and confirms it (stats.safe_confirmed), that write is the log's last row,
- * and the driver is closed.  While it runs the loop holds the CPU-latency
- * request (/dev/cpu_dma_latency at 0 us, as cyclictest does) where permitted.
- * No allocation and no unbounded wait inside the loop.
+ * The ramp is for ways out the loop can still trust: the end, a stop request,
+ * the link's or the loop's timing (watchdog, stall, io).  A fault that a
+ * reading or the command tripped (stroke guard, range, rate, frozen,
+ * non-finite) and an e-stop step straight to u_safe: a ramp would go on
+ * driving the piston the way that tripped it.  During the ramp the readings
+ * are still checked (plausibility, stroke guard, watchdog) and a failed check,
+ * a new stop request (a second signal) or an e-stop steps straight to u_safe.
+ * Then the driver's safe() writes u_safe and confirms it (stats.safe_confirmed,
+ * and stats.confirmed_by says what confirmed it, EHA_IO_CONFIRMS_*; a failure
+ * is in stats.safe_error, beside the fault's own io_error), that write is the
+ * log's last row, and the driver is closed.  While it runs the loop holds the
+ * CPU-latency request (/dev/cpu_dma_latency at 0 us, as cyclictest does) where
+ * permitted, and touches its stack before the first sample (no page fault on
+ * it later).  No allocation and no unbounded wait inside the loop.  A driver
+ * that paces the plant itself (eha_io_t.paced: the in-process plant waits for
+ * the loop) has no stall fault.
  */
 #ifndef EHA_RT_LOOP_H
 #define EHA_RT_LOOP_H
@@ -70,7 +79,8 @@ typedef enum {
     EHA_RAMP_NONE = 0,   /**< no ramp, or it ran at its rate */
     EHA_RAMP_SIGNAL = 1, /**< a stop request (second signal) or e-stop during it */
     EHA_RAMP_CHECK = 2,  /**< a reading failed a check during it */
-    EHA_RAMP_TIME = 3    /**< its rate was raised to arrive within safe_ramp_time */
+    EHA_RAMP_TIME = 3,   /**< its rate was raised to arrive within safe_ramp_time */
+    EHA_RAMP_FAULT = 4   /**< skipped: the fault that began the safe state steps straight */
 } eha_ramp_end_t;
 
 /** How a run ended. */
@@ -124,7 +134,9 @@ typedef struct {
     eha_rt_sched_t sched;
     uint32_t late_hist[EHA_RT_HIST_US + 1];
     uint32_t compute_hist[EHA_RT_HIST_US + 1];
-    char io_error[160];
+    char io_error[160];    /**< the driver's message when it failed during the run */
+    char safe_error[160];  /**< why the safe command was not confirmed ("" if it was) */
+    char confirmed_by[32]; /**< what confirmed it (EHA_IO_CONFIRMS_*), "" if nothing did */
 } eha_rt_stats_t;
 
 typedef struct {
