@@ -12,8 +12,10 @@ a shared machine hits all of them alike:
 
 Per round and contender: lateness p50 / p99 / max (us), the p99 over the p99 of the
 cyclictest segment next to it (the target of issue 17 is at most 1.5x), the machine's
-load average and how busy its CPUs were during the segment (from ``/proc/stat``).  The
-summary gives the median over rounds and the range.
+load average and how busy its CPUs were during the segment (from ``/proc/stat``).  A loop's
+round is marked ``!`` when its own latency check flagged it (its p99 beyond 1.5x the
+wake-up latency it measured before its start: the machine changed under it).  The summary
+gives the median over rounds and the range, and the median over the unflagged rounds.
 
     python benchmarks/bench_rt_latency.py                  # 5 rounds of 10 s each
     python benchmarks/bench_rt_latency.py --rounds 3 --seconds 5
@@ -82,8 +84,10 @@ def run_eharun(exe: Path, conf: Path, out: Path, pin: int | None) -> dict:
     proc = subprocess.run([*prefix(pin), str(exe), str(conf), "--out", str(out)], capture_output=True, text=True)
     if proc.returncode not in (0, 3):
         raise SystemExit(f"eharun failed ({proc.returncode}): {proc.stderr.strip()[-300:]}")
-    t = json.loads((out / "rt_summary.json").read_text())["timing"]
-    return {"p50": t["lateness_p50_us"], "p99": t["lateness_p99_us"], "max": t["lateness_max_us"]}
+    doc = json.loads((out / "rt_summary.json").read_text())
+    t = doc["timing"]
+    return {"p50": t["lateness_p50_us"], "p99": t["lateness_p99_us"], "max": t["lateness_max_us"],
+            "flagged": bool(doc["latency_check"]["exceeded"])}  # fmt: skip
 
 
 def run_ehatrack(spec: Path, seconds: float, out: Path, rig: Path, pin: int | None) -> dict:
@@ -95,7 +99,8 @@ def run_ehatrack(spec: Path, seconds: float, out: Path, rig: Path, pin: int | No
     doc = json.loads(proc.stdout)
     t = doc["timing"]
     return {"p50": t["lateness_p50_us"], "p99": t["lateness_p99_us"], "max": t["lateness_max_us"],
-            "fifo": t["sched_fifo"], "cpu_latency": t["cpu_latency"]}  # fmt: skip
+            "fifo": t["sched_fifo"], "cpu_latency": t["cpu_latency"],
+            "flagged": bool((doc["latency_check"] or {}).get("exceeded"))}  # fmt: skip
 
 
 def main() -> None:
@@ -145,11 +150,14 @@ def main() -> None:
             results[name].append(res)
             print(
                 f"{r + 1:5d} {name:14s} {res['p50']:6.0f} {res['p99']:6.0f} {res['max']:7.0f}  {res['load']:8.2f} "
-                f"{100 * res['busy']:7.0f}%"
+                f"{100 * res['busy']:7.0f}%" + ("  ! flagged by its latency check" if res.get("flagged") else "")
             )
     print()
     print("median over rounds (range); lateness in us; ratio: p99 over the same round's cyclictest p99")
     cyc = [x["p99"] for x in results["cyclictest"]]
+    for rows in results.values():
+        for x, c in zip(rows, cyc, strict=True):
+            x["p99_cyc"] = c
     for name in names:
         rows = results[name]
         p50 = statistics.median(x["p50"] for x in rows)
@@ -161,6 +169,12 @@ def main() -> None:
             if name != "cyclictest"
             else ""
         )
+        kept = [a / x["p99_cyc"] for a, x in zip(p99, rows, strict=True) if not x.get("flagged") and x["p99_cyc"] > 0]
+        if name != "cyclictest":
+            flagged = sum(bool(x.get("flagged")) for x in rows)
+            ratio += f"; {flagged} round(s) flagged" + (
+                f", unflagged median {statistics.median(kept):.2f}" if kept and flagged else ""
+            )
         print(
             f"  {name:14s} p50 {p50:5.0f}  p99 {statistics.median(p99):5.0f} ({min(p99):.0f}-{max(p99):.0f})  "
             f"max {statistics.median(mx):6.0f} ({min(mx):.0f}-{max(mx):.0f}){ratio}"
