@@ -14,8 +14,8 @@ the same way (interleaved rounds, CPU time of the process, see ``timing.py``):
 - ``numpy over runs``: the law written on arrays of shape (N, ...), one Python step per sample:
   what vectorising across runs looks like without a compiler.
 
-Then the twin: 16 runs of 4,000 samples, batched against serial (the controller is vectorised,
-each twin steps on its own: its sub-steps branch per lane), and the campaign engine's own worker
+Then the twin: 16 runs of 4,000 samples, batched against serial (controller and twin vectorised
+over the lanes: the twin's one step kernel, plant/twin_kernels.h), and the campaign engine's own worker
 (``campaign.task.run_batch``) on 24 twin runs of the full 200 s with and without batching.
 
 Printed: runs per second per core (CPU time), and ratios per round (min - max).

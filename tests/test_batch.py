@@ -154,6 +154,32 @@ def test_twin_batch_is_serial_bit_for_bit(ref):
     _check_against_serial(specs, plant, [r[: n - 13 * i] for i in range(len(specs))])
 
 
+def test_twin_lanes_of_different_shape_are_serial_bit_for_bit(ref):
+    """The twin's lane kernel with lanes that differ where its selects and masks act: sub-steps
+    per sample (a lane with fewer keeps its state through the others' last ones), command delay
+    (the sub-step the command changes in), overlap (valve edges closed around the centre), mass,
+    a hard LQR that drives into the end stop on one lane; on both instruction sets."""
+    params = default_params()
+    n = 500
+    r = ref[:n]
+    d = paper_designs()
+    specs = [d["LQR"]] * 9
+
+    def plant(i):
+        p = params.replace(
+            substeps=(5, 2, 7, 1, 5, 3, 5, 4, 6)[i],
+            delay_s=0.0005 * (i % 4),
+            overlap=0.02 * (i % 3),
+            mass_kg=5.0 + 10.0 * i,
+        )
+        return TwinPlant(p, seed=11 + i)
+
+    refs = [r] * 9
+    refs[4] = r + 400.0  # beyond the stroke: the end stop pushes
+    for isa in ("auto", "baseline"):
+        _check_against_serial(specs, plant, refs, isa=isa)
+
+
 @pytest.mark.skipif(batch.isa_used("auto") != "avx2", reason="this CPU has no AVX2: only the baseline path runs")
 @pytest.mark.parametrize("family", ["dsmc", "pid", "boundary"])
 def test_vector_path_equals_baseline(family, ref):

@@ -6,6 +6,7 @@
 #include "common/internal.h"
 #include "control/kernels.h"
 #include "plant/kernels.h"
+#include "plant/twin_kernels.h"
 
 #define BL EHA_BATCH_LANES
 
@@ -224,6 +225,78 @@ eha_status_t eha_batch_load_linear(eha_batch_t *b, const eha_controller_t *ctl,
     return EHA_OK;
 }
 
+/* The twins' arrays as the kernel's lane view. */
+static eha_twin_lanes_t twin_lanes(eha_batch_twin_t *w)
+{
+    eha_twin_lanes_t v;
+    v.overlap = w->overlap;
+    v.p_s = w->p_s;
+    v.p_t = w->p_t;
+    v.dp_tr = w->dp_tr;
+    v.g_v = w->g_v;
+    v.a_a = w->a_a;
+    v.a_b = w->a_b;
+    v.stroke = w->stroke;
+    v.v0_a = w->v0_a;
+    v.v0_b = w->v0_b;
+    v.beta = w->beta;
+    v.c_in = w->c_in;
+    v.c_ex = w->c_ex;
+    v.f_c = w->f_c;
+    v.f_s = w->f_s;
+    v.v_s = w->v_s;
+    v.v_eps = w->v_eps;
+    v.b_v = w->b_v;
+    v.f_load = w->f_load;
+    v.k_es = w->k_es;
+    v.c_es = w->c_es;
+    v.k_v = w->k_v;
+    v.v_min_a = w->v_min_a;
+    v.v_min_b = w->v_min_b;
+    v.inv_open = w->inv_open;
+    v.inv_mass = w->inv_mass;
+    v.h = w->h;
+    v.sp_e = w->sp_e;
+    v.sp_g = w->sp_g;
+    v.sp_gp = w->sp_gp;
+    v.sp_gn = w->sp_gn;
+    v.n_sub = w->n_sub;
+    v.j_delay = w->j_delay;
+    v.y = w->y;
+    v.u_prev = w->u_prev;
+    return v;
+}
+
+/* Lane l of the twins' arrays from a serial twin, field by field through its own lane view (the
+ * one list of what the kernel reads is eha_twin_lanes_t). */
+static void load_twin_lane(eha_batch_twin_t *w, const eha_twin_t *t, int l)
+{
+    const eha_twin_lanes_t s = eha_twin_lanes_of((eha_twin_t *)t);
+    const eha_twin_lanes_t d = twin_lanes(w);
+    const struct {
+        const double *src;
+        const double *dst;
+        int count;
+    } f[] = {
+        { s.overlap, d.overlap, 1 },   { s.p_s, d.p_s, 1 },         { s.p_t, d.p_t, 1 },
+        { s.dp_tr, d.dp_tr, 1 },       { s.g_v, d.g_v, 1 },         { s.a_a, d.a_a, 1 },
+        { s.a_b, d.a_b, 1 },           { s.stroke, d.stroke, 1 },   { s.v0_a, d.v0_a, 1 },
+        { s.v0_b, d.v0_b, 1 },         { s.beta, d.beta, 1 },       { s.c_in, d.c_in, 1 },
+        { s.c_ex, d.c_ex, 1 },         { s.f_c, d.f_c, 1 },         { s.f_s, d.f_s, 1 },
+        { s.v_s, d.v_s, 1 },           { s.v_eps, d.v_eps, 1 },     { s.b_v, d.b_v, 1 },
+        { s.f_load, d.f_load, 1 },     { s.k_es, d.k_es, 1 },       { s.c_es, d.c_es, 1 },
+        { s.k_v, d.k_v, 1 },           { s.v_min_a, d.v_min_a, 1 }, { s.v_min_b, d.v_min_b, 1 },
+        { s.inv_open, d.inv_open, 1 }, { s.inv_mass, d.inv_mass, 1 }, { s.h, d.h, 1 },
+        { s.sp_e, d.sp_e, 4 },         { s.sp_g, d.sp_g, 2 },       { s.sp_gp, d.sp_gp, 2 },
+        { s.sp_gn, d.sp_gn, 2 },       { s.y, d.y, EHA_TWIN_NSTATE }, { s.u_prev, d.u_prev, 1 },
+    };
+    for (size_t i = 0; i < sizeof(f) / sizeof(f[0]); ++i) {
+        to_lane((double *)f[i].dst, f[i].src, f[i].count, l);
+    }
+    w->n_sub[l] = *s.n_sub;
+    w->j_delay[l] = *s.j_delay;
+}
+
 eha_status_t eha_batch_load_twin(eha_batch_t *b, const eha_controller_t *ctl, const eha_twin_t *t)
 {
     if (!b || !ctl || !t || b->plant_kind != EHA_BATCH_PLANT_TWIN || b->lanes >= BL) {
@@ -234,6 +307,7 @@ eha_status_t eha_batch_load_twin(eha_batch_t *b, const eha_controller_t *ctl, co
         return st;
     }
     b->twin[b->lanes] = *t;
+    load_twin_lane(&b->tw, t, b->lanes);
     b->lanes += 1;
     return EHA_OK;
 }
@@ -392,25 +466,35 @@ EHA_INLINE void linear_block(eha_batch_t *b, lanes_run_t *run, int kind, int ord
     }
 }
 
-/* The twin lanes: the controller vectorised over the lanes, each twin stepped by its own
- * eha_twin_step (its sub-steps branch on the valve edges and friction regime per lane). */
+/* The twin lanes: the controller and the twins' step (eha_twin_step_k) vectorised over the
+ * lanes; only the sensors' noise draws and the friction's exp/tanh are lane by lane. */
 EHA_INLINE void twin_block(eha_batch_t *b, lanes_run_t *run, int kind, int order, int mode)
 {
     eha_batch_ctl_t *cs = &b->ctl;
+    eha_batch_twin_t *w = &b->tw;
     eha_ctl_shape_t sh = { cs->kind,    cs->n,    cs->mode, cs->nb,    cs->na,
                            cs->preview, cs->rlen, cs->vlen, &cs->rpos, &cs->vpos };
     const eha_ctl_lanes_t c = lanes_of(cs);
-    double y[BL], y_true[BL];
+    const eha_twin_lanes_t tl = twin_lanes(w);
+    /* lanes past the loaded ones step copies of the first (finite numbers, never read) */
+    for (int l = b->lanes; l < BL; ++l) {
+        load_twin_lane(w, &b->twin[0], l);
+    }
+    double y[BL], y_true[BL], u[BL];
     eha_real_t r_ahead[BL], yr[BL];
     for (size_t k = 0; k < run->n_max; ++k) {
         gather_refs(b, run, k, r_ahead);
         if (run->n_live == 0) {
             return;
         }
+        EHA_LANES(l, BL)
+        {
+            y_true[l] = 1000.0 * w->y[EHA_TW_XP * BL + l]; /* eha_twin_position */
+        }
         for (int l = 0; l < BL; ++l) {
-            eha_twin_t *t = &b->twin[l < b->lanes ? l : 0];
-            y_true[l] = eha_twin_position(t);
-            y[l] = l < b->lanes ? eha_twin_measure(t) : y[0];
+            const eha_twin_t *t = &b->twin[l];
+            y[l] = l < b->lanes ? eha_twin_sense(y_true[l], t->p.noise_std, t->p.quant, &b->twin[l].rng)
+                                : y[0];
         }
         check_measurements(b, run, y);
         EHA_LANES(l, BL)
@@ -418,11 +502,11 @@ EHA_INLINE void twin_block(eha_batch_t *b, lanes_run_t *run, int kind, int order
             yr[l] = (eha_real_t)y[l];
         }
         eha_controller_k(&sh, &c, BL, kind, order, mode, NULL, yr, r_ahead);
-        for (int l = 0; l < b->lanes; ++l) {
-            if (run->live[l]) {
-                eha_twin_step(&b->twin[l], (double)cs->u[l]);
-            }
+        EHA_LANES(l, BL)
+        {
+            u[l] = (double)cs->u[l];
         }
+        eha_twin_step_k(BL, &tl, u);
         log_lanes(b, run, k, y, y_true);
     }
 }

@@ -37,6 +37,7 @@ LINEAR_PLANT = (
 #: The nonlinear twin of the bench.
 TWIN_PLANT = (
     "src/plant/twin.c",
+    "src/plant/twin_kernels.h",
     "src/common/rng.c",
     "include/eha/plant/twin.h",
     "include/eha/plant/plant.h",

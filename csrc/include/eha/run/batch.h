@@ -73,6 +73,19 @@ typedef struct {
     eha_rng_t rng[EHA_BL];
 } eha_batch_linear_t;
 
+/** The lanes' twins as structure of arrays (what the twin's lane kernel reads and steps; the
+ *  sensor's noise generators stay in eha_batch_t.twin). */
+typedef struct {
+    double overlap[EHA_BL], p_s[EHA_BL], p_t[EHA_BL], dp_tr[EHA_BL], g_v[EHA_BL];
+    double a_a[EHA_BL], a_b[EHA_BL], stroke[EHA_BL], v0_a[EHA_BL], v0_b[EHA_BL], beta[EHA_BL];
+    double c_in[EHA_BL], c_ex[EHA_BL], f_c[EHA_BL], f_s[EHA_BL], v_s[EHA_BL], v_eps[EHA_BL];
+    double b_v[EHA_BL], f_load[EHA_BL], k_es[EHA_BL], c_es[EHA_BL];
+    double k_v[EHA_BL], v_min_a[EHA_BL], v_min_b[EHA_BL], inv_open[EHA_BL], inv_mass[EHA_BL];
+    double h[EHA_BL], sp_e[4 * EHA_BL], sp_g[2 * EHA_BL], sp_gp[2 * EHA_BL], sp_gn[2 * EHA_BL];
+    int n_sub[EHA_BL], j_delay[EHA_BL];
+    double y[EHA_TWIN_NSTATE * EHA_BL], u_prev[EHA_BL];
+} eha_batch_twin_t;
+
 /** A block of lanes. */
 typedef struct {
     int plant_kind; /**< eha_batch_plant_t */
@@ -80,7 +93,8 @@ typedef struct {
     int lanes;      /**< lanes loaded (1 .. EHA_BATCH_LANES), the first ones */
     eha_batch_ctl_t ctl;
     eha_batch_linear_t lin;
-    eha_twin_t twin[EHA_BL]; /**< the twin lanes (stepped one by one: see eha_batch_run) */
+    eha_twin_t twin[EHA_BL]; /**< the twin lanes as loaded (their sensors' noise generators) */
+    eha_batch_twin_t tw;     /**< the twin lanes' arrays, stepped together */
 } eha_batch_t;
 
 #undef EHA_BL
