@@ -313,7 +313,8 @@ EHA_INLINE void eha_twin_step_k(int L, const eha_twin_lanes_t *T, const double *
         eha_twin_friction_k(L, T, &y[EHA_TW_VP * L], vr, ev, th);
         EHA_LANES(l, L)
         {
-            const double q[4] = { y[EHA_TW_XP * L + l], y[EHA_TW_VP * L + l], y[EHA_TW_PA * L + l], y[EHA_TW_PB * L + l] };
+            const double q[4] = { y[EHA_TW_XP * L + l], y[EHA_TW_VP * L + l], y[EHA_TW_PA * L + l],
+                                  y[EHA_TW_PB * L + l] };
             const double hs = T->h[l];
             double k[4];
             eha_hyd_jac_t jc;

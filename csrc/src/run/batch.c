@@ -278,16 +278,16 @@ static void load_twin_lane(eha_batch_twin_t *w, const eha_twin_t *t, int l)
         const double *dst;
         int count;
     } f[] = {
-        { s.overlap, d.overlap, 1 },   { s.p_s, d.p_s, 1 },         { s.p_t, d.p_t, 1 },
-        { s.dp_tr, d.dp_tr, 1 },       { s.g_v, d.g_v, 1 },         { s.a_a, d.a_a, 1 },
-        { s.a_b, d.a_b, 1 },           { s.stroke, d.stroke, 1 },   { s.v0_a, d.v0_a, 1 },
-        { s.v0_b, d.v0_b, 1 },         { s.beta, d.beta, 1 },       { s.c_in, d.c_in, 1 },
-        { s.c_ex, d.c_ex, 1 },         { s.f_c, d.f_c, 1 },         { s.f_s, d.f_s, 1 },
-        { s.v_s, d.v_s, 1 },           { s.v_eps, d.v_eps, 1 },     { s.b_v, d.b_v, 1 },
-        { s.f_load, d.f_load, 1 },     { s.k_es, d.k_es, 1 },       { s.c_es, d.c_es, 1 },
-        { s.k_v, d.k_v, 1 },           { s.v_min_a, d.v_min_a, 1 }, { s.v_min_b, d.v_min_b, 1 },
+        { s.overlap, d.overlap, 1 },   { s.p_s, d.p_s, 1 },           { s.p_t, d.p_t, 1 },
+        { s.dp_tr, d.dp_tr, 1 },       { s.g_v, d.g_v, 1 },           { s.a_a, d.a_a, 1 },
+        { s.a_b, d.a_b, 1 },           { s.stroke, d.stroke, 1 },     { s.v0_a, d.v0_a, 1 },
+        { s.v0_b, d.v0_b, 1 },         { s.beta, d.beta, 1 },         { s.c_in, d.c_in, 1 },
+        { s.c_ex, d.c_ex, 1 },         { s.f_c, d.f_c, 1 },           { s.f_s, d.f_s, 1 },
+        { s.v_s, d.v_s, 1 },           { s.v_eps, d.v_eps, 1 },       { s.b_v, d.b_v, 1 },
+        { s.f_load, d.f_load, 1 },     { s.k_es, d.k_es, 1 },         { s.c_es, d.c_es, 1 },
+        { s.k_v, d.k_v, 1 },           { s.v_min_a, d.v_min_a, 1 },   { s.v_min_b, d.v_min_b, 1 },
         { s.inv_open, d.inv_open, 1 }, { s.inv_mass, d.inv_mass, 1 }, { s.h, d.h, 1 },
-        { s.sp_e, d.sp_e, 4 },         { s.sp_g, d.sp_g, 2 },       { s.sp_gp, d.sp_gp, 2 },
+        { s.sp_e, d.sp_e, 4 },         { s.sp_g, d.sp_g, 2 },         { s.sp_gp, d.sp_gp, 2 },
         { s.sp_gn, d.sp_gn, 2 },       { s.y, d.y, EHA_TWIN_NSTATE }, { s.u_prev, d.u_prev, 1 },
     };
     for (size_t i = 0; i < sizeof(f) / sizeof(f[0]); ++i) {
@@ -493,8 +493,9 @@ EHA_INLINE void twin_block(eha_batch_t *b, lanes_run_t *run, int kind, int order
         }
         for (int l = 0; l < BL; ++l) {
             const eha_twin_t *t = &b->twin[l];
-            y[l] = l < b->lanes ? eha_twin_sense(y_true[l], t->p.noise_std, t->p.quant, &b->twin[l].rng)
-                                : y[0];
+            y[l] = l < b->lanes
+                       ? eha_twin_sense(y_true[l], t->p.noise_std, t->p.quant, &b->twin[l].rng)
+                       : y[0];
         }
         check_measurements(b, run, y);
         EHA_LANES(l, BL)
