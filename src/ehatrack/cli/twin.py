@@ -7,6 +7,11 @@ from pathlib import Path
 
 from ehatrack.cli.common import column_separator, dumps
 
+#: ``twin params --bench``: the shipped parameter files.
+BENCH_FILES = {"default": "twin_default.toml", "paper": "twin_paper_bench.toml"}
+#: The paper-bench fit's default free parameters (ehatrack.study.paper_bench.DEFAULT_FREE, not imported at start-up).
+_PAPER_FREE = "overlap, friction, load, noise, null leakage, valve dynamics and flow, delay, mass"
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -73,31 +78,160 @@ def register(sub) -> None:
 
     d = cmds.add_parser(
         "params",
-        help="print the shipped twin parameter file, or write it (-o FILE) to edit",
-        description="The twin's default parameter file (the paper's 63/30/300 mm bench at 80 bar, calibrated "
-        "against eq. (10); SI units, one commented key per line). Edit a copy and pass it to "
-        "`twin calibrate --params`, `hil --twin-params` or an experiment's [plant] twin_params.",
+        help="print a shipped twin parameter file, or write it (-o FILE) to edit",
+        description="The twin's shipped parameter files: the default (the paper's 63/30/300 mm bench at 80 bar, "
+        "calibrated against eq. (10); SI units, one commented key per line) or, with --bench paper, the bench "
+        "reconstructed from the paper's Tables II and III (`ehatrack twin paper-bench`). Edit a copy and pass it "
+        "to `twin calibrate --params`, `hil --twin-params` or an experiment's [plant] twin_params.",
     )
     d.add_argument("-o", "--output", type=Path, help="write the file here instead of printing it")
     d.add_argument("--force", action="store_true", help="overwrite --output if it exists")
+    d.add_argument(
+        "--bench",
+        choices=tuple(BENCH_FILES),
+        default="default",
+        help="which bench: default (calibrated against eq. (10)) or paper (reconstructed from Tables II-III)",
+    )
     d.set_defaults(func=run_params)
+
+    b = cmds.add_parser(
+        "paper-bench",
+        help="fit the twin to the paper's Tables II and III (the paper's bench, reconstructed)",
+        description="Fit the twin's uncertain parameters (overlap, friction, load, sensor noise, valve leakage "
+        "and dynamics, delay, mass), within plausible ranges, so that the paper's three controllers (designed on "
+        "eq. (10) with its pole at 1, on eq. (10) as printed, or on --model) give the paper's steady-state "
+        "errors (Table II) and RMSEs (Table III) on its 200 s trajectory, the bench's small-signal response "
+        "staying close to eq. (10). Writes the reconstructed twin file, a report with every entry paper "
+        "against twin, and a figure. The defaults are the settings of the shipped bench (`twin params --bench "
+        "paper`): the same command writes the same file. A study: about half an hour of CPU.",
+    )
+    design = b.add_mutually_exclusive_group()
+    design.add_argument(
+        "--design",
+        choices=("integrating", "eq10"),
+        default="integrating",
+        help="design the controllers on eq. (10) with its pole at 1.0018 put at 1 (integrating, default: what an "
+        "integrating bench explains) or on eq. (10) as printed (eq10, Table I's)",
+    )
+    design.add_argument("--model", type=Path, help="design the controllers on this model file (TOML/JSON) instead")
+    b.add_argument("--params", type=Path, help="start and fixed parameters (default: the shipped bench)")
+    b.add_argument("--free", default=None, help="comma-separated parameters to fit (default: " + _PAPER_FREE + ")")
+    b.add_argument("--screen", type=int, default=160, help="Latin-hypercube points screened first (default 160)")
+    b.add_argument("--refine", type=int, default=4, help="best screened points the search also starts from (default 4)")
+    b.add_argument(
+        "--max-evaluations",
+        type=int,
+        default=1600,
+        help="evaluations (three 200 s runs each) of the least-squares searches (default 1600)",
+    )
+    b.add_argument(
+        "--table2-scale",
+        type=float,
+        default=None,
+        help="residual unit of a Table II entry, mm (default: each controller's column RMS)",
+    )
+    b.add_argument(
+        "--table3-scale", type=float, default=0.05, help="residual unit of a Table III entry, fraction (default 0.05)"
+    )
+    b.add_argument(
+        "--no-consistency",
+        dest="consistency",
+        action="store_false",
+        help="let the bench's small-signal response leave eq. (10)'s",
+    )
+    b.add_argument(
+        "--loss",
+        choices=("soft_l1", "cauchy", "linear"),
+        default="soft_l1",
+        help="least-squares loss: soft_l1 (default) grows linearly beyond the goal of 15 percent, so an entry no "
+        "bench explains pulls less on the others; cauchy gives way entirely; linear is plain least squares",
+    )
+    b.add_argument("--seed", type=int, default=0, help="seed of the screen (default 0)")
+    b.add_argument("--out", type=Path, default=Path("out/paper_bench"), help="report folder (default out/paper_bench)")
+    b.add_argument("--json", action="store_true", help="print one JSON document instead of text")
+    b.add_argument("--quiet", action="store_true", help="no progress")
+    b.set_defaults(func=run_paper_bench)
 
 
 def run_params(args) -> int:
-    """Print or write the shipped parameter file, byte for byte."""
+    """Print or write a shipped parameter file, byte for byte."""
     import sys
     from importlib import resources
 
     from ehatrack.errors import EhatrackError
 
-    text = (resources.files("ehatrack") / "data" / "twin_default.toml").read_text()
+    text = (resources.files("ehatrack") / "data" / BENCH_FILES[args.bench]).read_text()
     if args.output is None:
         sys.stdout.write(text)
         return 0
     if args.output.exists() and not args.force:
         raise EhatrackError(f"{args.output} exists: pass --force to overwrite it")
     args.output.write_text(text)
-    print(f"wrote {args.output} (the shipped twin parameters); check an edited copy with `ehatrack twin check`")
+    what = "the shipped twin parameters" if args.bench == "default" else "the reconstructed paper bench"
+    print(f"wrote {args.output} ({what}); check an edited copy with `ehatrack twin check`")
+    return 0
+
+
+def run_paper_bench(args) -> int:
+    """Fit the twin to the paper's tables, write the report."""
+    from ehatrack.cli.common import bounded_float, bounded_int
+    from ehatrack.reporting.progress import Progress
+    from ehatrack.study.paper_bench import DEFAULT_FREE, reconstruct
+    from ehatrack.study.paper_bench_report import GOAL, SUMMARY_HEADER, summary_rows, write_report
+    from ehatrack.twin import default_params, load_params
+
+    free = tuple(s.strip() for s in args.free.split(",") if s.strip()) if args.free else DEFAULT_FREE
+    screen = bounded_int(args.screen, "--screen", 0, 10000)
+    refine = bounded_int(args.refine, "--refine", 0, 100)
+    budget = bounded_int(args.max_evaluations, "--max-evaluations", 10, 100000)
+    s2 = None if args.table2_scale is None else bounded_float(args.table2_scale, "--table2-scale", 1e-6, 100.0)
+    s3 = bounded_float(args.table3_scale, "--table3-scale", 1e-6, 100.0)
+    design = args.design
+    if args.model:
+        from ehatrack.experiment.config import load_model_file
+
+        design = load_model_file(args.model)
+    start = load_params(args.params) if args.params else default_params()
+    with Progress(screen + budget, "paper bench", enabled=not args.quiet, unit="evaluation") as bar:
+        result = reconstruct(
+            design,
+            free,
+            start,
+            screen=screen,
+            refine=refine,
+            max_evaluations=budget,
+            consistency=args.consistency,
+            table2_scale_mm=s2,
+            table3_scale=s3,
+            seed=args.seed,
+            loss=args.loss,
+            progress=lambda n: bar.update(min(n, screen + budget), "screening" if n <= screen else "least squares"),
+        )
+    sources = {
+        "design model file": str(args.model) if args.model else f"none ({args.design})",
+        "start parameters": str(args.params) if args.params else "the shipped bench",
+    }
+    paths = write_report(result, args.out, sources)
+    if args.json:
+        doc = result.to_dict()
+        doc["files"] = {k: str(v) for k, v in paths.items()}
+        print(dumps(doc))
+        return 0
+    from ehatrack.reporting.tables import format_table
+
+    fit = result.table.fit
+    print(f"paper bench: {fit.evaluations} evaluations ({fit.message})")
+    print(format_table(SUMMARY_HEADER, summary_rows(result.to_dict())))
+    t3 = [r for r in result.table.rows() if r["table"] == "Table III"]
+    print(
+        f"Table III within {100 * GOAL:g} %: "
+        + ", ".join(f"{r['key'].split('/')[1]} {'yes' if abs(r['relative_error']) <= GOAL else 'no'}" for r in t3)
+    )
+    for row in fit.table():
+        lo, hi = result.table.bounds[row["name"]]
+        note = "  (at a bound)" if row["at_bound"] else ""
+        print(f"  {row['name']:26s} {row['value']:12.6g} {row['unit']:12s} in [{lo:.4g}, {hi:.4g}]{note}")
+    print(f"report: {paths['html']}; twin file: {paths['params']}")
     return 0
 
 

@@ -26,7 +26,7 @@ from ehatrack.twin.fit import fit_parameters
 from ehatrack.twin.linearize import linearize
 from ehatrack.twin.params import TwinParams
 
-__all__ = ["CalibrationResult", "calibrate", "compare", "FITTED", "BAND_HZ", "FIT_BAND_HZ"]
+__all__ = ["CalibrationResult", "calibrate", "compare", "response_residual", "FITTED", "BAND_HZ", "FIT_BAND_HZ"]
 
 #: The fitted parameters (search ranges: :data:`ehatrack.twin.fit.FREE_PARAMETERS`).
 FITTED = ("natural_frequency_rad_s", "damping", "delay_s", "rated_flow_l_min")
@@ -128,6 +128,22 @@ def compare(params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ) 
     return CalibrationResult(params, freq, linearize(params).freqresp(freq), _reference_response(model, freq))
 
 
+def response_residual(params: TwinParams, freq_hz: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Gain error (dB) then phase error (deg / :data:`PHASE_PER_DB`) of the twin against a response.
+
+    Parameters
+    ----------
+    params : TwinParams
+        The twin.
+    freq_hz : ndarray
+        Frequencies, Hz.
+    reference : ndarray
+        The reference's complex response at ``freq_hz``, mm/V.
+    """
+    e = linearize(params).freqresp(freq_hz) / reference
+    return np.concatenate([20 * np.log10(np.abs(e)), np.degrees(np.angle(e)) / PHASE_PER_DB])
+
+
 def calibrate(
     params: TwinParams, reference=None, n_freq: int = 60, band=BAND_HZ, fit_band=FIT_BAND_HZ
 ) -> CalibrationResult:
@@ -157,8 +173,7 @@ def calibrate(
     freq, ref = fit.freq_hz, fit.reference
 
     def residual(p: TwinParams) -> np.ndarray:
-        e = linearize(p).freqresp(freq) / ref
-        return np.concatenate([20 * np.log10(np.abs(e)), np.degrees(np.angle(e)) / PHASE_PER_DB])
+        return response_residual(p, freq, ref)
 
     # one case of the twin fit: the target is the reference's frequency response, not records
     result = fit_parameters(params, list(FITTED), residual, powers=(1.0, 4.0), diff_step=1e-4, robust_covariance=False)

@@ -28,12 +28,19 @@ validation fit on held-out records are reported.
 
 The calibration against eq. (10) (:mod:`ehatrack.twin.calibrate`) is one
 case of the same fit, :func:`fit_parameters`, with the target the reference
-model's frequency response instead of measured records.
+model's frequency response instead of measured records.  A third target is
+**a published table** (:func:`fit_table`): numbers such as a paper's RMSEs and
+steady-state errors (:class:`TableEntry`), each the outcome of experiments the
+caller runs on the twin (``evaluate(params) -> {key: value}``); the residual of
+an entry is its distance to the published value in its own scale.  Such
+objectives are rough (dead band, friction and a seeded noise make them
+piecewise smooth), so the search starts from the best of a space-filling
+screen of the box as well as from the given parameters.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,8 +56,13 @@ __all__ = [
     "DEFAULT_FREE",
     "ParameterFit",
     "TwinFit",
+    "TableEntry",
+    "TableFit",
     "fit_parameters",
+    "fit_table",
     "fit_twin",
+    "robust_cost",
+    "LOSSES",
     "simulate_records",
 ]
 
@@ -77,6 +89,11 @@ FREE_PARAMETERS: dict[str, FreeParameter] = {
     "delay_s": FreeParameter(0.0, None, False, "sample instant to valve, at most Ts"),
     "bulk_modulus_mpa": FreeParameter(100.0, 2500.0, True, "effective bulk modulus"),
     "mass_kg": FreeParameter(1.0, 500.0, True, "moving mass"),
+    "force_n": FreeParameter(-1e4, 1e4, False, "external load opposing extension"),
+    "supply_bar": FreeParameter(10.0, 350.0, True, "supply pressure (absolute)"),
+    "laminar_transition_bar": FreeParameter(0.1, 20.0, True, "orifice flow turns laminar below this drop"),
+    "null_leakage_m3_s_pa": FreeParameter(0.0, 1e-10, False, "laminar leakage of each valve edge at null"),
+    "noise_mm": FreeParameter(0.0, 1.0, False, "sensor noise (fit a table: the twin's runs carry it)"),
 }
 #: Freed when the user names none: what position records determine well.  Coulomb friction trades
 #: off against the overlap dead band in position data (both delay the start of a move); free it when
@@ -150,14 +167,23 @@ class ParameterFit:
         ]
 
 
-def _bounds(names, params: TwinParams):
+def _bounds(names, params: TwinParams, bounds=None):
+    """Search ranges (file units) and scales; ``bounds`` (name -> (low, high)) narrows them."""
     lo, hi, logs = [], [], []
     for n in names:
         if n not in FREE_PARAMETERS:
             raise EhatrackError(f"'{n}' cannot be fitted; free parameters are: {', '.join(FREE_PARAMETERS)}")
         fp = FREE_PARAMETERS[n]
-        lo.append(fp.low)
-        hi.append(params.sample_time_s if fp.high is None else fp.high)
+        a, b = fp.low, params.sample_time_s if fp.high is None else fp.high
+        if bounds and n in bounds:
+            na, nb = (float(v) for v in bounds[n])
+            if not (a <= na < nb <= b):
+                raise EhatrackError(f"range of {n} must satisfy {a:g} <= low < high <= {b:g}, got [{na:g}, {nb:g}]")
+            a, b = na, nb
+        if fp.log and a <= 0:
+            raise EhatrackError(f"range of {n} must be positive (it is searched in log scale), got low = {a:g}")
+        lo.append(a)
+        hi.append(b)
         logs.append(fp.log)
     return np.array(lo), np.array(hi), np.array(logs)
 
@@ -193,6 +219,9 @@ def fit_parameters(
     max_evaluations: int = 400,
     progress: Callable[[int], None] | None = None,
     robust_covariance: bool = True,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    loss: str = "linear",
+    f_scale: float = 1.0,
 ) -> ParameterFit:
     """Least squares over the free parameters of the twin for any residual (records or a response).
 
@@ -220,36 +249,47 @@ def fit_parameters(
         Called with the evaluation count after each evaluation.
     robust_covariance : bool, optional
         Newey–West covariance (default) rather than ``s² (JᵀJ)⁻¹``.
+    bounds : mapping, optional
+        Narrower search ranges, name -> ``(low, high)`` in file units, within
+        those of :data:`FREE_PARAMETERS`.
+    loss : {"linear", "soft_l1", "cauchy"}, optional
+        :func:`scipy.optimize.least_squares`' loss: ``"cauchy"`` lets a
+        residual far beyond ``f_scale`` (a target no parameter set explains)
+        stop pulling the others.  The uncertainty is the linear one at the end.
+    f_scale : float, optional
+        Residual size where a robust loss starts to give way.
 
     Returns
     -------
     ParameterFit
     """
     names = list(names)
+    if loss not in LOSSES:
+        raise EhatrackError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    if not f_scale > 0:
+        raise EhatrackError(f"f_scale must be positive, got {f_scale!r}")
     if not names:
         raise EhatrackError("no free parameter: name at least one")
     if len(set(names)) != len(names):
         raise EhatrackError(f"a free parameter is named twice: {names}")
-    lo, hi, logs = _bounds(names, params)
+    lo, hi, logs = _bounds(names, params, bounds)
     start = np.clip(np.array([getattr(params, n) for n in names], dtype=float), lo, hi)
     for i in np.flatnonzero(logs):
         if start[i] <= 0:
             raise EhatrackError(f"{names[i]} must start positive to be fitted in log scale")
-    lo_x = np.where(logs, np.log(np.maximum(lo, 1e-300)), lo)
-    hi_x = np.where(logs, np.log(hi), hi)
     # linear parameters are scaled by their range so that every coordinate is O(1)
     span = np.where(logs, 1.0, hi - lo)
     base = np.where(logs, 0.0, lo)
 
     def to_values(x):
         z = base + span * x
-        return np.where(logs, np.exp(z), z)
+        return np.where(logs, np.exp(np.where(logs, z, 0.0)), z)
 
     def to_x(v):
         z = np.where(logs, np.log(np.maximum(v, 1e-300)), v)
         return (z - base) / span
 
-    lo_s, hi_s = to_x(np.where(logs, np.exp(lo_x), lo)), to_x(np.where(logs, np.exp(hi_x), hi))
+    lo_s, hi_s = to_x(lo), to_x(hi)
     count = [0]
     first = np.asarray(residual(_with_values(params, names, start)), dtype=float)
     n_res = first.size
@@ -283,6 +323,8 @@ def fit_parameters(
             ftol=1e-10,
             gtol=1e-10,
             max_nfev=max(2, max_evaluations // (len(names) + 1)),
+            loss=loss,
+            f_scale=f_scale,
         )
         x = sol.x
         if first_pass is None:
@@ -326,6 +368,34 @@ def fit_parameters(
     )
 
 
+#: Losses of :func:`fit_parameters` (scipy's names).
+LOSSES = ("linear", "soft_l1", "cauchy")
+
+
+def robust_cost(r: np.ndarray, loss: str = "linear", f_scale: float = 1.0) -> float:
+    """``Σ ρ(r²)`` of scipy's loss ``loss`` at scale ``f_scale`` (``Σ r²`` for ``"linear"``).
+
+    Parameters
+    ----------
+    r : ndarray
+        Residuals.
+    loss : {"linear", "soft_l1", "cauchy"}
+        The loss.
+    f_scale : float
+        Its scale.
+    """
+    z = (np.asarray(r, dtype=float) / f_scale) ** 2
+    if loss == "linear":
+        rho = z
+    elif loss == "soft_l1":
+        rho = 2.0 * (np.sqrt(1.0 + z) - 1.0)
+    elif loss == "cauchy":
+        rho = np.log1p(z)
+    else:
+        raise EhatrackError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    return float(f_scale**2 * np.sum(rho))
+
+
 def _jacobian(f, x, step):
     f0 = f(x)
     jac = np.empty((f0.size, x.size))
@@ -335,6 +405,280 @@ def _jacobian(f, x, step):
         xp[i] += h
         jac[:, i] = (f(xp) - f0) / h
     return jac
+
+
+# --- published tables -----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TableEntry:
+    """One published number the twin should reproduce (a target of :func:`fit_table`).
+
+    Attributes
+    ----------
+    key : str
+        Unique name; ``evaluate`` returns the twin's value under it.
+    published : float
+        The published value (its unit, e.g. mm).
+    scale : float
+        Residual unit (same unit): the entry's residual is
+        ``(twin - published) / scale``, so entries of different size or
+        trust weigh as the caller decides.
+    label : str, optional
+        What it is, for reports ("Table III, DSMC RMSE").
+    table : str, optional
+        Which table it comes from, for grouping.
+    """
+
+    key: str
+    published: float
+    scale: float
+    label: str = ""
+    table: str = ""
+
+    def __post_init__(self):
+        if not (np.isfinite(self.published) and np.isfinite(self.scale) and self.scale > 0):
+            raise EhatrackError(f"table entry {self.key!r}: published value must be finite and scale positive")
+
+
+@dataclass
+class TableFit:
+    """Outcome of :func:`fit_table`.
+
+    Attributes
+    ----------
+    fit : ParameterFit
+        The least-squares fit of the best start (its residuals are the
+        entries' then the extra ones).
+    entries : list of TableEntry
+        The targets.
+    values, start_values : dict
+        The twin's value of every entry (key -> value) with the fitted and
+        with the start parameters.
+    bounds : dict
+        Search range of every free parameter, name -> (low, high), file units.
+    screen : list of dict
+        The screened points, best first: ``{"values": {name: value}, "cost": float}``.
+    starts : list of dict
+        Each least-squares start: ``{"values", "cost", "from"}`` (``from``:
+        ``"given"`` or ``"screen"``).
+    extra_cost : float
+        Part of the final cost from the extra residuals.
+    """
+
+    fit: ParameterFit
+    entries: list
+    values: dict
+    start_values: dict
+    bounds: dict
+    screen: list = field(default_factory=list)
+    starts: list = field(default_factory=list)
+    extra_cost: float = 0.0
+
+    def rows(self) -> list[dict]:
+        """One row per entry: key, label, table, published, twin (fitted), start, error, relative error."""
+        out = []
+        for e in self.entries:
+            v = float(self.values.get(e.key, np.nan))
+            err = v - e.published
+            out.append(
+                {
+                    "key": e.key,
+                    "label": e.label,
+                    "table": e.table,
+                    "published": e.published,
+                    "twin": v,
+                    "start": float(self.start_values.get(e.key, np.nan)),
+                    "error": err,
+                    "relative_error": err / e.published if e.published != 0 else float("nan"),
+                    "scaled_error": err / e.scale,
+                }
+            )
+        return out
+
+    def to_dict(self) -> dict:
+        """Plain numbers."""
+        f = self.fit
+        return {
+            "entries": self.rows(),
+            "parameters": f.table(),
+            "bounds": {k: [float(a), float(b)] for k, (a, b) in self.bounds.items()},
+            "cost": f.cost,
+            "extra_cost": self.extra_cost,
+            "initial_cost": f.initial_cost,
+            "evaluations": f.evaluations,
+            "converged": f.converged,
+            "message": f.message,
+            "at_bound": list(f.at_bound),
+            "screened_points": len(self.screen),
+            "screen": self.screen[:SCREEN_KEPT],
+            "starts": self.starts,
+            "residual_definition": "(twin - published) / scale per entry, then the extra residuals",
+        }
+
+
+#: Best screened points :meth:`TableFit.to_dict` keeps.
+SCREEN_KEPT = 10
+
+
+def _screen_points(names, params, bounds, n, seed) -> list[TwinParams]:
+    """``n`` Latin-hypercube points of the box (log scale for the log parameters)."""
+    from scipy.stats import qmc
+
+    lo, hi, logs = _bounds(names, params, bounds)
+    if n <= 0:
+        return []
+    unit = qmc.LatinHypercube(d=len(names), seed=seed).random(n)
+    a = np.where(logs, np.log(np.where(logs, lo, 1.0)), lo)
+    b = np.where(logs, np.log(np.where(logs, hi, 1.0)), hi)
+    z = a + unit * (b - a)
+    vals = np.where(logs, np.exp(np.where(logs, z, 0.0)), z)
+    out = []
+    for row in vals:
+        try:
+            out.append(_with_values(params, names, row))
+        except EhatrackError:  # an inconsistent corner of the box (e.g. friction above the stall force)
+            continue
+    return out
+
+
+def fit_table(
+    entries: Sequence[TableEntry],
+    evaluate: Callable[[TwinParams], Mapping[str, float]],
+    params: TwinParams,
+    free: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    extra: Callable[[TwinParams], np.ndarray] | None = None,
+    screen: int = 0,
+    refine: int = 2,
+    max_evaluations: int = 400,
+    diff_step: float = 6e-2,
+    seed: int = 0,
+    progress: Callable[[int], None] | None = None,
+    loss: str = "linear",
+    f_scale: float = 1.0,
+) -> TableFit:
+    """Fit free twin parameters so that experiments on the twin give a published table.
+
+    Parameters
+    ----------
+    entries : sequence of TableEntry
+        The published numbers.
+    evaluate : callable
+        ``evaluate(params) -> {key: value}``: runs the experiments on the twin
+        and returns every entry's value (NaN for a run that failed).  It
+        should be deterministic (seeded noise), or the search sees noise.
+    params : TwinParams
+        Start values and the fixed parameters.
+    free : sequence of str
+        Parameters to fit (:data:`FREE_PARAMETERS`).
+    bounds : mapping, optional
+        Search range per free parameter, name -> (low, high), file units:
+        the plausible range of the bench (default: :data:`FREE_PARAMETERS`).
+    extra : callable, optional
+        ``extra(params) -> ndarray``: further scaled residuals appended to
+        the entries' (e.g. the distance to an identified model).
+    screen : int, optional
+        Latin-hypercube points of the box evaluated before the search.
+    refine : int, optional
+        Best screened points the search also starts from (beside ``params``).
+    max_evaluations : int, optional
+        Evaluations of the least-squares searches, shared by the starts.
+    diff_step : float, optional
+        Finite-difference step, in the scaled coordinates (see :func:`fit_parameters`).
+        Tables of closed-loop runs are rougher than records (a steady-state error is
+        the mean of one second of a loop that dithers a dead band with seeded noise):
+        6 % of a range steps over their bumps where 3 % settles in one.
+    seed : int, optional
+        Seed of the screen.
+    progress : callable, optional
+        Called with the evaluations so far (screen included).
+    loss, f_scale : optional
+        The search's loss (see :func:`fit_parameters`); the screen ranks its
+        points and the best start is chosen by the same loss.
+
+    Returns
+    -------
+    TableFit
+    """
+    entries = list(entries)
+    keys = [e.key for e in entries]
+    if not entries:
+        raise EhatrackError("no table entry to fit")
+    if len(set(keys)) != len(keys):
+        raise EhatrackError("a table entry key is used twice")
+    free = list(free)
+    lo, hi, _ = _bounds(free, params, bounds)
+    box = {n: (float(a), float(b)) for n, a, b in zip(free, lo, hi, strict=True)}
+    published = np.array([e.published for e in entries])
+    scales = np.array([e.scale for e in entries])
+    done = [0]
+
+    def counted(n=1):
+        done[0] += n
+        if progress is not None:
+            progress(done[0])
+
+    def table_residual(p: TwinParams) -> np.ndarray:
+        got = evaluate(p)
+        v = np.array([float(got.get(k, np.nan)) for k in keys])
+        r = (v - published) / scales
+        return np.concatenate([r, np.asarray(extra(p), dtype=float)]) if extra is not None else r
+
+    def cost_of(p: TwinParams) -> float:
+        try:
+            r = table_residual(p)
+        except EhatrackError:
+            return float("inf")
+        finally:
+            counted()
+        r = np.nan_to_num(r, nan=1e3, posinf=1e3, neginf=-1e3)
+        return robust_cost(r, loss, f_scale)
+
+    start = _with_values(params, free, np.clip([getattr(params, n) for n in free], lo, hi))
+    screened = [(p, cost_of(p)) for p in _screen_points(free, params, bounds, screen, seed)]
+    screened.sort(key=lambda pc: pc[1])
+    starts = [(start, "given")] + [(p, "screen") for p, c in screened[: max(0, refine)] if np.isfinite(c)]
+    budget = max(2 * (len(free) + 1), max_evaluations // len(starts))
+    best, start_rows = None, []
+    for p, origin in starts:
+        offset = done[0]
+
+        def step(n: int, o: int = offset) -> None:
+            if progress is not None:
+                progress(o + n)
+
+        trial = fit_parameters(
+            p, free, table_residual, diff_step=diff_step, max_evaluations=budget, progress=step,
+            robust_covariance=False, bounds=box, loss=loss, f_scale=f_scale,
+        )  # fmt: skip
+        done[0] = offset + trial.evaluations
+        start_rows.append(
+            {
+                "values": {n: float(getattr(p, n)) for n in free},
+                "cost": trial.initial_cost,
+                "fitted_cost": trial.cost,
+                "from": origin,
+            }
+        )
+        if best is None or robust_cost(trial.residuals, loss, f_scale) < robust_cost(best.residuals, loss, f_scale):
+            best = trial
+    assert best is not None
+    best.evaluations = done[0]
+    best.initial = np.array([getattr(params, n) for n in free], dtype=float)
+    values = dict(evaluate(best.params))
+    first = dict(evaluate(start))
+    extra_cost = float(np.sum(best.residuals[len(entries) :] ** 2)) if extra is not None else 0.0
+    return TableFit(
+        fit=best,
+        entries=entries,
+        values={k: float(values.get(k, np.nan)) for k in keys},
+        start_values={k: float(first.get(k, np.nan)) for k in keys},
+        bounds=box,
+        screen=[{"values": {n: float(getattr(p, n)) for n in free}, "cost": c} for p, c in screened],
+        starts=start_rows,
+        extra_cost=extra_cost,
+    )
 
 
 # --- records ----------------------------------------------------------------
