@@ -381,7 +381,7 @@ def write_report(result: PaperBench, out_dir, settings: dict | None = None) -> d
     rep.text(
         f"Least squares (the twin fit's engine) from the start parameters and from the best {refined} of "
         f"{doc['fit']['screened_points']} Latin-hypercube points of the plausible box; cost (sum of squared "
-        f"scaled residuals) {fit.initial_cost:.4g} at the shipped twin, {fit.cost:.4g} fitted, of which "
+        f"scaled residuals) {fit.initial_cost:.4g} at the start parameters, {fit.cost:.4g} fitted, of which "
         f"{result.table.extra_cost:.4g} is the distance to eq. (10) ({fit.message})."
     )
     rep.table(

@@ -641,6 +641,7 @@ def fit_table(
     starts = [(start, "given")] + [(p, "screen") for p, c in screened[: max(0, refine)] if np.isfinite(c)]
     budget = max(2 * (len(free) + 1), max_evaluations // len(starts))
     best, start_rows = None, []
+    given_cost = float("nan")
     for p, origin in starts:
         offset = done[0]
 
@@ -661,11 +662,14 @@ def fit_table(
                 "from": origin,
             }
         )
+        if origin == "given":
+            given_cost = trial.initial_cost
         if best is None or robust_cost(trial.residuals, loss, f_scale) < robust_cost(best.residuals, loss, f_scale):
             best = trial
     assert best is not None
     best.evaluations = done[0]
     best.initial = np.array([getattr(params, n) for n in free], dtype=float)
+    best.initial_cost = given_cost  # at the given parameters, not at the best start
     values = dict(evaluate(best.params))
     first = dict(evaluate(start))
     extra_cost = float(np.sum(best.residuals[len(entries) :] ** 2)) if extra is not None else 0.0
