@@ -174,6 +174,20 @@ static const eha_field_t CTL_FIELDS[] = {
     CF(y_min, DOUBLE, 1, -1e5, 1e5, REQ), /* a finite stroke guard */
     CF(y_max, DOUBLE, 1, -1e5, 1e5, REQ),
     CF(u_fault, DOUBLE, 1, -10.0, 10.0, REQ),
+    CF(sched_on, INT, 1, 0, 1, 0),
+    CA(k_hold, DOUBLE, EHA_MAX_ORDER, 0),
+    CA(m_hold, DOUBLE, EHA_MAX_ORDER, 0),
+    CF(sched_settle, INT, 1, 0, INT_MAX, 0),
+    CF(sched_ramp, INT, 1, 1, INT_MAX, 0),
+    CA(sched_eps, DOUBLE, 1, 0),
+    CF(valve_on, INT, 1, 0, 1, 0),
+    CA(valve_edge, DOUBLE, 1, 0),
+    CA(valve_edge_max, DOUBLE, 1, 0),
+    CF(valve_ramp, INT, 1, 1, INT_MAX, 0),
+    CF(valve_tail, INT, 1, 1, INT_MAX, 0),
+    CA(valve_rate_edge, DOUBLE, 1, 0),
+    CA(valve_rate_gain, DOUBLE, 1, 0),
+    CA(valve_margin, DOUBLE, 1, 0),
 };
 
 #ifndef EHA_SPEC_HEADER

@@ -131,6 +131,10 @@ def key_text(key: Any) -> str:
     return key if _BARE.match(key) else json.dumps(key[:40])
 
 
+#: Keys an unknown-key message lists before it refers to ``ehatrack schema``.
+_LISTED_KEYS = 20
+
+
 def nearest(word: str, candidates) -> str | None:
     """The candidate closest to ``word`` (a likely typo), or None."""
     cands = [str(c) for c in candidates]
@@ -518,7 +522,11 @@ class Table:
         if near:
             hint = self.where(near) if where is None else f"{where}.{near}"
             return f"unknown key {label} (did you mean {hint}?)"
-        valid = ", ".join(self.by_name) or "none"
+        names = list(self.by_name)
+        if len(names) > _LISTED_KEYS:  # a long table: the message stays one readable line
+            shown = ", ".join(names[:_LISTED_KEYS])
+            return f"unknown key {label} (valid keys: {shown}, ... {len(names)} in all: see `ehatrack schema`)"
+        valid = ", ".join(names) or "none"
         return f"unknown key {label} (valid keys: {valid})"
 
     def value(self, given: dict, key: str) -> Any:

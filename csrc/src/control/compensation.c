@@ -3,9 +3,12 @@
 #include <math.h>
 #include <string.h>
 
-static double ramp(double x)
+#include "common/internal.h"
+
+static eha_real_t ramp(eha_real_t x)
 {
-    return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : x);
+    const eha_real_t one = 1;
+    return x > one ? one : (x < -one ? -one : x);
 }
 
 eha_status_t eha_comp_init(eha_comp_t *cp, double d_db, double w_db, double f_c, double w_v)
@@ -20,28 +23,33 @@ eha_status_t eha_comp_init(eha_comp_t *cp, double d_db, double w_db, double f_c,
         return EHA_ERR_VALUE;
     }
     memset(cp, 0, sizeof(*cp));
-    cp->d_db = d_db;
-    cp->w_db = w_db;
-    cp->f_c = f_c;
-    cp->w_v = w_v;
+    const double cfg[4] = { d_db, w_db, f_c, w_v };
+    eha_real_t r[4];
+    if (!eha_to_real(r, cfg, 4) || (r[0] > 0 && !(r[1] > 0)) || (r[2] > 0 && !(r[3] > 0))) {
+        return EHA_ERR_VALUE; /* a width that rounds to 0 where its amplitude is used */
+    }
+    cp->d_db = r[0];
+    cp->w_db = r[1];
+    cp->f_c = r[2];
+    cp->w_v = r[3];
     return EHA_OK;
 }
 
 void eha_comp_reset(eha_comp_t *cp, double r0)
 {
-    cp->r_prev = r0;
-    cp->out = 0.0;
+    cp->r_prev = (eha_real_t)r0;
+    cp->out = 0;
 }
 
-double eha_comp_step(eha_comp_t *cp, double u_nom, double r_ahead)
+eha_real_t eha_comp_step(eha_comp_t *cp, eha_real_t u_nom, eha_real_t r_ahead)
 {
-    const double dr = r_ahead - cp->r_prev;
+    const eha_real_t dr = r_ahead - cp->r_prev;
     cp->r_prev = r_ahead;
-    double c = 0.0;
-    if (cp->d_db > 0.0) {
+    eha_real_t c = 0;
+    if (cp->d_db > 0) {
         c += cp->d_db * ramp(u_nom / cp->w_db);
     }
-    if (cp->f_c > 0.0) {
+    if (cp->f_c > 0) {
         c += cp->f_c * ramp(dr / cp->w_v);
     }
     cp->out = c;
@@ -50,5 +58,5 @@ double eha_comp_step(eha_comp_t *cp, double u_nom, double r_ahead)
 
 int eha_comp_active(const eha_comp_t *cp)
 {
-    return cp->d_db > 0.0 || cp->f_c > 0.0;
+    return cp->d_db > 0 || cp->f_c > 0;
 }

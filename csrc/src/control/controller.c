@@ -5,6 +5,42 @@
 #include "common/internal.h"
 #include "control/kernels.h"
 
+/* The scheduled chain: a schedule (hold gains) and/or the valve's inverse.  Without a schedule
+ * the hold gains are the move gains, so the blend changes nothing. */
+static eha_status_t ext_init(eha_controller_t *ctl, const eha_controller_config_t *cfg, int comp_on)
+{
+    if ((cfg->sched_on != 0 && cfg->sched_on != 1) || (cfg->valve_on != 0 && cfg->valve_on != 1)) {
+        return EHA_ERR_ARG;
+    }
+    if (!cfg->sched_on && !cfg->valve_on) {
+        return EHA_OK;
+    }
+    if (cfg->switch_mode != EHA_SWITCH_NONE || comp_on) {
+        return EHA_ERR_VALUE; /* the scheduled law has no switching; one compensation of the valve */
+    }
+    const int n = cfg->n;
+    const double *k_hold = cfg->sched_on ? cfg->k_hold : cfg->k;
+    const double *m_hold = cfg->sched_on ? cfg->m_hold : cfg->obs_gain;
+    const int settle = cfg->sched_on ? cfg->sched_settle : 0;
+    const int ramp = cfg->sched_on ? cfg->sched_ramp : 1;
+    eha_status_t st = eha_sched_init(&ctl->sched, n, cfg->k, k_hold, cfg->obs_gain, m_hold,
+                                     cfg->phi_cl, cfg->gamma, settle, ramp, cfg->sched_eps);
+    if (st != EHA_OK) {
+        return st;
+    }
+    if (cfg->valve_on) {
+        st = eha_valve_init(&ctl->valve, cfg->valve_edge, cfg->valve_edge_max, cfg->valve_ramp,
+                            cfg->valve_rate_edge, cfg->valve_rate_gain, cfg->valve_margin,
+                            cfg->valve_tail);
+        if (st != EHA_OK) {
+            return st;
+        }
+    }
+    ctl->ext_on = 1;
+    ctl->valve_on = cfg->valve_on;
+    return EHA_OK;
+}
+
 eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg)
 {
     if (!ctl || !cfg) {
@@ -70,6 +106,10 @@ eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_con
     }
     ctl->ilc_gain = cfg->ilc_gain;
     ctl->ilc_q = cfg->ilc_q;
+    st = ext_init(ctl, cfg, comp_on);
+    if (st != EHA_OK) {
+        return st;
+    }
     return eha_sfb_init(&ctl->sfb, n, cfg->k, cfg->c, cfg->k_sw, (eha_switch_t)cfg->switch_mode,
                         cfg->phi_bl, cfg->phi_cl, cfg->gamma);
 }
@@ -101,6 +141,15 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
         if (EHA_WITH_ILC && ctl->ilc_on) {
             eha_ilc_start(&ctl->ilc);
         }
+        if (ctl->ext_on) {
+            for (int i = 0; i < n; ++i) {
+                x[i] = ctl->x_eq[i] * r0;
+            }
+            eha_sched_reset(&ctl->sched, x, r0);
+        }
+        if (ctl->valve_on) {
+            eha_valve_reset(&ctl->valve);
+        }
     }
     ctl->r = (eha_real_t)r0;
     ctl->v = (eha_real_t)(ctl->ff.dc_gain * r0);
@@ -125,19 +174,46 @@ void eha_ctl_compensate(eha_controller_t *one, eha_real_t r_ahead)
     /* the command the model asks for without feedback on the estimation error (x_d(k), before
      * the law advances it), less the disturbance estimate the law cancels */
     const int n = one->obs.n;
-    double u_nom = (double)(one->v - eha_dot_r(n, one->sfb.k, one->sfb.xd));
+    eha_real_t u_nom = one->v - eha_dot_r(n, one->sfb.k, one->sfb.xd);
     if (one->obs_dist) {
-        u_nom -= (double)(one->sfb.k[n - 1] * one->obs.xhat[n - 1]);
+        u_nom -= one->sfb.k[n - 1] * one->obs.xhat[n - 1];
     }
-    one->c = (eha_real_t)eha_comp_step(&one->comp, u_nom, (double)r_ahead);
+    one->c = eha_comp_step(&one->comp, u_nom, r_ahead);
 #else
     (void)one;
     (void)r_ahead;
 #endif
 }
 
+/* The scheduled chain (controller.h): schedule, feedforward, observer with the blended gain,
+ * the law in its error form, the valve's inverse, safety. */
+static eha_real_t ext_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview)
+{
+    const int hold_ok = !ctl->valve_on || ctl->valve.side != 0; /* hold gains once it can hold */
+    eha_sched_phase(&ctl->sched, r_preview, hold_ok);
+    ctl->v = eha_ff_step(&ctl->ff, r_preview, &ctl->r);
+    if (EHA_WITH_ILC && ctl->ilc_on) {
+        eha_ctl_learned(ctl, y);
+    }
+    eha_sched_gain(&ctl->sched, ctl->obs.m);
+    const eha_real_t *xhat = eha_observer_step(&ctl->obs, y);
+    const eha_real_t u_lin = eha_sched_law(&ctl->sched, xhat, ctl->v);
+    ctl->u_raw = ctl->valve_on
+                     ? eha_valve_step(&ctl->valve, ctl->sched.dir, ctl->sched.u_ff, ctl->sched.fb)
+                     : u_lin;
+    ctl->c = ctl->u_raw - u_lin;
+    ctl->s = 0;
+    ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
+    eha_observer_commit(&ctl->obs,
+                        ctl->valve_on ? eha_valve_opening(&ctl->valve, ctl->u) : ctl->u);
+    return ctl->u;
+}
+
 eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview)
 {
+    if (ctl->ext_on) {
+        return ext_step(ctl, y, r_preview);
+    }
     const eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
     const eha_ctl_lanes_t c = eha_ctl_lanes_of(ctl);
 #if EHA_FIXED_ORDER >= 0
@@ -195,6 +271,27 @@ eha_status_t eha_controller_learn(eha_controller_t *ctl)
         return EHA_ERR_ARG;
     }
     return eha_ilc_update(&ctl->ilc);
+}
+
+eha_status_t eha_controller_forget(eha_controller_t *ctl)
+{
+    if (!ctl || !ctl->valve_on) {
+        return EHA_ERR_ARG;
+    }
+    eha_valve_forget(&ctl->valve);
+    return EHA_OK;
+}
+
+eha_status_t eha_controller_valve_state(const eha_controller_t *ctl, double out[4])
+{
+    if (!ctl || !out || !ctl->valve_on) {
+        return EHA_ERR_ARG;
+    }
+    out[0] = (double)ctl->valve.edge;
+    out[1] = (double)ctl->valve.side;
+    out[2] = (double)ctl->valve.gain[0];
+    out[3] = (double)ctl->valve.gain[1];
+    return EHA_OK;
 }
 
 size_t eha_sizeof_controller_config(void)

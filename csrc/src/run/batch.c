@@ -173,8 +173,8 @@ static int same_shape(const eha_batch_ctl_t *c, const eha_controller_t *s)
 static eha_status_t load_controller(eha_batch_t *b, const eha_controller_t *s)
 {
     eha_batch_ctl_t *c = &b->ctl;
-    if (s->ilc_on || s->comp_on) {
-        return EHA_ERR_ARG;
+    if (s->ilc_on || s->comp_on || s->ext_on) {
+        return EHA_ERR_ARG; /* their state (learning, compensation, schedule, valve) is not laned */
     }
     if (b->lanes == 0) {
         c->kind = s->kind;

@@ -109,7 +109,7 @@ def _one(ctx: RunContext, spec, run) -> dict:
     from ehatrack.runtime.simulate import simulate
 
     traj = ctx.trajectories[run.trajectory]
-    if spec.ilc.gain > 0 and spec.ilc.trials > 0:
+    if spec.learning_trials > 0:
         from ehatrack.runtime.simulate import simulate_learning
 
         # the same bench repeats the trajectory; each trial has its own sensor noise

@@ -36,8 +36,8 @@ from ehatrack.errors import EhatrackError
 from ehatrack.model import paper
 from ehatrack.model.discrete import as_model, paper_model
 from ehatrack.schema import Field, Table
-from ehatrack.spec.controller_spec import Compensation, ControllerSpec, Learning, Limits
-from ehatrack.spec.vocabulary import MAX_ORDER
+from ehatrack.spec.controller_spec import Compensation, ControllerSpec, Learning, Limits, Schedule, Valve
+from ehatrack.spec.vocabulary import MAX_FF_COEFS, MAX_ORDER, MAX_PREVIEW
 
 __all__ = [
     "DesignParams",
@@ -158,6 +158,48 @@ DESIGN_TABLE = Table(
         Field("ilc_cutoff_hz", "float", "Hz", "corner of the learning's zero-phase low-pass (0: none)", 0.0, 0.0, 1e6),
         Field("ilc_trials", "int", "-", "learning trials before the measured run", 0, 0, 1000),
         Field(
+            "hold_input_noise",
+            "float",
+            "V",
+            "Kalman input noise of the hold design (schedule.hold_gain; 0: no schedule)",
+            0.0,
+            0.0,
+            10.0,
+        ),
+        Field(
+            "hold_disturbance_noise",
+            "float",
+            "V/sample",
+            "disturbance random-walk step of the hold design (with disturbance_noise > 0)",
+            0.0,
+            0.0,
+            10.0,
+        ),
+        Field("hold_lqr_r", "float", "-", "LQR input weight of the hold design (0: lqr_r)", 0.0, 0.0, 1e12),
+        Field("settle_s", "float", "s", "move gains this long after a move (schedule.settle_s)", 0.3, 0.0, 3600.0),
+        Field(
+            "blend_s", "float", "s", "blend to the hold gains over this time (schedule.blend_s)", 0.5, 0.0, 3600.0,
+            lo_open=True,
+        ),
+        Field("valve_inverse", "bool", "", "the valve's inverse, learned on line ([valve])", False),
+        Field("valve_edge", "float", "V", "initial overlap half-width guess (valve.edge)", 0.1, 0.0, 5.0),
+        Field("valve_edge_max", "float", "V", "largest overlap the learning reaches", 1.0, 0.0, 5.0),
+        Field(
+            "valve_ramp_s",
+            "float",
+            "s",
+            "dead-band crossing time; the feedforward previews as long more (valve.ramp)",
+            0.05,
+            0.0,
+            1.0,
+            lo_open=True,
+        ),
+        Field("valve_tail_s", "float", "s", "time constant of the learning's tail means", 0.1, 0.0, 3600.0, lo_open=True),
+        Field("valve_rate_edge", "float", "-", "learning rate of the overlap", 0.5, 0.0, 1.0),
+        Field("valve_rate_gain", "float", "-", "learning rate of the flow gain per direction", 0.5, 0.0, 1.0),
+        Field("valve_margin", "float", "V", "bias of the learned overlap towards less", 0.01, 0.0, 1.0),
+        Field("valve_trials", "int", "-", "repetitions to learn before the measured run", 0, 0, 1000),
+        Field(
             "pid",
             "choice",
             "",
@@ -217,6 +259,18 @@ class DesignParams:
         Coulomb friction offset, V; ``friction_speed`` (mm/s) the reference speed of its full value.
     ilc_gain, ilc_cutoff_hz, ilc_trials
         Iterative learning on the feedforward (:class:`~ehatrack.spec.controller_spec.Learning`).
+    hold_input_noise, hold_disturbance_noise, hold_lqr_r : float
+        The hold design of a reference schedule (:class:`~ehatrack.spec.controller_spec.Schedule`):
+        Kalman noise levels (with the same ``sensor_noise``) and LQR weight for the holds, where
+        the plant stands still and the sensor noise is what the loop must average;
+        ``hold_input_noise = 0``: no schedule.
+    settle_s, blend_s : float
+        Move gains this long after a move, then the blend to the hold gains, s.
+    valve_inverse : bool
+        The valve's inverse learned on line (:class:`~ehatrack.spec.controller_spec.Valve`), with
+        ``valve_edge`` (initial overlap guess, V), ``valve_edge_max`` (V), ``valve_ramp_s``
+        (crossing time: the feedforward previews as much more), ``valve_tail_s``, the learning
+        rates ``valve_rate_edge``/``valve_rate_gain``, ``valve_margin`` (V) and ``valve_trials``.
     pid : str
         ``"paper"`` (Table I gains), ``"given"`` (``pid_gains``) or a
         Ziegler-Nichols rule name.
@@ -249,6 +303,20 @@ class DesignParams:
     ilc_gain: float = 0.0
     ilc_cutoff_hz: float = 0.0
     ilc_trials: int = 0
+    hold_input_noise: float = 0.0
+    hold_disturbance_noise: float = 0.0
+    hold_lqr_r: float = 0.0
+    settle_s: float = 0.3
+    blend_s: float = 0.5
+    valve_inverse: bool = False
+    valve_edge: float = 0.1
+    valve_edge_max: float = 1.0
+    valve_ramp_s: float = 0.05
+    valve_tail_s: float = 0.1
+    valve_rate_edge: float = 0.5
+    valve_rate_gain: float = 0.5
+    valve_margin: float = 0.01
+    valve_trials: int = 0
     pid: str = "paper"
     pid_gains: PIDGains | None = None
     limits: Limits = field(default_factory=Limits)
@@ -489,7 +557,70 @@ def design(
     ilc = Learning(params.ilc_gain, params.ilc_cutoff_hz, params.ilc_trials)
     if comp.active or ilc.gain:
         spec = replace(spec, compensation=comp, ilc=ilc)
-    return spec
+    return _scheduled(spec, model, controller, params)
+
+
+def _scheduled(spec: ControllerSpec, model, controller: str, params: DesignParams) -> ControllerSpec:
+    """Add the hold design of a reference schedule and the valve's inverse that ``params`` ask for."""
+    sched = params.hold_input_noise > 0
+    if not (sched or params.valve_inverse):
+        return spec
+    what = "design.hold_input_noise (a schedule)" if sched else "design.valve_inverse"
+    if controller != "lqr" and spec.switching != "none":
+        raise EhatrackError(f"{what} needs a law that does not switch: design the LQR (or DSMC with switching = 'none')")
+    info = dict(spec.info)
+    kw: dict = {}
+    if params.valve_inverse:
+        lead = max(1, int(round(params.valve_ramp_s / model.ts)))
+        if spec.preview + lead > MAX_PREVIEW or spec.ff_b.size + lead > MAX_FF_COEFS:
+            raise EhatrackError(
+                f"design.valve_ramp_s = {params.valve_ramp_s:g} s is {lead} samples: the feedforward would preview "
+                f"{spec.preview + lead} samples with {spec.ff_b.size + lead} coefficients; the runtime takes at most "
+                f"{MAX_PREVIEW} and {MAX_FF_COEFS}"
+            )
+        # the same filter fed lead samples earlier: v(k) is unchanged, the chain sees r(k + P + lead)
+        kw.update(ff_b=np.concatenate([np.zeros(lead), spec.ff_b]), preview=spec.preview + lead)
+        tail = max(1, int(round(params.valve_tail_s / model.ts)))
+        if params.valve_edge > params.valve_edge_max:
+            raise EhatrackError(
+                f"design.valve_edge = {params.valve_edge:g} V exceeds design.valve_edge_max = {params.valve_edge_max:g} V"
+            )
+        kw["valve"] = Valve(
+            params.valve_edge,
+            params.valve_edge_max,
+            lead,
+            tail,
+            params.valve_rate_edge,
+            params.valve_rate_gain,
+            params.valve_margin,
+            params.valve_trials,
+            active=True,
+        )
+        info["valve"] = {"preview_lead": lead, "ramp_s": lead * model.ts}
+    if sched:
+        if spec.disturbance and not params.hold_disturbance_noise > 0:
+            raise EhatrackError(
+                "design.hold_disturbance_noise must be > 0: the move design estimates a disturbance "
+                "(disturbance_noise > 0) and the hold design must estimate the same state"
+            )
+        if not spec.disturbance and params.hold_disturbance_noise > 0:
+            raise EhatrackError("design.hold_disturbance_noise needs design.disturbance_noise > 0 (the move design's)")
+        hold = replace(
+            params,
+            input_noise=params.hold_input_noise,
+            disturbance_noise=params.hold_disturbance_noise,
+            lqr_r=params.hold_lqr_r or params.lqr_r,
+        )
+        obs = design_observer(model, hold)
+        fb = _state_feedback(model, "lqr", hold)
+        kw["schedule"] = Schedule(tuple(obs.gain), tuple(fb.k), params.settle_s, params.blend_s)
+        info["schedule"] = {
+            "hold_observer": obs.params,
+            "hold_R": hold.lqr_r,
+            "hold_closed_loop_poles": fb.closed_loop_poles().tolist(),
+            "hold_observer_poles": obs.error_poles(model).tolist(),
+        }
+    return replace(spec, info=info, **kw)
 
 
 def _with_changes(params: DesignParams, changes: dict) -> DesignParams:

@@ -67,9 +67,11 @@ def isa_used(isa: str = "auto") -> str:
 def shape_key(spec) -> tuple | None:
     """What runs must share to be batched together: the controller's shape; None for a
     controller the batched runner does not take (iterative learning, overlap/friction
-    compensation: their state lives outside the lanes)."""
+    compensation, the scheduled chain: their state lives outside the lanes)."""
     n = spec.config_numbers()
     if n.get("ilc_gain", 0.0) != 0.0 or n.get("comp_db", 0.0) != 0.0 or n.get("comp_fc", 0.0) != 0.0:
+        return None
+    if n.get("sched_on", 0) or n.get("valve_on", 0):
         return None
     return (n["kind"], n["n"], n.get("switch_mode"), n["ff_nb"], n["ff_na"], n["ff_preview"])
 

@@ -98,6 +98,20 @@ class ControllerConfig(ctypes.Structure):
         ("y_min", ctypes.c_double),
         ("y_max", ctypes.c_double),
         ("u_fault", ctypes.c_double),
+        ("sched_on", ctypes.c_int),
+        ("k_hold", ctypes.c_double * MAX_ORDER),
+        ("m_hold", ctypes.c_double * MAX_ORDER),
+        ("sched_settle", ctypes.c_int),
+        ("sched_ramp", ctypes.c_int),
+        ("sched_eps", ctypes.c_double),
+        ("valve_on", ctypes.c_int),
+        ("valve_edge", ctypes.c_double),
+        ("valve_edge_max", ctypes.c_double),
+        ("valve_ramp", ctypes.c_int),
+        ("valve_tail", ctypes.c_int),
+        ("valve_rate_edge", ctypes.c_double),
+        ("valve_rate_gain", ctypes.c_double),
+        ("valve_margin", ctypes.c_double),
     ]
 
     @classmethod
@@ -166,6 +180,10 @@ def lib() -> ctypes.CDLL:
     so.eha_controller_attach_ilc.restype = ctypes.c_int
     so.eha_controller_learn.argtypes = [vp]
     so.eha_controller_learn.restype = ctypes.c_int
+    so.eha_controller_forget.argtypes = [vp]
+    so.eha_controller_forget.restype = ctypes.c_int
+    so.eha_controller_valve_state.argtypes = [vp, _dbl_p]
+    so.eha_controller_valve_state.restype = ctypes.c_int
     so.eha_plant_linear_init.argtypes = [
         vp,
         ctypes.c_int,

@@ -78,6 +78,24 @@ class Controller:
             raise EhatrackError("no learning storage: call attach_learning first")
         binding.check_status(binding.lib().eha_controller_learn(self._buf), "learning update")
 
+    def forget(self) -> None:
+        """Forget what the valve's inverse learned (``spec.valve``): back to its initial guess."""
+        if not self.spec.valve.active:
+            raise EhatrackError(f"controller {self.spec.name!r} has no valve inverse ([valve]) to forget")
+        binding.check_status(binding.lib().eha_controller_forget(self._buf), "forget")
+
+    @property
+    def valve_state(self) -> dict:
+        """What the valve's inverse has learned: ``edge`` (V), ``side`` (-1, 0, +1), ``gain_up``, ``gain_down``.
+
+        Read through the C library's own accessor of the instance.
+        """
+        if not self.spec.valve.active:
+            raise EhatrackError(f"controller {self.spec.name!r} has no valve inverse ([valve])")
+        out = (ctypes.c_double * 4)()
+        binding.check_status(binding.lib().eha_controller_valve_state(self._buf, out), "valve state")
+        return {"edge": out[0], "side": int(out[1]), "gain_up": out[2], "gain_down": out[3]}
+
     @property
     def learned(self) -> np.ndarray:
         """The learned feedforward correction dv(k), V (a copy)."""

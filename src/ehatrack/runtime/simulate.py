@@ -122,19 +122,22 @@ def simulate(
 def simulate_learning(
     spec: ControllerSpec, plants, ref, trials: int | None = None, y0: float | None = None
 ) -> list[SimulationResult]:
-    """Repeat the trajectory ``ref`` with iterative learning between the trials.
+    """Repeat the trajectory ``ref`` with one controller that learns across the trials.
+
+    The iterative learning (``spec.ilc``) learns between the trials; the valve's inverse
+    (``spec.valve``) learns during them and keeps it across.
 
     Parameters
     ----------
     spec : ControllerSpec
-        A controller with iterative learning (``spec.ilc.gain > 0``).
+        A controller that learns (``spec.ilc.gain > 0`` or a ``[valve]``).
     plants : callable
         ``plants(j)`` returns the plant of trial ``j`` (0, 1, ...): the same bench, each
         trial with its own sensor-noise sequence (a rig's noise does not repeat).
     ref : array_like
         Reference, mm, one sample per Ts.
     trials : int, optional
-        Learning trials before the last run (``spec.ilc.trials`` if None).
+        Learning trials before the last run (``spec.learning_trials`` if None).
     y0 : float, optional
         Initial position of every trial, mm.
 
@@ -144,15 +147,19 @@ def simulate_learning(
         ``trials + 1`` runs: the first without learned correction, the last the one that
         counts; between two runs the controller learned from the first of them.
     """
-    trials = spec.ilc.trials if trials is None else int(trials)
+    trials = spec.learning_trials if trials is None else int(trials)
     if trials < 0:
         raise EhatrackError(f"trials must be >= 0, got {trials}")
+    if not (spec.ilc.gain > 0 or spec.valve.active):
+        raise EhatrackError(f"controller {spec.name!r} does not learn (no [ilc] gain, no [valve])")
     ref = np.array(ref, dtype=float).ravel()
     ctl = Controller(spec)
-    ctl.attach_learning(ref.size)
+    ilc = spec.ilc.gain > 0
+    if ilc:
+        ctl.attach_learning(ref.size)
     out = []
     for j in range(trials + 1):
-        if j:
+        if j and ilc:
             ctl.learn()
         out.append(simulate(spec, plants(j), ref, y0, controller=ctl))
     return out

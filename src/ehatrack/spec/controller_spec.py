@@ -19,6 +19,9 @@ File layout (TOML; JSON has the same nesting)::
     [compensation] deadband, deadband_width (V), friction (V), speed_width (mm/s):
                   valve overlap and friction offsets added to the law's command (optional)
     [ilc]         gain, cutoff_hz, trials: iterative learning on the feedforward (optional)
+    [schedule]    hold_gain, hold_k, settle_s, blend_s, threshold: hold gains by the reference (optional)
+    [valve]       edge, edge_max, ramp, tail, rate_edge, rate_gain, margin, trials: the valve's
+                  inverse, learned on line (optional)
     [limits]      u_min, u_max (V), du_max (V/sample, 0 = off),
                   y_min, y_max (mm, optional stroke guard), u_fault (V)
     [info]        free-form design notes (not used at run time)
@@ -37,7 +40,7 @@ from ehatrack.spec import vocabulary
 from ehatrack.spec.dynamics import check_dynamics
 from ehatrack.spec.schema import LIMITS_TABLE, SPEC_SCHEMA, SPEC_TABLES_BY_KIND
 
-__all__ = ["ControllerSpec", "Limits", "Compensation", "Learning"]
+__all__ = ["ControllerSpec", "Limits", "Compensation", "Learning", "Schedule", "Valve"]
 
 
 def _check(table: str, key: str, value):
@@ -169,6 +172,109 @@ class Learning:
         return {f.name: getattr(self, f.name) for f in SPEC_SCHEMA.table("ilc").fields}
 
 
+@dataclass(frozen=True)
+class Schedule:
+    """Reference-scheduled gains (``eha/control/schedule.h``): a second design for the holds.
+
+    While the previewed reference moves, and ``settle_s`` after it stops, the runtime uses the
+    spec's own observer gain and state gain (the move design); then it blends them linearly
+    over ``blend_s`` into ``hold_gain`` and ``hold_k``.  The feedforward and the desired state
+    are the move design's throughout (the law in its error form ``u = v - K_m x_d - K(x - x_d)``).
+
+    Attributes
+    ----------
+    hold_gain : tuple of float
+        Innovation gain of the hold design (the size of ``observer.gain``).
+    hold_k : tuple of float
+        State gain of the hold design (model order entries), V.
+    settle_s, blend_s : float
+        Seconds of move gains after a move, and of the blend, s.
+    threshold : float
+        Previewed reference step that counts as motion, mm per sample.
+    """
+
+    hold_gain: tuple = ()
+    hold_k: tuple = ()
+    settle_s: float = 0.3
+    blend_s: float = 0.5
+    threshold: float = 1e-9
+
+    def __post_init__(self):
+        for name in ("hold_gain", "hold_k"):
+            v = getattr(self, name)
+            try:
+                v = tuple(float(x) for x in np.asarray(v, dtype=float).ravel())
+            except (TypeError, ValueError):
+                raise EhatrackError(f"schedule.{name} must be a list of numbers") from None
+            object.__setattr__(self, name, v)
+        if self.active:
+            for f in SPEC_SCHEMA.table("schedule").fields:
+                object.__setattr__(self, f.name, _check("schedule", f.name, getattr(self, f.name)))
+
+    @property
+    def active(self) -> bool:
+        """True if the spec has a hold design."""
+        return bool(self.hold_gain or self.hold_k)
+
+    def samples(self, ts: float, lead: int = 0) -> tuple[int, int]:
+        """``(settle, ramp)`` in samples at ``ts``; the settle counts from a preview ``lead`` samples early."""
+        return int(round(self.settle_s / ts)) + int(lead), max(1, int(round(self.blend_s / ts)))
+
+    def to_dict(self) -> dict:
+        """The ``[schedule]`` table."""
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v) for f in SPEC_SCHEMA.table("schedule").fields}
+
+
+@dataclass(frozen=True)
+class Valve:
+    """The valve's inverse, learned on line (``eha/control/valve.h``).
+
+    The runtime adds an offset that moves, by the previewed reference's direction, to the
+    learned overlap edge on the side the spool must be on (the direction of a move, the learned
+    hold side in a hold), crossing the dead band over ``ramp`` samples, scales the command by a
+    learned flow gain per direction, and hands the observer the opening past the edge.  What it
+    learns is kept across the runs of one controller (a rig that repeats its task).
+
+    Attributes
+    ----------
+    edge : float
+        Initial guess of the overlap half-width, V (0: start from none).
+    edge_max : float
+        Largest overlap the learning reaches, V.
+    ramp : int
+        Samples of the crossing; the feedforward previews as many samples more, so the ramp
+        ends as the reference starts.
+    tail : int
+        Time constant of the tail means read at the end of each phase, samples.
+    rate_edge, rate_gain : float
+        Learning rates in [0, 1] (0: fixed).
+    margin : float
+        Bias of the learned overlap towards less, V.
+    trials : int
+        Repetitions a simulation or campaign runs to learn before the run it measures.
+    """
+
+    edge: float = 0.0
+    edge_max: float = 1.0
+    ramp: int = 1
+    tail: int = 20
+    rate_edge: float = 0.5
+    rate_gain: float = 0.5
+    margin: float = 0.01
+    trials: int = 0
+    active: bool = False
+
+    def __post_init__(self):
+        for f in SPEC_SCHEMA.table("valve").fields:
+            object.__setattr__(self, f.name, _check("valve", f.name, getattr(self, f.name)))
+        if self.edge > self.edge_max:
+            raise EhatrackError(f"valve.edge = {self.edge:g} V exceeds valve.edge_max = {self.edge_max:g} V")
+
+    def to_dict(self) -> dict:
+        """The ``[valve]`` table."""
+        return {f.name: getattr(self, f.name) for f in SPEC_SCHEMA.table("valve").fields}
+
+
 #: ControllerSpec attribute -> (table, key) of the file.
 _FILE_KEYS = {
     "name": ("controller", "name"),
@@ -230,6 +336,8 @@ class ControllerSpec:
     alpha: float = 0.0
     compensation: Compensation = field(default_factory=Compensation)
     ilc: Learning = field(default_factory=Learning)
+    schedule: Schedule = field(default_factory=Schedule)
+    valve: Valve = field(default_factory=Valve)
     limits: Limits = field(default_factory=Limits)
     info: dict = field(default_factory=dict, compare=False)
 
@@ -259,6 +367,7 @@ class ControllerSpec:
             raise EhatrackError(
                 "[compensation] and [ilc] act on the state-feedback chain (kind = 'state'); a PID spec has neither"
             )
+        self._validate_extended()
         if self.ilc.cutoff_hz >= 0.5 / self.ts:
             raise EhatrackError(
                 f"ilc.cutoff_hz = {self.ilc.cutoff_hz:g} Hz must lie below the Nyquist frequency {0.5 / self.ts:g} Hz"
@@ -294,6 +403,39 @@ class ControllerSpec:
             if self.disturbance or self.k_sw or self.switching != "none" or self.boundary:
                 raise EhatrackError("a PID spec has no observer or switching law (kind = 'state' has)")
         check_dynamics(self)
+
+    def _validate_extended(self) -> None:
+        """[schedule] and [valve]: the scheduled chain of the state kind, without switching."""
+        if not isinstance(self.schedule, Schedule) or not isinstance(self.valve, Valve):
+            raise EhatrackError("schedule must be a Schedule and valve a Valve")
+        sch, valve = self.schedule.active, self.valve.active
+        if not (sch or valve):
+            return
+        what = "[schedule]" if sch else "[valve]"
+        if self.kind != "state":
+            raise EhatrackError(f"{what} acts on the state-feedback chain (kind = 'state'); a PID spec has none")
+        if self.switching != "none":
+            raise EhatrackError(f"{what} needs law.switching = 'none' (the scheduled law does not switch)")
+        if valve and self.compensation.active:
+            raise EhatrackError("[valve] and [compensation] both compensate the valve's overlap: keep one")
+        if valve and self.valve.ramp > self.preview:
+            raise EhatrackError(
+                f"valve.ramp = {self.valve.ramp} samples needs a feedforward preview of at least as many "
+                f"(feedforward.preview = {self.preview}): the ramp crosses the dead band before the reference moves"
+            )
+        if sch:
+            if len(self.schedule.hold_gain) != self.observer_gain.size:
+                raise EhatrackError(
+                    f"schedule.hold_gain has {len(self.schedule.hold_gain)} entries; observer.gain has "
+                    f"{self.observer_gain.size}"
+                )
+            if len(self.schedule.hold_k) != self.k.size:
+                raise EhatrackError(f"schedule.hold_k has {len(self.schedule.hold_k)} entries; law.k has {self.k.size}")
+
+    @property
+    def learning_trials(self) -> int:
+        """Repetitions a simulation or campaign runs to learn before the run it measures."""
+        return max(self.ilc.trials if self.ilc.gain else 0, self.valve.trials if self.valve.active else 0)
 
     def _validate_state(self) -> None:
         if self.model is None:
@@ -406,6 +548,10 @@ class ControllerSpec:
             d["compensation"] = self.compensation.to_dict()
         if self.ilc.gain:
             d["ilc"] = self.ilc.to_dict()
+        if self.schedule.active:
+            d["schedule"] = self.schedule.to_dict()
+        if self.valve.active:
+            d["valve"] = self.valve.to_dict()
         d["limits"] = self.limits.to_dict()
         if self.info:
             d["info"] = to_plain(self.info, nonfinite="keep")
@@ -474,6 +620,10 @@ class ControllerSpec:
                 kw["compensation"] = Compensation(**v["compensation"])
             if "ilc" in v:
                 kw["ilc"] = Learning(**v["ilc"])
+            if "schedule" in v:
+                kw["schedule"] = Schedule(**v["schedule"])
+            if "valve" in v:
+                kw["valve"] = Valve(**v["valve"], active=True)
             kw["info"] = v.get("info", {})
             return cls(**kw)
         except EhatrackError as exc:

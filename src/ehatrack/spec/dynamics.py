@@ -13,7 +13,10 @@ rules:
 * inside a boundary layer the linear loop ``Phi - Gamma (K + k_sw/phi C)`` is stable;
 * the feedforward filter ``b/a`` is stable (the roots of ``a`` inside the unit circle);
 * a ZPETC (and friends) gives unit tracking gain at DC on the spec's own loop,
-  ``b(1)/a(1) T(1) = 1``: a filter designed for another K or model is refused.
+  ``b(1)/a(1) T(1) = 1``: a filter designed for another K or model is refused;
+* with a ``[schedule]``, the loop and the observer are stable at every blend
+  ``K_h + s (K - K_h)``, ``M_h + s (M - M_h)`` of a grid of s in [0, 1] (the schedule freezes
+  the blend for no more than a sample; the ramp keeps it slow).
 
 Poles are computed with numpy; a pole counts as unstable at ``|z| >= 1``.
 """
@@ -32,8 +35,12 @@ __all__ = [
     "boundary_layer_poles",
     "feedforward_poles",
     "tracking_dc_gain",
+    "schedule_poles",
     "check_dynamics",
 ]
+
+#: Blends of the move and hold designs that a schedule is checked at.
+SCHEDULE_GRID = np.linspace(0.0, 1.0, 11)
 
 
 def _fmt(poles: np.ndarray) -> str:
@@ -135,6 +142,19 @@ def tracking_dc_gain(spec) -> float:
         return float(np.sum(spec.ff_b) / np.sum(spec.ff_a) * t1)
 
 
+def schedule_poles(spec, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Loop and observer-error poles of the blend ``s`` (1: the move design, 0: the hold design)."""
+    phi, gamma, psi = spec.model.canonical()
+    k = np.asarray(spec.schedule.hold_k) + s * (spec.k - np.asarray(spec.schedule.hold_k))
+    m = np.asarray(spec.schedule.hold_gain) + s * (spec.observer_gain - np.asarray(spec.schedule.hold_gain))
+    with np.errstate(over="ignore", invalid="ignore"):
+        loop = np.linalg.eigvals(_finite(phi - np.outer(gamma, k), "schedule.hold_k"))
+        if spec.disturbance:
+            phi, gamma, psi = augment_disturbance(phi, gamma, psi)
+        obs = np.linalg.eigvals(_finite((np.eye(phi.shape[0]) - np.outer(m, psi)) @ phi, "schedule.hold_gain"))
+    return loop, obs
+
+
 def check_dynamics(spec) -> None:
     """Raise :class:`EhatrackError` if any rule of this module fails for ``spec``.
 
@@ -180,6 +200,15 @@ def check_dynamics(spec) -> None:
         raise EhatrackError(
             f"observer.gain: the observer error dynamics (I - M Psi) Phi{what} are unstable: poles {_fmt(obs)}; " + hint
         )
+    if spec.schedule.active:
+        for s in SCHEDULE_GRID:
+            loop, obs = schedule_poles(spec, float(s))
+            for what, poles, key in (("loop", loop, "hold_k"), ("observer", obs, "hold_gain")):
+                if _unstable(poles):
+                    raise EhatrackError(
+                        f"schedule.{key}: the {what} is unstable at the blend {s:.1f} of the move and hold designs: "
+                        f"poles {_fmt(poles)}; design the hold gains for this model"
+                    )
     if spec.switching == "boundary":
         bl = boundary_layer_poles(spec)
         if _unstable(bl):

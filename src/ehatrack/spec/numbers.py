@@ -54,7 +54,59 @@ CONFIG_FIELDS = (
     "y_min",
     "y_max",
     "u_fault",
+    "sched_on",
+    "k_hold",
+    "m_hold",
+    "sched_settle",
+    "sched_ramp",
+    "sched_eps",
+    "valve_on",
+    "valve_edge",
+    "valve_edge_max",
+    "valve_ramp",
+    "valve_tail",
+    "valve_rate_edge",
+    "valve_rate_gain",
+    "valve_margin",
 )
+
+
+def _extended(spec) -> dict:
+    """The scheduled chain's fields: the hold design (its disturbance entry 1, as the law's) and the valve."""
+    d: dict = dict(sched_on=0, sched_settle=0, sched_ramp=1, sched_eps=1e-9, valve_on=0, valve_edge=0.0)
+    d.update(valve_edge_max=0.0, valve_ramp=1, valve_tail=1, valve_rate_edge=0.0, valve_rate_gain=0.0)
+    d.update(valve_margin=0.0)
+    if spec.kind != "state":
+        return d
+    sch, valve = spec.schedule, spec.valve
+    lead = valve.ramp if valve.active else 0
+    if sch.active:
+        k_hold = np.asarray(sch.hold_k, dtype=float)
+        if spec.disturbance:
+            k_hold = np.append(k_hold, 1.0)
+        settle, ramp = sch.samples(spec.ts, lead)
+        d.update(
+            sched_on=1,
+            k_hold=k_hold,
+            m_hold=np.asarray(sch.hold_gain, dtype=float),
+            sched_settle=settle,
+            sched_ramp=ramp,
+            sched_eps=sch.threshold,
+        )
+    if valve.active:
+        d.update(
+            valve_on=1,
+            valve_edge=valve.edge,
+            valve_edge_max=valve.edge_max,
+            valve_ramp=valve.ramp,
+            valve_tail=valve.tail,
+            valve_rate_edge=valve.rate_edge,
+            valve_rate_gain=valve.rate_gain,
+            valve_margin=valve.margin,
+        )
+        if sch.active:
+            d["sched_eps"] = sch.threshold
+    return d
 
 
 def config_numbers(spec) -> dict:
@@ -132,7 +184,22 @@ def config_numbers(spec) -> dict:
             )
         if spec.ilc.gain > 0:
             d.update(ilc_gain=spec.ilc.gain, ilc_q=spec.ilc.pole(spec.ts))
-    ints = {"kind", "n", "switch_mode", "ff_nb", "ff_na", "ff_preview", "obs_dist"}
+    d.update(_extended(spec))
+    ints = {
+        "kind",
+        "n",
+        "switch_mode",
+        "ff_nb",
+        "ff_na",
+        "ff_preview",
+        "obs_dist",
+        "sched_on",
+        "sched_settle",
+        "sched_ramp",
+        "valve_on",
+        "valve_ramp",
+        "valve_tail",
+    }
     return {
         key: (int(v) if key in ints else np.asarray(v, dtype=float).ravel() if isinstance(v, np.ndarray) else float(v))
         for key, v in d.items()

@@ -19,7 +19,7 @@
  * dead zone driven by u_nom instead of the noisy command), f_c the direction-dependent offset
  * of Coulomb friction.  The design model knows neither nonlinearity: the controller hands the
  * observer the applied command minus c(k), the opening the plant sees past the dead band.
- * Both amplitudes 0 switch the block off.  No libm beyond fabs.
+ * Both amplitudes 0 switch the block off.  No libm.
  */
 #ifndef EHA_CONTROL_COMPENSATION_H
 #define EHA_CONTROL_COMPENSATION_H
@@ -31,12 +31,12 @@ extern "C" {
 #endif
 
 typedef struct {
-    double d_db;   /**< overlap half-width to bridge, V (>= 0) */
-    double w_db;   /**< ramp width of u_nom, V (> 0) */
-    double f_c;    /**< friction offset, V (>= 0) */
-    double w_v;    /**< ramp width of the reference step, mm per sample (> 0) */
-    double r_prev; /**< r(k+P-1), mm */
-    double out;    /**< c(k) of the last step, V */
+    eha_real_t d_db;   /**< overlap half-width to bridge, V (>= 0) */
+    eha_real_t w_db;   /**< ramp width of u_nom, V (> 0) */
+    eha_real_t f_c;    /**< friction offset, V (>= 0) */
+    eha_real_t w_v;    /**< ramp width of the reference step, mm per sample (> 0) */
+    eha_real_t r_prev; /**< r(k+P-1), mm */
+    eha_real_t out;    /**< c(k) of the last step, V */
 } eha_comp_t;
 
 /** Check and copy: finite, amplitudes >= 0, each width > 0 where its amplitude is (else >= 0). */
@@ -45,8 +45,8 @@ eha_status_t eha_comp_init(eha_comp_t *cp, double d_db, double w_db, double f_c,
 /** At rest: the previewed reference has been r0 (mm), no offset. */
 void eha_comp_reset(eha_comp_t *cp, double r0);
 
-/** Offset c(k), V, from u_nom(k) (V) and r(k+P) (mm). */
-double eha_comp_step(eha_comp_t *cp, double u_nom, double r_ahead);
+/** Offset c(k), V, from u_nom(k) (V) and r(k+P) (mm), in the chain's arithmetic type. */
+eha_real_t eha_comp_step(eha_comp_t *cp, eha_real_t u_nom, eha_real_t r_ahead);
 
 /** True if the block adds anything (an amplitude is > 0). */
 int eha_comp_active(const eha_comp_t *cp);

@@ -17,6 +17,11 @@
  *   xhat  = observer(y(k))
  *   u_raw = law(xhat, v)  [+ c(k), the overlap and friction compensation, if configured]
  *   u     = safety(u_raw, y);  the observer is handed u - c(k)
+ * With a schedule or a valve inverse configured (sched_on, valve_on) the law is the scheduled
+ * one of schedule.h and the command goes through the valve's inverse of valve.h:
+ *   u_lin = u_ff + fb (gains blended by the reference schedule),  u_raw = valve(u_lin),
+ *   u = safety(u_raw, y);  the observer is handed the opening past the learned edge.
+ * What the valve learns is kept across resets (eha_controller_forget clears it).
  * A rig that repeats a trajectory attaches the ILC's storage once
  * (eha_controller_attach_ilc), runs a trial from each reset and calls
  * eha_controller_learn between trials.
@@ -32,6 +37,8 @@
 #include "eha/control/pid.h"
 #include "eha/control/observer.h"
 #include "eha/control/safety.h"
+#include "eha/control/schedule.h"
+#include "eha/control/valve.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -68,6 +75,16 @@ typedef struct {
     double kp, ki, kd, alpha;     /**< PID kind */
     double u_min, u_max, du_max;  /**< V, V per sample */
     double y_min, y_max, u_fault; /**< stroke guard, mm; V */
+    /* the scheduled chain (schedule.h, valve.h): state kind without switching only */
+    int sched_on;                   /**< 1: hold gains below once the reference stands still */
+    double k_hold[EHA_MAX_ORDER];   /**< hold design's state gain (a disturbance entry: 1) */
+    double m_hold[EHA_MAX_ORDER];   /**< hold design's innovation gain */
+    int sched_settle, sched_ramp;   /**< samples of move gains after a move, of the blend */
+    double sched_eps;               /**< previewed step that counts as motion, mm per sample */
+    int valve_on;                   /**< 1: the valve's inverse, learned on line */
+    double valve_edge, valve_edge_max; /**< initial and largest overlap half-width, V */
+    int valve_ramp, valve_tail;        /**< samples: crossing ramp, tail mean of the learning */
+    double valve_rate_edge, valve_rate_gain, valve_margin; /**< rates in [0, 1]; V */
 } eha_controller_config_t;
 
 typedef struct {
@@ -85,6 +102,9 @@ typedef struct {
     double ilc_gain, ilc_q;
     /* signals of the last step, for logging */
     eha_real_t r, v, s, u_raw, u, c;
+    eha_sched_t sched;
+    eha_valve_t valve;
+    int ext_on, valve_on; /**< the scheduled chain runs (a schedule, a valve inverse or both) */
 } eha_controller_t;
 
 eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg);
@@ -105,6 +125,12 @@ eha_status_t eha_controller_attach_ilc(eha_controller_t *ctl, double *corr, doub
 
 /** Between trials: learn from the trial since the last reset (eha_ilc_update). */
 eha_status_t eha_controller_learn(eha_controller_t *ctl);
+
+/** Forget what the valve's inverse learned (valve.h); EHA_ERR_ARG without one. */
+eha_status_t eha_controller_forget(eha_controller_t *ctl);
+
+/** What the valve's inverse learned: out = {edge V, side, gain up, gain down}; EHA_ERR_ARG without one. */
+eha_status_t eha_controller_valve_state(const eha_controller_t *ctl, double out[4]);
 
 /** Size of the structs, so that bindings can check their layout. */
 size_t eha_sizeof_controller_config(void);
