@@ -144,7 +144,7 @@ def test_the_scheduled_chain_refuses_switching_pid_and_a_second_compensation():
     dsmc = design(MODEL, "dsmc", DesignParams(**MOVE))
     with pytest.raises(EhatrackError, match="does not switch"):
         design(MODEL, "dsmc", DesignParams(**MOVE, **HOLD))
-    with pytest.raises(EhatrackError, match="law.switching = 'none'"):
+    with pytest.raises(EhatrackError, match=r"law\.switching = 'none'"):
         replace(dsmc, valve=Valve(0.1, active=True))
     with pytest.raises(EhatrackError, match="keep one"):
         design(MODEL, "lqr", DesignParams(**MOVE, valve_inverse=True, deadband_comp=0.1))
@@ -152,7 +152,7 @@ def test_the_scheduled_chain_refuses_switching_pid_and_a_second_compensation():
         design(MODEL, "lqr", DesignParams(**MOVE, hold_input_noise=0.001))
     with pytest.raises(EhatrackError, match="at most 16"):
         design(MODEL, "lqr", DesignParams(**MOVE, valve_inverse=True, valve_ramp_s=0.1))
-    with pytest.raises(EhatrackError, match="exceeds valve.edge_max"):
+    with pytest.raises(EhatrackError, match=r"exceeds valve\.edge_max"):
         Valve(0.3, 0.2, active=True)
     with pytest.raises(EhatrackError, match="PID"):
         replace(ControllerSpec.pid(1.0, model=MODEL), valve=Valve(0.1, active=True))

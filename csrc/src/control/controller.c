@@ -204,8 +204,7 @@ static eha_real_t ext_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_pre
     ctl->c = ctl->u_raw - u_lin;
     ctl->s = 0;
     ctl->u = eha_safety_step(&ctl->safety, ctl->u_raw, y);
-    eha_observer_commit(&ctl->obs,
-                        ctl->valve_on ? eha_valve_opening(&ctl->valve, ctl->u) : ctl->u);
+    eha_observer_commit(&ctl->obs, ctl->valve_on ? eha_valve_opening(&ctl->valve, ctl->u) : ctl->u);
     return ctl->u;
 }
 

@@ -13,8 +13,8 @@ eha_status_t eha_sched_init(eha_sched_t *s, int n, const double *k_move, const d
         return EHA_ERR_ARG;
     }
     if (!eha_all_finite(k_move, n) || !eha_all_finite(k_hold, n) || !eha_all_finite(m_move, n) ||
-        !eha_all_finite(m_hold, n) || !eha_all_finite(phi_cl, n * n) ||
-        !eha_all_finite(gamma, n) || settle < 0 || ramp < 1 || !(eps > 0.0 && isfinite(eps))) {
+        !eha_all_finite(m_hold, n) || !eha_all_finite(phi_cl, n * n) || !eha_all_finite(gamma, n) ||
+        settle < 0 || ramp < 1 || !(eps > 0.0 && isfinite(eps))) {
         return EHA_ERR_VALUE;
     }
     memset(s, 0, sizeof(*s));

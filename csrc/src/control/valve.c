@@ -16,8 +16,8 @@ eha_status_t eha_valve_init(eha_valve_t *v, double edge0, double edge_max, int r
         return EHA_ERR_VALUE;
     }
     memset(v, 0, sizeof(*v));
-    const double cfg[7] = { edge0, edge_max, 1.0 / (double)ramp, rate_edge, rate_gain, margin,
-                            1.0 / (double)tail };
+    const double cfg[7] = { edge0,     edge_max, 1.0 / (double)ramp, rate_edge,
+                            rate_gain, margin,   1.0 / (double)tail };
     eha_real_t r[7];
     if (!eha_to_real(r, cfg, 7)) {
         return EHA_ERR_VALUE;

@@ -178,7 +178,13 @@ DESIGN_TABLE = Table(
         Field("hold_lqr_r", "float", "-", "LQR input weight of the hold design (0: lqr_r)", 0.0, 0.0, 1e12),
         Field("settle_s", "float", "s", "move gains this long after a move (schedule.settle_s)", 0.3, 0.0, 3600.0),
         Field(
-            "blend_s", "float", "s", "blend to the hold gains over this time (schedule.blend_s)", 0.5, 0.0, 3600.0,
+            "blend_s",
+            "float",
+            "s",
+            "blend to the hold gains over this time (schedule.blend_s)",
+            0.5,
+            0.0,
+            3600.0,
             lo_open=True,
         ),
         Field("valve_inverse", "bool", "", "the valve's inverse, learned on line ([valve])", False),
@@ -194,7 +200,9 @@ DESIGN_TABLE = Table(
             1.0,
             lo_open=True,
         ),
-        Field("valve_tail_s", "float", "s", "time constant of the learning's tail means", 0.1, 0.0, 3600.0, lo_open=True),
+        Field(
+            "valve_tail_s", "float", "s", "time constant of the learning's tail means", 0.1, 0.0, 3600.0, lo_open=True
+        ),
         Field("valve_rate_edge", "float", "-", "learning rate of the overlap", 0.5, 0.0, 1.0),
         Field("valve_rate_gain", "float", "-", "learning rate of the flow gain per direction", 0.5, 0.0, 1.0),
         Field("valve_margin", "float", "V", "bias of the learned overlap towards less", 0.01, 0.0, 1.0),
@@ -567,11 +575,13 @@ def _scheduled(spec: ControllerSpec, model, controller: str, params: DesignParam
         return spec
     what = "design.hold_input_noise (a schedule)" if sched else "design.valve_inverse"
     if controller != "lqr" and spec.switching != "none":
-        raise EhatrackError(f"{what} needs a law that does not switch: design the LQR (or DSMC with switching = 'none')")
+        raise EhatrackError(
+            f"{what} needs a law that does not switch: design the LQR (or DSMC with switching = 'none')"
+        )
     info = dict(spec.info)
     kw: dict = {}
     if params.valve_inverse:
-        lead = max(1, int(round(params.valve_ramp_s / model.ts)))
+        lead = max(1, round(params.valve_ramp_s / model.ts))
         if spec.preview + lead > MAX_PREVIEW or spec.ff_b.size + lead > MAX_FF_COEFS:
             raise EhatrackError(
                 f"design.valve_ramp_s = {params.valve_ramp_s:g} s is {lead} samples: the feedforward would preview "
@@ -580,10 +590,11 @@ def _scheduled(spec: ControllerSpec, model, controller: str, params: DesignParam
             )
         # the same filter fed lead samples earlier: v(k) is unchanged, the chain sees r(k + P + lead)
         kw.update(ff_b=np.concatenate([np.zeros(lead), spec.ff_b]), preview=spec.preview + lead)
-        tail = max(1, int(round(params.valve_tail_s / model.ts)))
+        tail = max(1, round(params.valve_tail_s / model.ts))
         if params.valve_edge > params.valve_edge_max:
             raise EhatrackError(
-                f"design.valve_edge = {params.valve_edge:g} V exceeds design.valve_edge_max = {params.valve_edge_max:g} V"
+                f"design.valve_edge = {params.valve_edge:g} V exceeds "
+                f"design.valve_edge_max = {params.valve_edge_max:g} V"
             )
         kw["valve"] = Valve(
             params.valve_edge,

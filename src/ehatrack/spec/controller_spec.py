@@ -218,11 +218,15 @@ class Schedule:
 
     def samples(self, ts: float, lead: int = 0) -> tuple[int, int]:
         """``(settle, ramp)`` in samples at ``ts``; the settle counts from a preview ``lead`` samples early."""
-        return int(round(self.settle_s / ts)) + int(lead), max(1, int(round(self.blend_s / ts)))
+        return round(self.settle_s / ts) + int(lead), max(1, round(self.blend_s / ts))
 
     def to_dict(self) -> dict:
         """The ``[schedule]`` table."""
-        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v) for f in SPEC_SCHEMA.table("schedule").fields}
+        out = {}
+        for f in SPEC_SCHEMA.table("schedule").fields:
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
 
 
 @dataclass(frozen=True)

@@ -296,7 +296,9 @@ SPEC_SCHEMA = Schema(
                     min_len=1,
                     max_len=_N,
                 ),
-                Field("hold_k", "floats", "V", "hold design's state gain K_h (n entries)", REQUIRED, min_len=1, max_len=_N),
+                Field(
+                    "hold_k", "floats", "V", "hold design's state gain K_h (n entries)", REQUIRED, min_len=1, max_len=_N
+                ),
                 Field(
                     "settle_s",
                     "float",
@@ -376,7 +378,9 @@ SPEC_SCHEMA = Schema(
                     10**6,
                 ),
                 Field("rate_edge", "float", "-", "learning rate of the overlap (0: fixed)", 0.5, 0.0, 1.0),
-                Field("rate_gain", "float", "-", "learning rate of the flow gain per direction (0: fixed)", 0.5, 0.0, 1.0),
+                Field(
+                    "rate_gain", "float", "-", "learning rate of the flow gain per direction (0: fixed)", 0.5, 0.0, 1.0
+                ),
                 Field(
                     "margin",
                     "float",

@@ -76,12 +76,12 @@ typedef struct {
     double u_min, u_max, du_max;  /**< V, V per sample */
     double y_min, y_max, u_fault; /**< stroke guard, mm; V */
     /* the scheduled chain (schedule.h, valve.h): state kind without switching only */
-    int sched_on;                   /**< 1: hold gains below once the reference stands still */
-    double k_hold[EHA_MAX_ORDER];   /**< hold design's state gain (a disturbance entry: 1) */
-    double m_hold[EHA_MAX_ORDER];   /**< hold design's innovation gain */
-    int sched_settle, sched_ramp;   /**< samples of move gains after a move, of the blend */
-    double sched_eps;               /**< previewed step that counts as motion, mm per sample */
-    int valve_on;                   /**< 1: the valve's inverse, learned on line */
+    int sched_on;                      /**< 1: hold gains below once the reference stands still */
+    double k_hold[EHA_MAX_ORDER];      /**< hold design's state gain (a disturbance entry: 1) */
+    double m_hold[EHA_MAX_ORDER];      /**< hold design's innovation gain */
+    int sched_settle, sched_ramp;      /**< samples of move gains after a move, of the blend */
+    double sched_eps;                  /**< previewed step that counts as motion, mm per sample */
+    int valve_on;                      /**< 1: the valve's inverse, learned on line */
     double valve_edge, valve_edge_max; /**< initial and largest overlap half-width, V */
     int valve_ramp, valve_tail;        /**< samples: crossing ramp, tail mean of the learning */
     double valve_rate_edge, valve_rate_gain, valve_margin; /**< rates in [0, 1]; V */

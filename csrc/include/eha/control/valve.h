@@ -60,8 +60,8 @@ typedef struct {
     eha_real_t margin;          /**< V, >= 0 */
     eha_real_t alpha;           /**< 1 / n_t, tail filter coefficient */
     /* learned (kept across resets) */
-    eha_real_t edge; /**< e_hat, V */
-    int side;        /**< s_h: -1, +1, 0 (not yet known) */
+    eha_real_t edge;    /**< e_hat, V */
+    int side;           /**< s_h: -1, +1, 0 (not yet known) */
     eha_real_t gain[2]; /**< g for moves in + (index 0) and - (index 1) direction */
     int updates;        /**< learning updates since the last forget */
     int crossings;      /**< of those, edge updates from crossing moves */
