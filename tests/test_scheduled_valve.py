@@ -156,3 +156,14 @@ def test_the_scheduled_chain_refuses_switching_pid_and_a_second_compensation():
         Valve(0.3, 0.2, active=True)
     with pytest.raises(EhatrackError, match="PID"):
         replace(ControllerSpec.pid(1.0, model=MODEL), valve=Valve(0.1, active=True))
+
+
+def test_the_firmware_export_compiles_the_scheduled_chain_for_a_spec_that_uses_it(tmp_path):
+    from ehatrack.deploy.firmware import export_firmware
+
+    plain = design(MODEL, "lqr", DesignParams(**MOVE))
+    best = design(MODEL, "lqr", DesignParams(**MOVE, **HOLD, valve_inverse=True))
+    export_firmware(plain, tmp_path / "plain")
+    export_firmware(best, tmp_path / "best")
+    assert "SCHEDULE ?= 0" in (tmp_path / "plain" / "Makefile").read_text()
+    assert "SCHEDULE ?= 1" in (tmp_path / "best" / "Makefile").read_text()

@@ -53,13 +53,17 @@ typedef double eha_real_t;
  * sets them from the spec): 1 (the default) compiles the block into the controller; 0 leaves
  * its code out, and init refuses a configuration that asks for it with EHA_ERR_ARG.
  * EHA_WITH_ILC: the iterative learning (ilc.h); EHA_WITH_COMPENSATION: the valve overlap and
- * friction compensation (compensation.h).
+ * friction compensation (compensation.h); EHA_WITH_SCHEDULE: the reference-scheduled gains and
+ * the valve's learned inverse (schedule.h, valve.h).
  */
 #ifndef EHA_WITH_ILC
 #define EHA_WITH_ILC 1
 #endif
 #ifndef EHA_WITH_COMPENSATION
 #define EHA_WITH_COMPENSATION 1
+#endif
+#ifndef EHA_WITH_SCHEDULE
+#define EHA_WITH_SCHEDULE 1
 #endif
 /** Largest number of coefficients of a feedforward numerator or denominator. */
 #define EHA_MAX_FF_COEFS 24

@@ -15,6 +15,11 @@ static eha_status_t ext_init(eha_controller_t *ctl, const eha_controller_config_
     if (!cfg->sched_on && !cfg->valve_on) {
         return EHA_OK;
     }
+#if !EHA_WITH_SCHEDULE
+    (void)ctl;
+    (void)comp_on;
+    return EHA_ERR_ARG; /* compiled without it */
+#else
     if (cfg->switch_mode != EHA_SWITCH_NONE || comp_on) {
         return EHA_ERR_VALUE; /* the scheduled law has no switching; one compensation of the valve */
     }
@@ -39,6 +44,7 @@ static eha_status_t ext_init(eha_controller_t *ctl, const eha_controller_config_
     ctl->ext_on = 1;
     ctl->valve_on = cfg->valve_on;
     return EHA_OK;
+#endif
 }
 
 eha_status_t eha_controller_init(eha_controller_t *ctl, const eha_controller_config_t *cfg)
@@ -141,6 +147,7 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
         if (EHA_WITH_ILC && ctl->ilc_on) {
             eha_ilc_start(&ctl->ilc);
         }
+#if EHA_WITH_SCHEDULE
         if (ctl->ext_on) {
             for (int i = 0; i < n; ++i) {
                 x[i] = ctl->x_eq[i] * r0;
@@ -150,6 +157,7 @@ void eha_controller_reset(eha_controller_t *ctl, double y0, double r0)
         if (ctl->valve_on) {
             eha_valve_reset(&ctl->valve);
         }
+#endif
     }
     ctl->r = (eha_real_t)r0;
     ctl->v = (eha_real_t)(ctl->ff.dc_gain * r0);
@@ -185,6 +193,7 @@ void eha_ctl_compensate(eha_controller_t *one, eha_real_t r_ahead)
 #endif
 }
 
+#if EHA_WITH_SCHEDULE
 /* The scheduled chain (controller.h): schedule, feedforward, observer with the blended gain,
  * the law in its error form, the valve's inverse, safety. */
 static eha_real_t ext_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview)
@@ -207,12 +216,15 @@ static eha_real_t ext_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_pre
     eha_observer_commit(&ctl->obs, ctl->valve_on ? eha_valve_opening(&ctl->valve, ctl->u) : ctl->u);
     return ctl->u;
 }
+#endif
 
 eha_real_t eha_controller_step(eha_controller_t *ctl, eha_real_t y, eha_real_t r_preview)
 {
+#if EHA_WITH_SCHEDULE
     if (ctl->ext_on) {
         return ext_step(ctl, y, r_preview);
     }
+#endif
     const eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
     const eha_ctl_lanes_t c = eha_ctl_lanes_of(ctl);
 #if EHA_FIXED_ORDER >= 0
@@ -277,7 +289,9 @@ eha_status_t eha_controller_forget(eha_controller_t *ctl)
     if (!ctl || !ctl->valve_on) {
         return EHA_ERR_ARG;
     }
+#if EHA_WITH_SCHEDULE
     eha_valve_forget(&ctl->valve);
+#endif
     return EHA_OK;
 }
 

@@ -182,6 +182,7 @@ def _makefile(spec: ControllerSpec, order: int, real: str, chain_sources: list[s
     app = " ".join(p for p in APP_FILES if p.endswith(".c"))
     numbers = config_numbers(spec)
     compensation = int(numbers.get("comp_db", 0.0) != 0.0 or numbers.get("comp_fc", 0.0) != 0.0)
+    scheduled = int(spec.schedule.active or spec.valve.active)
     return f"""# Firmware of controller spec '{_plain(spec.name)}' ({spec.kind}, state order {order},
 # Ts = {spec.ts!r} s) for an Arm Cortex-M4F, by ehatrack {__version__} (ehatrack export SPEC --target cortex-m4).
 #
@@ -204,6 +205,8 @@ ORDER ?= {order}
 # the valve overlap / friction compensation compiled in (EHA_WITH_COMPENSATION): 1 if the spec uses
 # it; iterative learning never is (EHA_WITH_ILC=0: the loop has no trials)
 COMPENSATION ?= {compensation}
+# the reference-scheduled gains and the valve's inverse (EHA_WITH_SCHEDULE): 1 if the spec uses them
+SCHEDULE ?= {scheduled}
 BUILD ?= build
 LDSCRIPT ?= target/mps2_an386.ld
 BOARD_SRCS ?=
@@ -222,6 +225,7 @@ REAL_double =
 WARN_float = {words(cortex_m.FLOAT_FLAGS[1:])}
 WARN_double =
 CPPFLAGS = -DEHA_FIXED_ORDER=$(ORDER) -DEHA_WITH_COMPENSATION=$(COMPENSATION) -DEHA_WITH_ILC=0 \\
+	-DEHA_WITH_SCHEDULE=$(SCHEDULE) \\
 	$(REAL_$(REAL)) -Iapp -Itarget -I{CHAIN_DIR}/include -I{CHAIN_DIR}/src
 BOARD_WARN = -Wall -Wextra
 LDFLAGS = $(ARCH) {words(cortex_m.LINK_FLAGS)} -T$(LDSCRIPT) -Wl,-Map=$(BUILD)/firmware.map
@@ -236,7 +240,7 @@ OBJS = $(CHAIN_OBJS) $(APP_OBJS) $(BOARD_OBJS)
 
 # A build folder holds objects of one configuration: changing REAL, ORDER or a flag rebuilds all
 # (a float chain linked with a double main.c would read its numbers wrongly).
-CONFIG_NOW := $(CC) $(REAL) $(ORDER) $(COMPENSATION) $(CFLAGS) $(CPPFLAGS) $(BOARD_CFLAGS) $(LDSCRIPT)
+CONFIG_NOW := $(CC) $(REAL) $(ORDER) $(COMPENSATION) $(SCHEDULE) $(CFLAGS) $(CPPFLAGS) $(BOARD_CFLAGS) $(LDSCRIPT)
 ifneq ($(file <$(BUILD)/config.txt),$(CONFIG_NOW))
 $(shell mkdir -p $(BUILD))
 $(file >$(BUILD)/config.txt,$(CONFIG_NOW))
@@ -295,9 +299,10 @@ Ts = {spec.ts!r} s, reference preview P = {spec.preview} samples, command {limit
 
 gives `build/firmware.elf`, `.bin` (to flash at the start of the code memory) and `.map`.
 The controller step is compiled for order {order} alone (`EHA_FIXED_ORDER`, `ORDER` in the
-Makefile), with the valve overlap / friction compensation only where the spec uses it
-(`EHA_WITH_COMPENSATION`, `COMPENSATION`) and without iterative learning; a configuration of
-another order, or one asking for a block left out, is refused at start.
+Makefile), with the valve overlap / friction compensation and the reference-scheduled gains with
+the valve's learned inverse only where the spec uses them (`EHA_WITH_COMPENSATION`, `COMPENSATION`;
+`EHA_WITH_SCHEDULE`, `SCHEDULE`) and without iterative learning; a configuration of another
+order, or one asking for a block left out, is refused at start.
 
 ## The loop (app/main.c)
 
