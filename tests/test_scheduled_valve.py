@@ -167,3 +167,19 @@ def test_the_firmware_export_compiles_the_scheduled_chain_for_a_spec_that_uses_i
     export_firmware(best, tmp_path / "best")
     assert "SCHEDULE ?= 0" in (tmp_path / "plain" / "Makefile").read_text()
     assert "SCHEDULE ?= 1" in (tmp_path / "best" / "Makefile").read_text()
+
+
+def test_the_noise_floor_of_the_hold_and_move_designs():
+    from ehatrack.study.noise_floor import loop_noise, schedule_floor, still_estimate_rms
+
+    # the ideal hold: the running mean of white noise, checked by simulation
+    rng = np.random.default_rng(0)
+    n = rng.normal(0.0, 0.03, size=(400, 4000))
+    running = np.cumsum(n, axis=1) / np.arange(1, 4001)
+    assert still_estimate_rms(0.03, 20.0) == pytest.approx(float(np.sqrt(np.mean(running**2))), rel=0.03)
+    spec = design(MODEL, "lqr", DesignParams(**MOVE, **HOLD))
+    f = schedule_floor(spec, 0.03)
+    plain = design(MODEL, "lqr", DesignParams(**MOVE))
+    assert f["move_noise_rms"] == pytest.approx(0.03 * loop_noise(plain).noise_gain)
+    # the hold design averages: several times less noise than the move design, above the ideal
+    assert f["ideal_hold_rms"] < f["hold_noise_rms"] < 0.5 * f["move_noise_rms"]

@@ -30,7 +30,7 @@ from ehatrack.design.api import DesignParams, design
 from ehatrack.model.disturbance import augment_disturbance
 from ehatrack.spec.controller_spec import ControllerSpec
 
-__all__ = ["LoopNoise", "loop_noise", "noise_frontier"]
+__all__ = ["LoopNoise", "loop_noise", "noise_frontier", "schedule_floor", "still_estimate_rms"]
 
 
 @dataclass(frozen=True)
@@ -142,3 +142,55 @@ def noise_frontier(
                 }
             )
     return rows
+
+
+def still_estimate_rms(sigma: float, seconds: float, ts: float = 0.005) -> float:
+    """RMS over a hold of the best estimate of a piston known to stand still, mm.
+
+    The ideal estimator of a constant from white noise of std ``sigma`` is the mean of the
+    samples so far: its error after k samples has std ``sigma / sqrt(k)``.  Over a hold of
+    ``seconds`` the RMS of that error is ``sigma sqrt(H_N / N)`` (``H_N`` the harmonic number):
+    what no loop beats in a hold, even one that never moves the piston.
+    """
+    n = max(1, round(seconds / ts))
+    k = np.arange(1, n + 1)
+    return float(sigma * np.sqrt(np.mean(1.0 / k)))
+
+
+def schedule_floor(spec: ControllerSpec, sigma: float, hold_s: float = 20.0) -> dict:
+    """Linear noise figures of a scheduled spec's move and hold designs, beside the ideal hold.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        A state-feedback spec with a ``[schedule]`` (its move design is the spec's own gains).
+    sigma : float
+        Sensor noise std, mm.
+    hold_s : float
+        Length of a hold, s (for :func:`still_estimate_rms`).
+
+    Returns
+    -------
+    dict
+        ``move_noise_rms`` and ``hold_noise_rms`` (true-position RMS from the sensor noise of
+        each design held for good, mm), ``move_step_peak``/``hold_step_peak`` (mm per V of an
+        input step) and ``ideal_hold_rms`` (mm).
+    """
+    from dataclasses import replace
+
+    from ehatrack.spec.controller_spec import Schedule, Valve
+
+    if not spec.schedule.active:
+        raise ValueError("schedule_floor needs a spec with a [schedule]")
+    # the linear loops only: the feedforward does not enter the noise (custom: not checked against K)
+    move = replace(spec, schedule=Schedule(), valve=Valve(), ff_method="custom")
+    hold = replace(move, k=np.asarray(spec.schedule.hold_k), observer_gain=np.asarray(spec.schedule.hold_gain))
+    lm, lh = loop_noise(move), loop_noise(hold)
+    return {
+        "sigma": float(sigma),
+        "move_noise_rms": float(sigma) * lm.noise_gain,
+        "hold_noise_rms": float(sigma) * lh.noise_gain,
+        "move_step_peak": lm.step_peak,
+        "hold_step_peak": lh.step_peak,
+        "ideal_hold_rms": still_estimate_rms(sigma, hold_s, spec.ts),
+    }
