@@ -36,6 +36,15 @@ def _mean_sse(m, res, traj) -> float:
     return float(np.mean(sse)) if sse.size else float("nan")
 
 
+def _named(key: str):
+    """The metric that is ``tracking_metrics``'s ``key`` as it is."""
+
+    def metric(m, res, traj) -> float:
+        return float(m[key])
+
+    return metric
+
+
 #: name -> function of (tracking_metrics dict, SimulationResult, Trajectory).
 METRICS = {
     "rmse": lambda m, res, traj: float(m["rmse"]),
@@ -48,6 +57,17 @@ METRICS = {
     "control_tv": lambda m, res, traj: float(m["control_tv"]),
     "u_rms": lambda m, res, traj: float(m["u_rms"]),
     "saturated_fraction": lambda m, res, traj: float(m["saturated_fraction"]),
+    **{
+        k: _named(k)
+        for k in (
+            "move_rmse_true",
+            "move_max_error_true",
+            "hold_rmse_true",
+            "hold_max_error_true",
+            "move_control_tv",
+            "hold_control_tv",
+        )
+    },
 }
 
 #: Units and meaning, for reports.
@@ -62,6 +82,12 @@ UNITS = {
     "control_tv": "V, control total variation sum |u(k) - u(k-1)| over the window",
     "u_rms": "V, RMS command over the window",
     "saturated_fraction": "-, share of samples at the command limit over the window",
+    "move_rmse_true": "mm, true RMSE of the moves (reference changing and 1 s after) in the window",
+    "move_max_error_true": "mm, largest true |r - y| of the moves in the window",
+    "hold_rmse_true": "mm, true RMSE of the holds (the rest of the window)",
+    "hold_max_error_true": "mm, largest true |r - y| of the holds in the window",
+    "move_control_tv": "V, control total variation of the moves in the window",
+    "hold_control_tv": "V, control total variation of the holds in the window",
 }
 
 

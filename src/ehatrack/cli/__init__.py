@@ -33,6 +33,7 @@ _COMMANDS = (
     "variants",
     "campaign",
     "tune",
+    "study",
     "run",
     "realtime",
     "twin",

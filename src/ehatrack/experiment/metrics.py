@@ -9,7 +9,11 @@ by default) and the result says which (``window``):
   hold (NaN for a hold outside the window);
 * the control total variation ``sum |u(k) - u(k-1)|`` (V, a measure of
   chattering) over the pairs of samples inside the window, the RMS command and
-  the share of samples at the command limit.
+  the share of samples at the command limit;
+* the true RMSE, true max error and total variation of the *moves* and of the
+  *holds* apart (:func:`move_mask`): a move is every sample where the reference
+  changes and the :data:`MOVE_SETTLE_S` after it stops, a hold the rest; the
+  valve's overlap is crossed in the moves, the sensor noise dominates the holds.
 
 The *quality status* (:func:`run_quality`) says whether the numbers describe
 tracking at all: ``"ok"``, ``"oscillating"`` (a sustained ripple in the holds),
@@ -35,6 +39,8 @@ __all__ = [
     "QUALITY_STATUSES",
     "OSCILLATION_MM",
     "SATURATION_LIMIT",
+    "MOVE_SETTLE_S",
+    "move_mask",
 ]
 
 #: Quality statuses of a run, best first.
@@ -49,6 +55,12 @@ OSCILLATION_MM = 0.5
 
 #: Share of samples at the command limit above which a run counts as saturated.
 SATURATION_LIMIT = 0.5
+
+#: Time after the reference stops that still belongs to its move, s: the transient
+#: of the piston stopping (the valve's overlap crossed again) lies within it on this
+#: bench (the traces of ``ehatrack study dsmc-vs-lqr``); the rest of a 22 s hold is
+#: the sensor noise and the slow hunting of a settled loop.
+MOVE_SETTLE_S = 1.0
 
 
 def rmse(error, time=None, window: tuple[float, float] | None = None) -> float:
@@ -95,6 +107,34 @@ def _saturated(result: SimulationResult, sel: np.ndarray) -> float:
 
 def _max_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else float("nan")
+
+
+def move_mask(r, ts: float, settle_s: float = MOVE_SETTLE_S) -> np.ndarray:
+    """Samples of the moves: where the reference changes, and ``settle_s`` after it stops.
+
+    Parameters
+    ----------
+    r : array_like
+        Reference, mm, one sample per ``ts``.
+    ts : float
+        Sample time, s.
+    settle_s : float
+        Time after the last change of the reference that still counts as the move, s.
+
+    Returns
+    -------
+    ndarray of bool
+        True for samples of a move; the holds are the rest.  Sample ``k`` moves
+        when ``r[k] != r[k-1]`` (sample 0 when it differs from sample 1).
+    """
+    r = np.asarray(r, dtype=float)
+    if r.size == 0:
+        return np.zeros(0, bool)
+    span = max(float(np.ptp(r)), 1.0)
+    changed = np.abs(np.diff(r, prepend=r[1] if r.size > 1 else r[0])) > 1e-12 * span
+    k = np.arange(r.size)
+    last = np.maximum.accumulate(np.where(changed, k, -(10**12)))
+    return (k - last) <= round(settle_s / ts)
 
 
 @dataclass(frozen=True)
@@ -198,9 +238,12 @@ def tracking_metrics(result: SimulationResult, traj: Trajectory, window: tuple[f
         ``max_error`` and ``max_error_true`` (mm, largest ``|r - y|``),
         ``sse`` (mm, one per set-point, NaN for a hold outside the window),
         ``control_tv`` (V), ``u_rms`` (V), ``saturated_fraction`` (-),
-        ``hold_ripple`` (mm), ``rmse_window`` (s, the window every metric
-        covers), ``quality`` (a status of :data:`QUALITY_STATUSES`) and
-        ``quality_detail`` (words).
+        ``hold_ripple`` (mm), ``move_rmse_true``, ``move_max_error_true``,
+        ``hold_rmse_true``, ``hold_max_error_true`` (mm, the true error of the
+        moves and of the holds, :func:`move_mask`), ``move_control_tv`` and
+        ``hold_control_tv`` (V, pairs of samples both in a move, both in a
+        hold), ``rmse_window`` (s, the window every metric covers), ``quality``
+        (a status of :data:`QUALITY_STATUSES`) and ``quality_detail`` (words).
     """
     win = _full_window(result, traj, window)
     sel = (result.time >= win[0]) & (result.time < win[1])
@@ -209,8 +252,18 @@ def tracking_metrics(result: SimulationResult, traj: Trajectory, window: tuple[f
     u = result.u[sel]
     # total variation over pairs of samples that are both inside the window
     pair = sel[1:] & sel[:-1]
-    du = np.abs(np.diff(result.u))[pair]
+    du_all = np.abs(np.diff(result.u))
+    du = du_all[pair]
+    move = move_mask(result.r, traj.ts)
+    hold = ~move
+    err_true = result.r - result.y_true
     q = run_quality(result, traj, win)
+    phases = {}
+    for name, m in (("move", move), ("hold", hold)):
+        s = sel & m
+        phases[f"{name}_rmse_true"] = rmse(err_true[s])
+        phases[f"{name}_max_error_true"] = _max_abs(err_true[s])
+        phases[f"{name}_control_tv"] = float(np.sum(du_all[pair & s[1:] & s[:-1]]))
     return {
         "rmse": rmse(e),
         "rmse_true": rmse(e_true),
@@ -222,6 +275,7 @@ def tracking_metrics(result: SimulationResult, traj: Trajectory, window: tuple[f
         "u_rms": float(np.sqrt(np.mean(u**2))) if u.size else float("nan"),
         "saturated_fraction": _saturated(result, sel),
         "hold_ripple": q.hold_ripple,
+        **phases,
         "quality": q.status,
         "quality_detail": q.detail,
     }
