@@ -77,7 +77,7 @@ METRICS = (
 
 #: The tuned cost, the same for both families: worst true RMSE + 0.1 worst true max error
 #: + 1e-6 mm/V x mean control TV (1,000 V of TV weighs as 0.001 mm of worst RMSE).
-COST = {"cost": "max", "metrics": ["rmse_true", "max_error_true"], "weights": [1.0, 0.1], "tv_weight": 1e-6}
+COST: dict = {"cost": "max", "metrics": ["rmse_true", "max_error_true"], "weights": [1.0, 0.1], "tv_weight": 1e-6}
 
 
 @dataclass(frozen=True)
