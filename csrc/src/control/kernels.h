@@ -314,6 +314,42 @@ EHA_INLINE eha_ctl_shape_t eha_ctl_shape_of(eha_controller_t *ctl)
     return sh;
 }
 
+/* Feedforward shapes a runner can make compile-time constants, so that the taps' loops unroll
+ * and the ring arithmetic folds: EHA_FF_SHAPE_ZPETC is the paper's ZPETC of eq. (10) (five
+ * numerator taps, one pole, two samples of preview), EHA_FF_SHAPE_NONE a unit feedforward (a PID
+ * design's); EHA_FF_SHAPE_RUNTIME leaves the shape as the instance has it. */
+enum { EHA_FF_SHAPE_RUNTIME = 0, EHA_FF_SHAPE_ZPETC, EHA_FF_SHAPE_NONE };
+
+/* The constant shape sh has, or EHA_FF_SHAPE_RUNTIME. */
+EHA_INLINE int eha_ff_shape_of(const eha_ctl_shape_t *sh)
+{
+    if (sh->nb == 5 && sh->na == 2 && sh->preview == 2 && sh->rlen == 5 && sh->vlen == 1) {
+        return EHA_FF_SHAPE_ZPETC;
+    }
+    if (sh->nb == 1 && sh->na == 1 && sh->preview == 0 && sh->rlen == 1 && sh->vlen == 1) {
+        return EHA_FF_SHAPE_NONE;
+    }
+    return EHA_FF_SHAPE_RUNTIME;
+}
+
+/* sh with the lengths of shape written as constants (the values eha_ff_shape_of found). */
+EHA_INLINE void eha_ff_shape_fix(eha_ctl_shape_t *sh, int shape)
+{
+    if (shape == EHA_FF_SHAPE_ZPETC) {
+        sh->nb = 5;
+        sh->na = 2;
+        sh->preview = 2;
+        sh->rlen = 5;
+        sh->vlen = 1;
+    } else if (shape == EHA_FF_SHAPE_NONE) {
+        sh->nb = 1;
+        sh->na = 1;
+        sh->preview = 0;
+        sh->rlen = 1;
+        sh->vlen = 1;
+    }
+}
+
 /* The learned correction and the overlap/friction compensation of a serial instance: out of
  * line (control/controller.c), as they are taken by few controllers and their state lives
  * outside the lanes, so that the chain inlined into every caller stays small (a firmware's

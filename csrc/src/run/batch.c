@@ -426,12 +426,13 @@ EHA_INLINE void check_measurements(const eha_batch_t *b, lanes_run_t *run, const
 
 /* The linear block with its shape as arguments: constants where the dispatch passes them. */
 EHA_INLINE void linear_block(eha_batch_t *b, lanes_run_t *run, int kind, int order, int mode,
-                             int plant_order, int has_noise, int has_quant)
+                             int plant_order, int has_noise, int has_quant, int ff_shape)
 {
     eha_batch_ctl_t *cs = &b->ctl;
     eha_batch_linear_t *p = &b->lin;
     eha_ctl_shape_t sh = { cs->kind,    cs->n,    cs->mode, cs->nb,    cs->na,
                            cs->preview, cs->rlen, cs->vlen, &cs->rpos, &cs->vpos };
+    eha_ff_shape_fix(&sh, ff_shape);
     const eha_ctl_lanes_t c = lanes_of(cs);
     double y_true[BL], y[BL], z[BL], u[BL];
     eha_real_t r_ahead[BL], yr[BL];
@@ -541,28 +542,33 @@ EHA_INLINE void run_block(eha_batch_t *b, lanes_run_t *run)
         has_noise |= b->lin.noise_std[l] > 0.0;
         has_quant |= b->lin.quant[l] > 0.0;
     }
-    if (c->kind == EHA_CTRL_STATE && c->n == 3 && b->lin.n == 3 && !has_quant) {
+    const eha_ctl_shape_t sh = { c->kind,    c->n,    c->mode, c->nb, c->na,
+                                 c->preview, c->rlen, c->vlen, NULL,  NULL };
+    if (c->kind == EHA_CTRL_STATE && c->n == 3 && b->lin.n == 3 && !has_quant &&
+        eha_ff_shape_of(&sh) == EHA_FF_SHAPE_ZPETC) {
+        const int zp = EHA_FF_SHAPE_ZPETC;
         switch (c->mode * 2 + has_noise) {
         case EHA_SWITCH_SIGN * 2 + 1:
-            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_SIGN, 3, 1, 0);
+            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_SIGN, 3, 1, 0, zp);
             return;
         case EHA_SWITCH_SIGN * 2:
-            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_SIGN, 3, 0, 0);
+            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_SIGN, 3, 0, 0, zp);
             return;
         case EHA_SWITCH_BOUNDARY * 2 + 1:
-            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_BOUNDARY, 3, 1, 0);
+            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_BOUNDARY, 3, 1, 0, zp);
             return;
         case EHA_SWITCH_NONE * 2 + 1:
-            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_NONE, 3, 1, 0);
+            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_NONE, 3, 1, 0, zp);
             return;
         case EHA_SWITCH_NONE * 2:
-            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_NONE, 3, 0, 0);
+            linear_block(b, run, EHA_CTRL_STATE, 3, EHA_SWITCH_NONE, 3, 0, 0, zp);
             return;
         default:
             break;
         }
     }
-    linear_block(b, run, c->kind, c->n, c->mode, b->lin.n, has_noise, has_quant);
+    linear_block(b, run, c->kind, c->n, c->mode, b->lin.n, has_noise, has_quant,
+                 EHA_FF_SHAPE_RUNTIME);
 }
 
 static void run_baseline(eha_batch_t *b, lanes_run_t *run)

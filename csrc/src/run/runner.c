@@ -58,9 +58,15 @@ eha_status_t eha_run(eha_controller_t *ctl, const eha_plant_t *plant, const doub
 /* The linear loop with its shape as arguments: constants where the dispatch below passes them. */
 EHA_INLINE eha_status_t linear_loop(eha_controller_t *ctl, eha_plant_linear_t *p, const double *ref,
                                     size_t n, eha_log_t *log, int kind, int order, int mode,
-                                    int plant_order, int has_noise, int has_quant)
+                                    int plant_order, int has_noise, int has_quant, int ff_shape,
+                                    int extras)
 {
-    const eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
+    /* the learned correction and the compensation are out-of-line calls: where the controller
+     * has neither, they are left out of the loop (one = NULL), so that no call's possible
+     * clobber makes the loop reload the parameters every sample */
+    eha_controller_t *one = extras ? ctl : NULL;
+    eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
+    eha_ff_shape_fix(&sh, ff_shape);
     const eha_ctl_lanes_t c = eha_ctl_lanes_of(ctl);
     const size_t preview = (size_t)sh.preview;
     for (size_t k = 0; k < n; ++k) {
@@ -72,7 +78,7 @@ EHA_INLINE eha_status_t linear_loop(eha_controller_t *ctl, eha_plant_linear_t *p
             return EHA_ERR_UNSTABLE;
         }
         const eha_real_t yr = (eha_real_t)y, ra = (eha_real_t)ref[ahead(k, preview, n)];
-        eha_controller_k(&sh, &c, 1, kind, order, mode, ctl, &yr, &ra);
+        eha_controller_k(&sh, &c, 1, kind, order, mode, one, &yr, &ra);
         const double u = (double)ctl->u;
         eha_linear_k(1, plant_order, p->phi, p->gamma, p->psi, &p->u_min, &p->u_max, &p->deadband,
                      p->x, &p->y, &u);
@@ -81,12 +87,17 @@ EHA_INLINE eha_status_t linear_loop(eha_controller_t *ctl, eha_plant_linear_t *p
     return EHA_OK;
 }
 
+#define LINEAR_FF(KIND, ORDER, MODE, PORDER, NOISE, QUANT)                                         \
+    (ff_shape == EHA_FF_SHAPE_ZPETC ? linear_loop(ctl, p, ref, n, log, KIND, ORDER, MODE, PORDER,  \
+                                                  NOISE, QUANT, EHA_FF_SHAPE_ZPETC, 0)             \
+                                    : linear_loop(ctl, p, ref, n, log, KIND, ORDER, MODE, PORDER,  \
+                                                  NOISE, QUANT, EHA_FF_SHAPE_RUNTIME, 0))
+
 #define LINEAR_SENSOR(KIND, ORDER, MODE, PORDER)                                                   \
-    (p->noise_std > 0.0                                                                            \
-         ? (p->quant > 0.0 ? linear_loop(ctl, p, ref, n, log, KIND, ORDER, MODE, PORDER, 1, 1)     \
-                           : linear_loop(ctl, p, ref, n, log, KIND, ORDER, MODE, PORDER, 1, 0))    \
-         : (p->quant > 0.0 ? linear_loop(ctl, p, ref, n, log, KIND, ORDER, MODE, PORDER, 0, 1)     \
-                           : linear_loop(ctl, p, ref, n, log, KIND, ORDER, MODE, PORDER, 0, 0)))
+    (p->noise_std > 0.0 ? (p->quant > 0.0 ? LINEAR_FF(KIND, ORDER, MODE, PORDER, 1, 1)             \
+                                          : LINEAR_FF(KIND, ORDER, MODE, PORDER, 1, 0))            \
+                        : (p->quant > 0.0 ? LINEAR_FF(KIND, ORDER, MODE, PORDER, 0, 1)             \
+                                          : LINEAR_FF(KIND, ORDER, MODE, PORDER, 0, 0)))
 
 eha_status_t eha_run_linear(eha_controller_t *ctl, eha_plant_linear_t *p, const double *ref,
                             size_t n, eha_log_t *log)
@@ -95,9 +106,13 @@ eha_status_t eha_run_linear(eha_controller_t *ctl, eha_plant_linear_t *p, const 
         return EHA_ERR_ARG;
     }
     const int mode = (int)ctl->sfb.mode;
-    /* The paper's cases as constants (third-order model and plant; DSMC, LQR, boundary layer);
-     * anything else through the same loop with its shape read at run time. */
-    if (ctl->kind == EHA_CTRL_STATE && ctl->obs.n == 3 && p->n == 3) {
+    const eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
+    const int ff_shape = eha_ff_shape_of(&sh);
+    /* The paper's cases as constants (third-order model and plant; DSMC, LQR, boundary layer;
+     * the ZPETC feedforward); anything else through the same loop with its shape read at run
+     * time. */
+    if (ctl->kind == EHA_CTRL_STATE && ctl->obs.n == 3 && p->n == 3 && !ctl->ilc_on &&
+        !ctl->comp_on) {
         switch (mode) {
         case EHA_SWITCH_SIGN:
             return LINEAR_SENSOR(EHA_CTRL_STATE, 3, EHA_SWITCH_SIGN, 3);
@@ -110,7 +125,7 @@ eha_status_t eha_run_linear(eha_controller_t *ctl, eha_plant_linear_t *p, const 
         }
     }
     return linear_loop(ctl, p, ref, n, log, ctl->kind, ctl->obs.n, mode, p->n, p->noise_std > 0.0,
-                       p->quant > 0.0);
+                       p->quant > 0.0, EHA_FF_SHAPE_RUNTIME, 1);
 }
 
 eha_status_t eha_run_twin(eha_controller_t *ctl, eha_twin_t *t, const double *ref, size_t n,
