@@ -211,6 +211,20 @@ def test_specialised_serial_runner_equals_generic(ref):
     assert all(_same(getattr(a, k), getattr(b, k)) for k in binding.SIGNALS)
 
 
+def test_specialised_linear_runner_steps_the_scheduled_chain():
+    """A scheduled controller (gains blended in the holds) on the linear plant: eha_run_linear
+    gives eha_run's log bit for bit (the scheduled chain steps outside the lane kernels)."""
+    model = paper_model()
+    move = dict(sensor_noise=0.03, input_noise=0.01, disturbance_noise=0.002, lqr_r=100.0)
+    hold = dict(hold_input_noise=0.0002, hold_disturbance_noise=0.00002, hold_lqr_r=3000.0)
+    spec = design(model, "lqr", DesignParams(**move, **hold))
+    assert spec.schedule.active
+    r = paper_trajectory(model.ts).r[:4000].copy()
+    fast, _ = serial(spec, LinearPlant(model, noise_std=0.02, seed=3), r)
+    generic, _ = serial(spec, LinearPlant(model, noise_std=0.02, seed=3), r, generic=True)
+    assert _same(fast.u, generic.u) and _same(fast.y_meas, generic.y_meas)
+
+
 def test_specialised_runner_and_batch_match_the_bit_exact_recording():
     """The recorded closed-loop cases (tests/test_bitexact_controller.py) through eha_run_linear
     and through the batched runner: the same SHA-256 per signal as the recording."""

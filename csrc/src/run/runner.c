@@ -105,6 +105,11 @@ eha_status_t eha_run_linear(eha_controller_t *ctl, eha_plant_linear_t *p, const 
     if (!ctl || !p || (!ref && n > 0)) {
         return EHA_ERR_ARG;
     }
+    if (ctl->ext_on) {
+        /* the scheduled chain steps outside the lane kernels (eha_controller_step) */
+        const eha_plant_t plant = eha_plant_linear_interface(p);
+        return eha_run(ctl, &plant, ref, n, log);
+    }
     const int mode = (int)ctl->sfb.mode;
     const eha_ctl_shape_t sh = eha_ctl_shape_of(ctl);
     const int ff_shape = eha_ff_shape_of(&sh);
