@@ -171,6 +171,12 @@ def test_design_options_end_in_a_spec_or_one_line(capsys, data):
         (["design", "dsmc", "--zero-radius", "20"], "--zero-radius = 20 is outside the admissible range"),
         (["design", "dsmc", "--rho", "-5"], "--rho = -5 1/s is outside"),
         (["design", "dsmc", "--u-limit", "50"], "--u-limit must be above 0 and at most 10 V"),
+        # the reaching pole 1 - q Ts is a loop pole too: the clash is named, not "repeated more than rank(B)"
+        (
+            ["design", "dsmc", "--sliding-poles", "0.6,0.4", "--q", "120"],
+            "--sliding-poles 0.4 is also the reaching pole 1 - q Ts = 0.4 (--q = 120 1/s)",
+        ),
+        (["design", "dsmc", "--sliding-poles", "0.5,0.5", "--q", "50"], "--sliding-poles 0.5 is given twice"),
         (["hil", "--port", "70000"], "--port must be between 0 and 65535, got 70000"),
         (["hil", "--host", " "], "--host is empty"),
         (["hil", "--seed", "-1"], "--seed must be between 0 and"),

@@ -14,12 +14,13 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "src" / "ehatrack"
 
-_BASE = {"errors", "jsonutil", "schema", "readfile", "extras"}
+_BASE = {"errors", "jsonutil", "schema", "fileformat", "readfile", "extras"}
 #: stage -> the stages it may import (besides itself).
 ALLOWED = {
     "errors": set(),
     "jsonutil": {"errors"},
     "schema": {"errors"},
+    "fileformat": {"errors", "schema"},
     "readfile": {"errors"},
     "extras": {"errors"},
     "reporting": _BASE,

@@ -274,9 +274,12 @@ def test_every_accepted_twin_value_lies_in_its_declared_range(key, value):
         ({"model": {"b": [0.5], "a": [1, -0.9], "nk": 1, "ts": 0.1}, "identifcation": {}}, "did you mean"),
         ({"model": {"b": [0.5], "a": [1, -0.9], "nk": True, "ts": 0.1}}, "nk must be an integer"),
         ({"model": {"b": 0.5, "a": [1, -0.9], "nk": 1, "ts": 0.1}}, "list of numbers"),
-        ({"model": {"b": [0.5], "a": [1, -0.9], "nk": 1, "ts": 0.1}, "version": 2}, "version 2 is not 1"),
+        (
+            {"model": {"b": [0.5], "a": [1, -0.9], "nk": 1, "ts": 0.1}, "version": 2},
+            "version 2, written by a newer ehatrack",
+        ),
         ({"model": {"b": [0.5], "a": [1, -0.9], "nk": 1, "ts": 0.1, "name": "a\nb"}}, "printable"),
-        ({"format": "something.else", "model": {}}, "is not 'ehatrack.model.discrete'"),
+        ({"format": "something.else", "model": {}}, "is no file kind ehatrack knows"),
     ],
 )
 def test_bad_model_files(tmp_path, doc, fragment):
@@ -306,7 +309,7 @@ def test_mutated_model_files_load_or_fail_with_a_message(tmp_path_factory, data)
     base = json.loads(
         json.dumps(
             {
-                "format": "ehatrack.model.discrete",
+                "format": "ehatrack.model",
                 "version": 1,
                 "model": {
                     "b": [-0.03093, 0.3836, -0.2738],

@@ -42,7 +42,6 @@ __all__ = [
     "nearest",
     "show",
     "key_text",
-    "what_file",
     "MAX_SAMPLES",
     "MAX_DURATION_S",
     "MAX_POINTS",
@@ -81,28 +80,6 @@ _TYPE_WORDS = {
     "complexes": "a list of numbers or [re, im] pairs",
     "table": "a table",
 }
-
-
-#: Tables that mark each file kind: a file given in the wrong place is named for what it is.
-_FILE_MARKS = (
-    ("a controller spec", {"controller", "law", "observer"}),
-    ("a campaign file", {"campaign", "grid", "random", "trajectories", "tune"}),
-    ("an experiment config", {"plant", "trajectory", "design", "metrics"}),
-    ("a twin parameter file", {"timing", "valve", "supply", "cylinder", "load", "sensor"}),
-)
-
-
-def what_file(doc: Any) -> str | None:
-    """Which ehatrack file kind a parsed document looks like ("a model file", ...), or None."""
-    if not isinstance(doc, dict):
-        return None
-    m = doc.get("model", doc)
-    if doc.get("format") == "ehatrack.model.discrete" or (isinstance(m, dict) and {"b", "a", "nk"} <= set(m)):
-        return "a model file"
-    for kind, tables in _FILE_MARKS:
-        if tables & set(doc):
-            return kind
-    return None
 
 
 def show(value: Any, limit: int = 40) -> str:

@@ -304,7 +304,7 @@ def file_kinds(tmp: Path):
 
     # model files
     model = {
-        "format": "ehatrack.model.discrete",
+        "format": "ehatrack.model",
         "version": 1,
         "model": {
             "b": [-0.03093, 0.3836, -0.2738],

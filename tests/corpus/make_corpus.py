@@ -130,7 +130,7 @@ d["valve"]["dampign"] = d["valve"].pop("damping")
 raw("twin", "dampign.toml", tomli_w.dumps(d), "did you mean damping?")
 
 m = {
-    "format": "ehatrack.model.discrete",
+    "format": "ehatrack.model",
     "version": 1,
     "model": {"b": [-0.03093, 0.3836, -0.2738], "a": [1.0, -1.887, 1.056, -0.1695], "nk": 1, "ts": 0.005},
 }

@@ -42,7 +42,8 @@ from ehatrack.campaign.metrics import DEFAULT_METRICS
 from ehatrack.campaign.schema import CAMPAIGN_SCHEMA, CONTROLLER_ENTRY, MAX_CONTROLLERS, MAX_RUNS, MAX_VALUES
 from ehatrack.design.names import name_conflict
 from ehatrack.errors import EhatrackError
-from ehatrack.schema import key_text, nearest, show, what_file
+from ehatrack.fileformat import read_header
+from ehatrack.schema import key_text, nearest, show
 
 __all__ = ["load_campaign", "campaign_from_dict", "read_toml", "without_nulls"]
 
@@ -69,10 +70,7 @@ def read_toml(path) -> tuple[dict, Path, str]:
     path = Path(path)
     if path.suffix.lower() != ".toml":
         raise EhatrackError(f"{path}: campaign files are TOML files (.toml)")
-    d = read_document(path, "campaign")
-    other = what_file(d)
-    if other not in (None, "a campaign file", "an experiment config"):
-        raise EhatrackError(f"{path.name}: this is {other}, not a campaign file")
+    _, d = read_header(read_document(path, "campaign"), "campaign", path.name, also=("experiment",))
     return d, path.parent, path.name
 
 

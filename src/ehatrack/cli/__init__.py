@@ -9,6 +9,9 @@ goes wrong ends in one line on stderr, never a traceback:
 * anything else is a bug: one line that names the exception and where to
   report it, exit code 1.
 
+A file read in an older layout (:class:`~ehatrack.fileformat.FileNote`) gives
+one ``ehatrack: note:`` line on stderr per file.
+
 ``--debug`` (anywhere on the command line) or ``EHATRACK_DEBUG=1`` adds the
 Python traceback.
 """
@@ -20,6 +23,7 @@ import contextlib
 import importlib
 import os
 import sys
+import warnings
 
 from ehatrack.errors import EhatrackError
 
@@ -97,6 +101,28 @@ def main(argv: list[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = _take_debug(argv) or os.environ.get("EHATRACK_DEBUG", "") not in ("", "0")
+    with warnings.catch_warnings():
+        _notes_as_lines()
+        return _run(argv, debug)
+
+
+def _notes_as_lines() -> None:
+    """Show every :class:`~ehatrack.fileformat.FileNote` as one ``ehatrack: note:`` line."""
+    from ehatrack.fileformat import FileNote
+
+    others = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, FileNote):
+            print(f"ehatrack: note: {_one_line(message)}", file=sys.stderr)
+        else:
+            others(message, category, filename, lineno, file, line)
+
+    warnings.simplefilter("always", FileNote)
+    warnings.showwarning = show
+
+
+def _run(argv: list[str], debug: bool) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

@@ -51,9 +51,31 @@ def load(kind: str):
     return schema() if callable(schema) else schema  # the rig's is built from the C library's declaration
 
 
+def kinds_table() -> str:
+    """The file kinds with their format names and versions (:data:`ehatrack.fileformat.KINDS`)."""
+    from ehatrack.fileformat import KINDS
+
+    lines = [
+        "## File kinds and versions",
+        "",
+        "A file may start with `format = NAME` and `version = N`; the files ehatrack writes always do. The name "
+        "is the file kind's and never changes; every layout a kind has had still loads (a file in an older one, "
+        "or under an older name, with a `note:` line; the file itself is not changed). A file without the keys "
+        "is of version 1.",
+        "",
+        "| kind | format | version written | layouts (version: what it holds) | older names read |",
+        "|---|---|---|---|---|",
+    ]
+    for k in KINDS.values():
+        layouts = "; ".join(f"{i}: {text}" for i, text in enumerate(k.layouts, 1)).replace("|", "\\|")
+        aliases = "; ".join(f"`{a}` ({why})" for a, why in k.aliases.items()) or "-"
+        lines.append(f"| {k.what.split(' ', 1)[1]} | `{k.name}` | {k.version} | {layouts} | {aliases} |")
+    return "\n".join(lines) + "\n"
+
+
 def page() -> str:
     """Every file format on one markdown page."""
-    parts = [_PAGE_HEAD]
+    parts = [_PAGE_HEAD, kinds_table()]
     for kind in SCHEMAS:
         parts.append(load(kind).markdown())
     return "\n".join(parts).rstrip() + "\n"

@@ -488,7 +488,7 @@ def _state_feedback(model, controller: str, params: DesignParams) -> StateFeedba
                 )
         else:
             q = float(params.dsmc_q)
-            c = surface_from_poles(model, params.dsmc_sliding_poles, q)
+            c = surface_from_poles(model, params.dsmc_sliding_poles, q, ("design.dsmc_sliding_poles", "design.dsmc_q"))
         fb = design_dsmc(model, c, q, params.dsmc_rho, params.switching, params.boundary, params.exponent)
     poles = fb.closed_loop_poles()
     if not np.all(np.abs(poles) < 1.0):

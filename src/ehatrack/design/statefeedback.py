@@ -277,7 +277,31 @@ def _surface_for(phi_cl: np.ndarray, lam: float) -> np.ndarray:
     return c / c[0]
 
 
-def surface_from_poles(model, sliding_poles, q: float) -> np.ndarray:
+#: Poles closer than this are one pole given twice (pole placement would fail or be ill-conditioned).
+_SAME_POLE = 1e-6
+
+
+def _distinct_poles(poles: np.ndarray, lam: float, q: float, names: tuple[str, str]) -> None:
+    """Refuse a loop pole given twice, naming the two (a sliding pole may be the reaching pole)."""
+    pole_name, q_name = names
+    for i, p in enumerate(poles):
+        if abs(p - lam) < _SAME_POLE:
+            raise EhatrackError(
+                f"{pole_name} {_pole_text(p)} is also the reaching pole 1 - q Ts = {lam:.6g} ({q_name} = {q:g} 1/s): "
+                "a single-input loop places each pole once; choose another q or other sliding poles"
+            )
+        for other in poles[i + 1 :]:
+            if abs(p - other) < _SAME_POLE:
+                raise EhatrackError(
+                    f"{pole_name} {_pole_text(p)} is given twice: a single-input loop places each pole once"
+                )
+
+
+def _pole_text(p: complex) -> str:
+    return f"{p.real:.6g}" if abs(p.imag) < 1e-12 else f"{p.real:.6g}{p.imag:+.6g}j"
+
+
+def surface_from_poles(model, sliding_poles, q: float, names: tuple[str, str] = ("sliding pole", "q")) -> np.ndarray:
     """Sliding surface C whose sliding dynamics have the given n-1 poles.
 
     The full loop then has the sliding poles and the reaching pole ``1 - q Ts``.
@@ -285,9 +309,18 @@ def surface_from_poles(model, sliding_poles, q: float) -> np.ndarray:
     Parameters
     ----------
     sliding_poles : array_like
-        n-1 poles inside the unit circle (complex ones in conjugate pairs).
+        n-1 poles inside the unit circle (complex ones in conjugate pairs), all different.
     q : float
-        Reaching-law rate, 1/s.
+        Reaching-law rate, 1/s; the reaching pole ``1 - q Ts`` must differ from every sliding pole.
+    names : tuple of str
+        What the caller calls the sliding poles and ``q``, for messages.
+
+    Raises
+    ------
+    EhatrackError
+        For a wrong number of poles, a pole on or outside the unit circle, ``1 - q Ts``
+        outside (0, 1), or a pole given twice (a single-input loop places each pole once:
+        the message names the two that clash).
     """
     model = _check_model(model)
     poles = np.asarray(sliding_poles, dtype=complex).ravel()
@@ -298,6 +331,7 @@ def surface_from_poles(model, sliding_poles, q: float) -> np.ndarray:
     lam = 1.0 - q * model.ts
     if not (0.0 < lam < 1.0):
         raise EhatrackError(f"1 - q Ts = {lam:.6g} is outside (0, 1)")
+    _distinct_poles(poles, lam, q, names)
     phi, gamma, _ = model.canonical()
     import control
 

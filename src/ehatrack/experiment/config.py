@@ -33,8 +33,9 @@ from ehatrack.design.pid import PIDGains
 from ehatrack.errors import EhatrackError
 from ehatrack.experiment.plant_config import PLANT_KINDS, PlantConfig
 from ehatrack.experiment.trajectory import PAPER_POINTS, Trajectory, from_csv, point_to_point
+from ehatrack.fileformat import read_header
 from ehatrack.model.discrete import DiscreteModel, paper_model
-from ehatrack.schema import MAX_DURATION_S, MAX_POINTS, Field, Schema, Table, key_text, what_file
+from ehatrack.schema import MAX_DURATION_S, MAX_POINTS, Field, Schema, Table, key_text
 from ehatrack.spec.controller_spec import ControllerSpec, Limits
 from ehatrack.spec.files import load_spec, read_document
 from ehatrack.spec.schema import LIMITS_TABLE, MAX_NAME, SPEC_SCHEMA, TS_RANGE
@@ -221,10 +222,7 @@ def load_config(path, plant_kind: str | None = None) -> ExperimentConfig:
     path = Path(path)
     if path.suffix.lower() != ".toml":
         raise EhatrackError(f"{path}: experiment configs are TOML files (.toml)")
-    d = read_document(path, "config")
-    other = what_file(d)
-    if other not in (None, "an experiment config", "a campaign file"):
-        raise EhatrackError(f"{path.name}: this is {other}, not an experiment config")
+    _, d = read_header(read_document(path, "config"), "experiment", path.name, also=("campaign",))
     return config_from_dict(d, path.parent, path.name, plant_kind)
 
 

@@ -4,7 +4,7 @@ The file describes ``y(k) = q^-nk B(q^-1)/A(q^-1) u(k)`` with
 ``B = b[0] + b[1] q^-1 + ...`` and ``A = 1 + a[1] q^-1 + ...`` (``a[0] = 1``),
 sample time ``ts`` in s.  Layout (TOML shown; JSON has the same keys)::
 
-    format = "ehatrack.model.discrete"
+    format = "ehatrack.model"
     version = 1
 
     [model]
@@ -19,7 +19,9 @@ sample time ``ts`` in s.  Layout (TOML shown; JSON has the same keys)::
     ...
 
 :func:`load_model` also reads a document whose ``b, a, nk, ts`` are at the
-top level, and the ``--json`` output of ``ehatrack identify``.
+top level, and the ``--json`` output of ``ehatrack identify``.  Files that say
+``format = "ehatrack.model.discrete"`` (what releases between the package's
+reorganisation and the naming of file kinds wrote) load with a note.
 """
 
 from __future__ import annotations
@@ -33,14 +35,15 @@ import numpy as np
 import tomli_w
 
 from ehatrack.errors import EhatrackError
+from ehatrack.fileformat import KINDS, header, read_header
 from ehatrack.model.discrete import DiscreteModel, as_model
 from ehatrack.readfile import read_text, regular_file
-from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show, what_file
+from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show
 
 __all__ = ["save_model", "load_model", "model_to_zinv", "FORMAT", "MODEL_SCHEMA", "MAX_COEFFICIENTS", "MAX_DELAY"]
 
-#: Value of the ``format`` key.
-FORMAT = "ehatrack.model.discrete"
+#: Value of the ``format`` key: the name of the file kind.
+FORMAT = KINDS["model"].name
 
 
 def model_to_zinv(model) -> dict:
@@ -105,14 +108,9 @@ def save_model(result_or_model, path) -> Path:
         raise EhatrackError(f"{path}: a model file must end in .toml or .json")
     if hasattr(result_or_model, "params") and hasattr(result_or_model, "model"):
         res = result_or_model
-        doc = {
-            "format": FORMAT,
-            "version": 1,
-            "model": model_to_zinv(res.model),
-            "identification": _identification_table(res),
-        }
+        doc = {**header("model"), "model": model_to_zinv(res.model), "identification": _identification_table(res)}
     else:
-        doc = {"format": FORMAT, "version": 1, "model": model_to_zinv(result_or_model)}
+        doc = {**header("model"), "model": model_to_zinv(result_or_model)}
     path.parent.mkdir(parents=True, exist_ok=True)
     if ext == ".toml":
         path.write_text(tomli_w.dumps(doc))
@@ -164,8 +162,8 @@ MODEL_SCHEMA = Schema(
     top=Table(
         "",
         (
-            Field("format", "choice", "", "file format tag", FORMAT, choices=(FORMAT,)),
-            Field("version", "int", "", "format version", 1, 1, 1),
+            Field("format", "choice", "", "file kind", FORMAT, choices=(FORMAT, *KINDS["model"].aliases)),
+            Field("version", "int", "", "layout version", KINDS["model"].version, 1, KINDS["model"].version),
         ),
     ),
     doc="A discrete model as `ehatrack identify` writes it and `--model` reads it. The `--json` output of "
@@ -209,7 +207,7 @@ def _model_table(doc: dict, path) -> dict:
         m = doc["model"]
         if not isinstance(m, dict):
             raise EhatrackError(f"{path}: 'model' must be a table with b, a, nk, ts")
-        known = {"format", "version", "model", "identification"}
+        known = {"model", "identification"}
         extra = [k for k in doc if k not in known]
         if extra and not any(k in doc for k in _REPORT_MARKS):
             near = nearest(extra[0], known)
@@ -218,15 +216,12 @@ def _model_table(doc: dict, path) -> dict:
         if "identification" in doc and not isinstance(doc["identification"], dict):
             raise EhatrackError(f"{path}: [identification] must be a table")
     else:
-        m = {k: v for k, v in doc.items() if k not in ("format", "version")}
+        m = doc
     for key in m:
         if key not in MODEL_TABLE.by_name:
             near = nearest(key, MODEL_TABLE.by_name)
             hint = f" (did you mean {near}?)" if near else " (a model has b, a, nk, ts, name)"
             raise EhatrackError(f"{path}: unknown key {'model.' if 'model' in doc else ''}{key_text(key)}{hint}")
-    version = doc.get("version", 1)
-    if version != 1 or isinstance(version, bool):
-        raise EhatrackError(f"{path}: model file version {show(version)} is not 1 (written by a newer ehatrack?)")
     return m
 
 
@@ -265,13 +260,8 @@ def load_model(path) -> DiscreteModel:
         raise EhatrackError(f"{path}: nested too deeply to be a model file") from None
     if not isinstance(doc, dict):
         raise EhatrackError(f"{path}: expected a table with b, a, nk, ts")
-    other = what_file(doc)
-    if other not in (None, "a model file"):
-        raise EhatrackError(f"{path}: this is {other}, not a model file (from `ehatrack identify`)")
-    fmt = doc.get("format", FORMAT)
-    if fmt != FORMAT:
-        raise EhatrackError(f"{path}: format {show(fmt)} is not '{FORMAT}'")
-    m = _model_table(doc, path)
+    _, body = read_header(doc, "model", str(path), hint=" (from `ehatrack identify`)")
+    m = _model_table(body, path)
     b = _coefficients(m, "b", path)
     a = _coefficients(m, "a", path)
     if abs(a[0] - 1.0) > 1e-12:

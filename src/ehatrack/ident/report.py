@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ehatrack.fileformat import header
 from ehatrack.ident.modelio import save_model
 from ehatrack.ident.quality import format_fit
 from ehatrack.jsonutil import to_plain
@@ -69,9 +70,7 @@ def result_document(res, val_quality=None, extra: dict | None = None, frf=None, 
     assessment : Assessment, optional
         The verdict (``assessment``).
     """
-    doc = res.to_dict()
-    doc["format"] = "ehatrack.model.discrete"
-    doc["version"] = 1
+    doc = {**header("model"), **res.to_dict()}
     if val_quality is not None:
         doc.update(val_quality.to_dict())
     if frf is not None:

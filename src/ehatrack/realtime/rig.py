@@ -40,8 +40,9 @@ from functools import lru_cache
 from pathlib import Path
 
 from ehatrack.errors import EhatrackError
+from ehatrack.fileformat import read_header
 from ehatrack.readfile import read_text
-from ehatrack.schema import MAX_DURATION_S, Field, Schema, Table, what_file
+from ehatrack.schema import MAX_DURATION_S, Field, Schema, Table
 
 __all__ = ["RigConfig", "load_rig", "rig_from_dict", "rig_schema", "rig_key", "valve_reach_mm_s", "MAX_RIG_BYTES"]
 
@@ -280,9 +281,7 @@ def load_rig(path) -> RigConfig:
         d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise EhatrackError(f"{path}: not valid TOML: {exc}") from None
-    other = what_file(d)
-    if other not in (None, "an experiment config"):  # [plant] marks both
-        raise EhatrackError(f"{path}: this is {other}, not a rig file")
+    _, d = read_header(d, "rig", str(path), also=("experiment",))  # [plant] marks both
     return rig_from_dict(d, str(path))
 
 

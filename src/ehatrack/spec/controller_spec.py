@@ -34,6 +34,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ehatrack.errors import EhatrackError
+from ehatrack.fileformat import read_header
 from ehatrack.jsonutil import to_plain
 from ehatrack.model.discrete import DiscreteModel
 from ehatrack.spec import vocabulary
@@ -568,7 +569,9 @@ class ControllerSpec:
         Unknown tables and keys, tables the controller kind does not use,
         wrong types, values out of range and unstable dynamics are errors
         that name the key (``"<source>: law.switching must be one of ..."``).
+        A ``format``/``version`` header (:mod:`ehatrack.fileformat`) is checked and set aside.
         """
+        _, d = read_header(d, "spec", source, hint=" (from `ehatrack design`)")
         v = SPEC_SCHEMA.read(d, source)
         kind = v["controller"]["kind"]
         extra = [t for t in v if t not in SPEC_TABLES_BY_KIND[kind]]

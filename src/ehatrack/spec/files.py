@@ -2,7 +2,9 @@
 
 Both directions go through :data:`ehatrack.spec.schema.SPEC_SCHEMA`: a file
 is checked key by key on load, and what :func:`save_spec` writes is checked
-(and ordered) the same way, so a saved spec always loads.
+(and ordered) the same way, so a saved spec always loads.  A written file
+starts with ``format = "ehatrack.spec"`` and its layout ``version``
+(:mod:`ehatrack.fileformat`); a file without them is of version 1.
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from pathlib import Path
 import tomli_w
 
 from ehatrack.errors import EhatrackError
+from ehatrack.fileformat import header
 from ehatrack.jsonutil import to_plain
 from ehatrack.readfile import read_text, regular_file
-from ehatrack.schema import what_file
 from ehatrack.spec.controller_spec import ControllerSpec
 from ehatrack.spec.schema import SPEC_SCHEMA
 
@@ -97,7 +99,7 @@ def save_spec(spec: ControllerSpec, path) -> Path:
 
 def spec_text(spec: ControllerSpec, ext: str = ".toml") -> str:
     """The text :func:`save_spec` writes: ``spec`` as TOML (``ext`` ``.toml``) or JSON (``.json``)."""
-    d = SPEC_SCHEMA.dump(spec.to_dict(), f"spec {spec.name!r}")
+    d = {**header("spec"), **SPEC_SCHEMA.dump(spec.to_dict(), f"spec {spec.name!r}")}
     if ext == ".toml":
         return tomli_w.dumps(d)
     if "info" in d:
@@ -120,8 +122,4 @@ def load_spec(path) -> ControllerSpec:
         :meth:`ControllerSpec.from_dict`).
     """
     path = Path(path)
-    doc = read_document(path, "spec")
-    other = what_file(doc)
-    if other not in (None, "a controller spec"):
-        raise EhatrackError(f"{path.name}: this is {other}, not a controller spec (from `ehatrack design`)")
-    return ControllerSpec.from_dict(doc, path.name)
+    return ControllerSpec.from_dict(read_document(path, "spec"), path.name)

@@ -21,8 +21,9 @@ from pathlib import Path
 import tomli_w
 
 from ehatrack.errors import EhatrackError
+from ehatrack.fileformat import header, read_header
 from ehatrack.readfile import read_text
-from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show, what_file
+from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show
 
 __all__ = [
     "TwinParams",
@@ -668,10 +669,8 @@ def load_params(path) -> TwinParams:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise EhatrackError(f"{path}: not a valid TOML file ({exc})") from None
-    other = what_file(data)
-    if other not in (None, "a twin parameter file"):
-        raise EhatrackError(f"{path}: this is {other}, not a twin parameter file")
-    return params_from_dict(data, str(path))
+    _, body = read_header(data, "twin", str(path))
+    return params_from_dict(body, str(path))
 
 
 _HEADER = """\
@@ -684,7 +683,7 @@ def save_params(params: TwinParams, path, comment: str = "") -> Path:
     """Write ``params`` as a TOML file (with a comment header) and return the path."""
     path = Path(path)
     head = _HEADER + "".join(f"# {line}\n" for line in comment.splitlines())
-    path.write_text(head + "\n" + tomli_w.dumps(params.to_dict()), encoding="utf-8")
+    path.write_text(head + "\n" + tomli_w.dumps({**header("twin"), **params.to_dict()}), encoding="utf-8")
     return path
 
 
