@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ def _write(path, n=3000, cols=("t", "u", "y"), seed=0):
 
 def test_json_document_has_the_promised_keys(tmp_path, capsys):
     p = _write(tmp_path / "d.csv")
-    assert main(["identify", str(p), "--method", "oe", "--orders", "3,3,1", "--json"]) == 0
+    assert main(["identify", str(p), "--method", "oe", "--orders", "3,3,1", "--json", "--out", str(tmp_path)]) == 0
     doc = json.loads(capsys.readouterr().out)
     m = doc["model"]
     assert m["a"][0] == 1.0 and len(m["a"]) == 4 and len(m["b"]) == 3 and m["nk"] == 1
@@ -75,7 +76,8 @@ def test_out_dir_holds_model_report_and_figures(tmp_path, capsys):
 
 def test_order_selection_from_the_cli(tmp_path, capsys):
     p = _write(tmp_path / "d.csv")
-    assert main(["identify", str(p), "--method", "arx", "--select", "aic", "--na", "1:4", "--nb", "1:4", "--json"]) == 0
+    argv = ["identify", str(p), "--method", "arx", "--select", "aic", "--na", "1:4", "--nb", "1:4", "--json"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["order_selection"]["criterion"] == "aic"
     assert len(doc["order_selection"]["candidates"]) == 16
@@ -142,12 +144,26 @@ def test_from_twin_end_to_end(tmp_path, capsys):
     assert np.min(np.abs(model.poles() - 1.0)) < 0.02
 
 
-def test_without_out_the_user_is_told_no_model_was_written(tmp_path, capsys):
+def test_without_out_the_model_goes_to_out_identify_and_the_user_is_told(tmp_path):
+    # a newcomer's run of identify (19 s from the twin) used to end in "no model written: give --out DIR"
     p = _write(tmp_path / "d.csv")
-    assert main(["identify", str(p), "--method", "oe"]) == 0
-    captured = capsys.readouterr()
-    assert "no model written" in captured.err and "--out" in captured.err
-    assert "verdict:" in captured.out
+    r = subprocess.run(
+        [sys.executable, "-m", "ehatrack", "identify", str(p), "--method", "oe"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "out" / "identify"
+    assert (out / "model.toml").is_file() and (out / "report.html").is_file()
+    assert f"wrote {Path('out/identify/model.toml')} and {Path('out/identify/report.html')}" in r.stderr
+    assert "verdict:" in r.stdout
+
+
+def test_an_out_that_is_a_file_is_refused_before_the_work(tmp_path, capsys):
+    (tmp_path / "f").write_text("")
+    assert main(["identify", "--from-twin", "--out", str(tmp_path / "f" / "x")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
 
 
 def test_box_jenkins_from_the_cli_with_its_verdict(tmp_path, capsys):
@@ -180,9 +196,12 @@ def test_bad_options_exit_2(tmp_path, capsys, extra, msg):
     assert msg in capsys.readouterr().err
 
 
-def test_from_twin_multisine_reports_divergence_not_a_huge_number(capsys):
+def test_from_twin_multisine_reports_divergence_not_a_huge_number(capsys, tmp_path):
     """The multisine experiment gives an ARMAX with a pole above 1: its open-loop simulation diverges."""
-    assert main(["identify", "--from-twin", "--samples", "20000", "--excitation", "multisine"]) == 0
+    assert (
+        main(["identify", "--from-twin", "--samples", "20000", "--excitation", "multisine", "--out", str(tmp_path)])
+        == 0
+    )
     text = capsys.readouterr().out
     for line in text.splitlines():
         if "fit" in line and "%" in line:
@@ -201,7 +220,7 @@ def test_subspace_from_the_cli_and_as_a_start(tmp_path, capsys):
     doc = json.loads((out / "identification.json").read_text())
     assert doc["subspace"]["order"] == 3 and doc["method"] == "n4sid"
     assert load_model(out / "model.toml").order == 3
-    rc = main(["identify", str(p), "--method", "oe", "--start", "n4sid", "--json"])
+    rc = main(["identify", str(p), "--method", "oe", "--start", "n4sid", "--json", "--out", str(tmp_path)])
     assert rc == 0 and json.loads(capsys.readouterr().out)["method"] == "oe"
     assert main(["identify", str(p), "--method", "n4sid", "--orders", "3,3,1"]) == 2
     assert "N, N,nk or auto" in capsys.readouterr().err

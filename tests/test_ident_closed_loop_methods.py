@@ -169,6 +169,7 @@ def test_indirect_on_a_data_file_with_a_spec(tmp_path, capsys, eq10_loop):
     np.savetxt(p, np.c_[est.time, est.u, est.y, est.extra["r"]], delimiter=",", header="t,u,y,r", comments="")
     spec = save_spec(ControllerSpec.pid(1.0, name="P"), tmp_path / "p.toml")
     args = ["identify", str(p), "--closed-loop", "--cl-method", "indirect", "--controller", str(spec), "--json"]
+    args += ["--out", str(tmp_path / "out")]
     assert main(args) == 0
     import json
 

@@ -24,6 +24,7 @@ __all__ = [
     "parse_port",
     "parse_host_port",
     "output_file",
+    "output_folder",
     "MAX_SAMPLES",
     "MAX_DURATION_S",
     "MAX_LIST",
@@ -140,6 +141,17 @@ def parse_host_port(text: str, what: str = "--hil") -> tuple[str, int]:
     if not host or any(c.isspace() for c in host):
         raise EhatrackError(f"{what} takes HOST:PORT, e.g. 127.0.0.1:5555; the host in {text!r} is empty or blank")
     return host, parse_port(port, what)
+
+
+def output_folder(path: Path, what: str = "--out") -> Path:
+    """An output folder that is a folder or can be one (checked before the work, not after it)."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise EhatrackError(f"{what} {path}: {p} is a file, not a folder")
+            break
+    return path
 
 
 def output_file(path: Path, suffixes, what: str = "--output") -> Path:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ehatrack.cli.common import bounded_float, column_separator, dumps, parse_floats, sample_count, seed
+from ehatrack.cli.common import bounded_float, column_separator, dumps, output_folder, parse_floats, sample_count, seed
 from ehatrack.errors import EhatrackError
 
 METHODS = ("armax", "arx", "oe", "bj", "n4sid")
@@ -115,7 +115,11 @@ def register(sub) -> None:
         help="control band of the verdict, Hz, as LOW,HIGH (default 0.5,30: the paper's loops cross over at 21-25 Hz)",
     )
     p.add_argument(
-        "--out", type=Path, help="directory for the model file, report.html and report.md, figures and the JSON"
+        "--out",
+        type=Path,
+        default=Path("out/identify"),
+        metavar="DIR",
+        help="folder for the model file, report.html and report.md, figures and the JSON (default out/identify)",
     )
     p.add_argument("--format", choices=("toml", "json"), default="toml", help="model file format")
     p.add_argument("--json", action="store_true", help="print one JSON document to stdout (no progress)")
@@ -204,6 +208,7 @@ def run(args) -> int:
 
     if args.from_twin == (args.data is not None):
         raise EhatrackError("give either a data file or --from-twin (one of them)")
+    output_folder(args.out)
     twin_only = [f"--{k}" for k in (*TWIN_DEFAULTS, "params") if getattr(args, k) is not None]
     if args.data is not None and twin_only:
         raise EhatrackError(f"{', '.join(twin_only)}: options of the twin experiment, for --from-twin only")
@@ -279,15 +284,10 @@ def run(args) -> int:
             progress=progress,
         )
         ident.extra["data"]["file"] = args.data.name
-    paths = ident.write(args.out, fmt=args.format, reference=reference, progress=progress) if args.out else None
+    paths = ident.write(args.out, fmt=args.format, reference=reference, progress=progress)
     if args.json:
         print(dumps(ident.document()))
     else:
         print(ident.summary())
-    if paths:
-        print(
-            f"wrote {paths['html']}, {paths['model']}, the markdown report and figures in {args.out}", file=sys.stderr
-        )
-    else:
-        print("no model written: give --out DIR to write the model file, the report and the figures", file=sys.stderr)
+    print(f"wrote {paths['model']} and {paths['html']} (the markdown report and figures beside it)", file=sys.stderr)
     return 0
