@@ -154,6 +154,23 @@ def test_numbers_are_never_split_in_a_narrow_terminal():
     assert "-0.1234" in cells and "+0.2468" in cells
 
 
+def test_words_are_never_split_in_a_narrow_terminal():
+    # a newcomer's 80-column terminal showed "ARMAX(3,3" over ",3,1)" in the identification tables
+    rows = [
+        ["ARMAX(3,3,1)", "OE(3,3,1)", "BJ(3,2,2,3,1)", 94.5, 95.2, 93.1],
+        ["paper (MATLAB)", "-", "-", 95.48, "-", "-"],
+    ]
+    header = ["estimate", "closed-loop OE", "Box-Jenkins", "fit (%)", "fit val (%)", "fit cl (%)"]
+    for width in (40, 60, 72):
+        text = format_table(header, rows, width=width)
+        words = {w for ln in text.splitlines() for w in ln.split()}
+        assert {"ARMAX(3,3,1)", "BJ(3,2,2,3,1)", "closed-loop", "Box-Jenkins", "95.2000", "95.4800"} <= words, text
+        # no narrower than the longest words allow, and no wider than that
+        assert max(len(ln) for ln in text.splitlines()) == 72, text
+    assert max(len(ln) for ln in format_table(header, rows, width=78).splitlines()) == 78
+    assert format_table(header, rows, width=200).splitlines()[0].startswith("estimate         closed-loop OE")
+
+
 def test_numeric_columns_right_aligned_and_floats_formatted():
     text = format_table(["c", "rmse"], [["DSMC", 0.22241], ["LQR", 10.5], ["PID", None]])
     lines = text.splitlines()

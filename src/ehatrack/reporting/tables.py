@@ -7,7 +7,8 @@ is rendered three ways: :func:`format_table` for the console,
 
 rich measures every cell (wide characters included) and, on a terminal narrower
 than the table, wraps cells inside their column instead of letting them run into
-the next one.  Off a terminal (a pipe, a file) the table keeps its natural width
+the next one: text between words, numbers not at all (their headers wrap).
+Off a terminal (a pipe, a file) the table keeps its natural width
 so that lines stay whole for grep and diff.
 
 Example
@@ -37,6 +38,8 @@ from typing import Any
 
 __all__ = ["format_table", "markdown_table", "cell_text", "is_numeric", "column_alignments"]
 
+#: A word longer than this (a path, a long name) may be folded in a narrow column; shorter ones never are.
+_LONGEST_WORD = 24
 _NUMBER = re.compile(r"^[+-−]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?( ?%| ?[a-zA-Zµ/°]+)?$")
 
 
@@ -109,33 +112,55 @@ def format_table(
     from rich.table import Table
 
     text_rows = [[cell_text(c, digits) for c in row] for row in rows]
-    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, title_justify="left")
-    for j, (h, a) in enumerate(zip(header, column_alignments(header, text_rows, align), strict=True)):
-        justify: Any = a  # one of rich's justify words
-        if a == "right":  # a number is never split across lines: its header wraps instead
-            widest = max((len(r[j]) for r in text_rows if j < len(r)), default=1)
-            table.add_column(str(h), justify=justify, no_wrap=False, min_width=widest, overflow="fold")
-        else:
-            table.add_column(str(h), justify=justify, overflow="fold")
-    for row in text_rows:
-        table.add_row(*row)
+    aligns = column_alignments(header, text_rows, align)
     if width is None:
         width = shutil.get_terminal_size().columns if _isatty(sys.stdout) else 10_000
-    from rich.measure import Measurement
+    widths = _column_widths([str(h) for h in header], text_rows, aligns, width)
+    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, title_justify="left")
+    for h, a, w in zip(header, aligns, widths, strict=True):
+        justify: Any = a  # one of rich's justify words
+        table.add_column(str(h), justify=justify, width=w, overflow="fold")
+    for row in text_rows:
+        table.add_row(*row)
+    buf = io.StringIO()
+    total = sum(widths) + _GAP * (len(widths) - 1)
+    Console(file=buf, width=max(total, 1), color_system=None, force_terminal=False, highlight=False).print(table)
+    return "\n".join(line.rstrip() for line in buf.getvalue().rstrip("\n").splitlines())
 
-    # never narrower than the table's minimum (rich would cut columns): a narrow terminal then wraps lines
-    probe = Console(file=io.StringIO(), width=10_000, color_system=None)
-    width = max(width, Measurement.get(probe, probe.options, table).minimum)
-    numbers = [row[j] for row in text_rows for j, a in enumerate(column_alignments(header, text_rows, align))
-               if a == "right" and j < len(row)]  # fmt: skip
-    for _ in range(20):
-        buf = io.StringIO()
-        Console(file=buf, width=width, color_system=None, force_terminal=False, highlight=False).print(table)
-        text = "\n".join(line.rstrip() for line in buf.getvalue().rstrip("\n").splitlines())
-        if all(n in text for n in numbers):  # rich's minimum can be a column separator short
-            break
-        width += 2
-    return text
+
+#: Characters between two columns (a space of padding each side of the blank rule).
+_GAP = 3
+
+
+def _column_widths(header: list[str], rows: list[list[str]], aligns: list[str], width: int) -> list[int]:
+    """Each column's width: its natural one when the table fits ``width``, else shrunk towards its minimum.
+
+    A column's minimum is its longest word (headers included, at most
+    :data:`_LONGEST_WORD`) and, for a numeric column, its widest number: text
+    wraps between words and numbers not at all.  Below the sum of the minimums
+    the table keeps them and a narrow terminal wraps its lines.
+    """
+    n = len(header)
+    cells = [[r[j] for r in rows if j < len(r)] for j in range(n)]
+    natural = [
+        max((len(line) for c in (header[j], *cells[j]) for line in c.splitlines() or [""]), default=1) for j in range(n)
+    ]
+    least = []
+    for j in range(n):
+        words = [len(w) for c in (header[j], *([] if aligns[j] == "right" else cells[j])) for w in c.split()]
+        m = min(max(words, default=1), _LONGEST_WORD)
+        if aligns[j] == "right":
+            m = max(m, max((len(c) for c in cells[j]), default=1))
+        least.append(min(max(m, 1), max(natural[j], 1)))
+    room = width - _GAP * (n - 1)
+    if sum(natural) <= room or sum(least) >= room:
+        return natural if sum(natural) <= room else least
+    spare = room - sum(least)
+    give = [nat - lo for nat, lo in zip(natural, least, strict=True)]
+    out = [lo + spare * g // sum(give) for lo, g in zip(least, give, strict=True)]
+    for j in sorted(range(n), key=lambda j: give[j] - (out[j] - least[j]), reverse=True)[: room - sum(out)]:
+        out[j] += 1  # the rounding's leftovers to the columns that lost most
+    return out
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence], digits: int = 4) -> str:
