@@ -26,8 +26,13 @@ $(STAMP): pyproject.toml csrc/CMakeLists.txt $(wildcard csrc/cmake/*) $(shell fi
 	@touch $(STAMP)
 	@echo "==> $(VENV) is ready"
 
+# ehatrack lives in .venv: a newcomer's `ehatrack --help` after `make demo` was "command not found"
+HOW_TO_CALL = "==> ehatrack is installed in $(VENV): call $(VENV)/bin/ehatrack --help, or run . $(VENV)/bin/activate once and then ehatrack --help"
+
 demo: $(STAMP)
 	$(VENV)/bin/ehatrack reproduce --out $(OUT)
+	@echo "==> the report: $(OUT)/report.html (and report.md, the figures and results.json beside it)"
+	@echo $(HOW_TO_CALL)
 
 # regenerate README.md's command-line reference from the argument parser (tests/test_readme.py checks it)
 readme: $(STAMP)

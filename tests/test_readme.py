@@ -83,6 +83,15 @@ def test_make_targets_shown_exist(command):
     assert re.search(rf"^{command.split()[1]}:", makefile, re.M), f"{command} is not a Makefile target"
 
 
+def test_make_demo_says_how_to_call_ehatrack_afterwards():
+    # ehatrack is installed in .venv, which a new shell does not know about
+    r = subprocess.run(
+        ["make", "-n", "-o", ".venv/.installed", "demo"], cwd=README.parent, capture_output=True, text=True, check=True
+    )
+    assert ".venv/bin/ehatrack --help" in r.stdout and ". .venv/bin/activate" in r.stdout, r.stdout
+    assert "out/report.html" in r.stdout
+
+
 def test_hil_protocol_documented_as_coded():
     from ehatrack.realtime.loop import MAGIC, PACKET, SIZE, VERSION
 

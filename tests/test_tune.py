@@ -114,3 +114,17 @@ def test_tune_cli(tmp_path, capsys):
     f.write_text(f.read_text().replace("[tune]\n", "[tune]\nwho = 1\n"))
     assert main(["tune", str(f), "--out", str(tmp_path / "p")]) == 2
     assert "t.toml: unknown key tune.who (valid keys: controller, trials" in capsys.readouterr().err
+
+
+def test_the_example_says_the_syntax_tune_params_reads():
+    # the example's [tune.params] comment said "name = [low, high]" where the syntax is a table
+    import tomllib
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "campaign.toml").read_text()
+    comment = next(ln for ln in text.splitlines() if ln.startswith("[tune.params]")).split("#", 1)[1]
+    form = comment[comment.index("NAME = ") + len("NAME = ") : comment.index("}") + 1]
+    entry = tomllib.loads("dsmc_rho = " + form.replace("LOW", "20.0").replace("HIGH", "400.0"))
+    campaign = campaign_from_dict(CAMPAIGN)
+    settings = tune_settings({**TUNE, "params": entry}, campaign, "t.toml")
+    assert [(p.name, p.low, p.high, p.log) for p in settings.params] == [("dsmc_rho", 20.0, 400.0, True)]
