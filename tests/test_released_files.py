@@ -141,6 +141,7 @@ def test_the_command_line_prints_the_note_once_and_goes_on(tmp_path, capsys):
         ({"format": "ehatrack.spec", "model": {}}, "model", "this is a controller spec, not a model file"),
         ({"format": "ehatrack.model.continuous"}, "model", 'format "ehatrack.model.continuous" is no file kind'),
         ({"format": "ehatrack.twin", "version": 2}, "twin", "version 2, written by a newer ehatrack"),
+        ({"version": 10**400}, "twin", "version an integer of 401 digits, written by a newer ehatrack"),
         ({"format": "ehatrack.rig", "version": 0}, "rig", "whole number from 1"),
         ({"format": "ehatrack.rig", "version": True}, "rig", "whole number from 1"),
         ({"format": "ehatrack.experiment"}, "spec", "this is an experiment config, not a controller spec"),

@@ -191,7 +191,7 @@ def read_header(
         raise EhatrackError(f"{source}: version must be a whole number from 1, got {show(version)}")
     if version > kind.version:
         raise EhatrackError(
-            f"{source}: {kind.what} of version {version}, written by a newer ehatrack "
+            f"{source}: {kind.what} of version {show(version)}, written by a newer ehatrack "
             f"(this one reads versions 1 to {kind.version}): upgrade ehatrack to read it"
         )
     return version, {k: v for k, v in doc.items() if k not in ("format", "version")}
