@@ -86,18 +86,21 @@ def test_a_standard_name_means_its_structure_everywhere():
 
     from ehatrack.design.api import DesignParams
     from ehatrack.design.names import standard_name
-    from ehatrack.errors import EhatrackError
+    from ehatrack.fileformat import FileNote
     from ehatrack.study.reproduce import extension_designs
 
+    # files written before the names meant one structure still load: under a name of their own, with a note
     d = _campaign()
     d["controllers"] = {"DSMC+DOB": {"design": "dsmc", "switching": "boundary", "boundary": 2.0,
                                      "disturbance_noise": 0.01}}  # fmt: skip
-    with pytest.raises(EhatrackError, match=r'DSMC\+DOB is ehatrack\'s name for design = "dsmc", switching = "sign", '
-                       r"with a disturbance estimate .*this one has .*switching = \"boundary\""):  # fmt: skip
-        campaign_from_dict(d)
+    with pytest.warns(FileNote, match=r'DSMC\+DOB is ehatrack\'s name for design = "dsmc", switching = "sign", '
+                      r"with a disturbance estimate .*this one has .*switching = \"boundary\""
+                      r".*read as 'DSMC\+DOB-boundary'"):  # fmt: skip
+        assert [c.name for c in campaign_from_dict(d).controllers] == ["DSMC+DOB-boundary"]
     d["controllers"] = {"LQR": {"design": "lqr", "disturbance_noise": 0.01}}
-    with pytest.raises(EhatrackError, match=r'call it "LQR\+DOB"'):
-        campaign_from_dict(d)
+    with pytest.warns(FileNote, match=r'call it "LQR\+DOB".*read as \'LQR\+DOB\''):
+        c = campaign_from_dict(d).controllers[0]
+    assert (c.name, c.given_name) == ("LQR+DOB", "LQR")
     d["controllers"] = {"DSMC+DOB": {"design": "dsmc", "disturbance_noise": 0.01, "dsmc_rho": 100.0}}
     assert [c.name for c in campaign_from_dict(d).controllers] == ["DSMC+DOB"]  # parameters may differ
     # reproduce's extensions carry exactly these names

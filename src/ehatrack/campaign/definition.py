@@ -123,6 +123,9 @@ class ControllerEntry:
         Design parameters.
     settings : dict
         The design parameters the campaign set for it (columns ``design.<key>``).
+    given_name : str
+        The name the campaign file gave, when it was read under another one (a
+        standard name for another structure, :mod:`ehatrack.design.names`); "" otherwise.
     """
 
     name: str
@@ -130,6 +133,7 @@ class ControllerEntry:
     design: str | None = None
     params: DesignParams | None = None
     settings: dict = field(default_factory=dict)
+    given_name: str = ""
 
     def __post_init__(self):
         if (self.spec is None) == (self.design is None):

@@ -40,9 +40,9 @@ from ehatrack.campaign.definition import Campaign, ControllerEntry, Factor, plan
 from ehatrack.campaign.distributions import make_distribution
 from ehatrack.campaign.metrics import DEFAULT_METRICS
 from ehatrack.campaign.schema import CAMPAIGN_SCHEMA, CONTROLLER_ENTRY, MAX_CONTROLLERS, MAX_RUNS, MAX_VALUES
-from ehatrack.design.names import name_conflict
+from ehatrack.design.names import name_conflict, standard_name
 from ehatrack.errors import EhatrackError
-from ehatrack.fileformat import read_header
+from ehatrack.fileformat import note, read_header
 from ehatrack.schema import key_text, nearest, show
 
 __all__ = ["load_campaign", "campaign_from_dict", "read_toml", "without_nulls"]
@@ -205,15 +205,40 @@ def _controllers(v: dict, d: dict, base: Path, source: str, model_ts: float) -> 
             settings = {**base_design, **overrides, **point}
             label = f"{name}[{', '.join(f'{k}={_fmt(x)}' for k, x in point.items())}]" if point else name
             params = _experiment({"design": settings, "limits": limits}, base, f"{source}: {at}").params
-            clash = name_conflict(label, kind, params)
-            if clash:
-                raise EhatrackError(f"{source}: {at}: {clash}")
-            out.append(ControllerEntry(label, design=kind, params=params, settings=settings))
+            given, label = (
+                label,
+                _standard_label(label, kind, params, f"{source}: {at}", set(table) | {c.name for c in out}),
+            )
+            out.append(
+                ControllerEntry(
+                    label, design=kind, params=params, settings=settings, given_name="" if label == given else given
+                )
+            )
     names = [c.name for c in out]
     twice = next((x for x in names if names.count(x) > 1), None)
     if twice is not None:
         raise EhatrackError(f"{source}: [controllers]: two controllers are called {twice!r}")
     return tuple(out)
+
+
+def _standard_label(label: str, kind: str, params, where: str, taken: set) -> str:
+    """``label``, or the name a controller called by a standard name of another structure is read under.
+
+    Files written before the standard names meant one structure (design/names.py)
+    may call, say, a boundary-layer DSMC with a disturbance estimate "DSMC+DOB":
+    it is read under a name of its own, and a note says so (the file is not changed).
+    """
+    clash = name_conflict(label, kind, params)
+    if clash is None:
+        return label
+    fits = standard_name(kind, params)
+    new = (
+        fits
+        if fits and fits not in taken
+        else f"{label}-{getattr(params, 'switching', '') if kind == 'dsmc' else kind}"
+    )
+    note(f"{where}: {clash}; read as {new!r} (the file is not changed)")
+    return new
 
 
 def _run_count(n_controllers: int, n_traj: int, grid: tuple, combine: str, draws: int) -> int:

@@ -200,6 +200,8 @@ def tune_settings(table: dict, campaign: Campaign, source: str = "campaign") -> 
 
     designed = [c.name for c in campaign.controllers if c.design is not None]
     name = t.get("controller", designed[0] if len(designed) == 1 else None)
+    renamed = {c.given_name: c.name for c in campaign.controllers if c.given_name}
+    name = renamed.get(name, name)  # the controller as its campaign file named it
     if name not in designed:
         given = f"tune.controller = {name!r} is not" if "controller" in t else "tune.controller must name"
         fail(f"{given} a designed controller of [controllers] ({', '.join(designed) or 'none'})")
