@@ -14,7 +14,7 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "src" / "ehatrack"
 
-_BASE = {"errors", "jsonutil", "schema", "fileformat", "readfile", "extras"}
+_BASE = {"errors", "jsonutil", "schema", "fileformat", "readfile", "fileio", "extras"}
 #: stage -> the stages it may import (besides itself).
 ALLOWED = {
     "errors": set(),
@@ -22,6 +22,7 @@ ALLOWED = {
     "schema": {"errors"},
     "fileformat": {"errors", "schema"},
     "readfile": {"errors"},
+    "fileio": {"errors", "jsonutil", "readfile"},
     "extras": {"errors"},
     "reporting": _BASE,
     "model": _BASE,

@@ -65,7 +65,7 @@ def read_toml(path) -> tuple[dict, Path, str]:
         For a missing file, a folder, a file that is not UTF-8 TOML, or a file
         of another kind (a spec, a twin parameter file, a model file).
     """
-    from ehatrack.spec.files import read_document
+    from ehatrack.fileio import read_document
 
     path = Path(path)
     if path.suffix.lower() != ".toml":

@@ -212,7 +212,7 @@ def run_realtime_cmd(args) -> int:
         "results": {k: m[k] for k in ("rmse", "sse", "max_error", "control_tv")},
     }
     if args.out:
-        from ehatrack.realtime.report import write_atomic
+        from ehatrack.fileio import write_atomic
 
         log_path = write_atomic(
             args.out / "realtime_log.csv",

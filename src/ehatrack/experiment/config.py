@@ -34,10 +34,11 @@ from ehatrack.errors import EhatrackError
 from ehatrack.experiment.plant_config import PLANT_KINDS, PlantConfig
 from ehatrack.experiment.trajectory import PAPER_POINTS, Trajectory, from_csv, point_to_point
 from ehatrack.fileformat import read_header
+from ehatrack.fileio import read_document
 from ehatrack.model.discrete import DiscreteModel, paper_model
 from ehatrack.schema import MAX_DURATION_S, MAX_POINTS, Field, Schema, Table, key_text
 from ehatrack.spec.controller_spec import ControllerSpec, Limits
-from ehatrack.spec.files import load_spec, read_document
+from ehatrack.spec.files import load_spec
 from ehatrack.spec.schema import LIMITS_TABLE, MAX_NAME, SPEC_SCHEMA, TS_RANGE
 from ehatrack.spec.vocabulary import MAX_ORDER
 

@@ -26,18 +26,15 @@ reorganisation and the naming of file kinds wrote) load with a note.
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
-import tomli_w
 
 from ehatrack.errors import EhatrackError
 from ehatrack.fileformat import KINDS, header, read_header
+from ehatrack.fileio import read_document, write_document
 from ehatrack.model.discrete import DiscreteModel, as_model
-from ehatrack.readfile import read_text, regular_file
 from ehatrack.schema import REQUIRED, Field, Schema, Table, key_text, nearest, show
 
 __all__ = ["save_model", "load_model", "model_to_zinv", "FORMAT", "MODEL_SCHEMA", "MAX_COEFFICIENTS", "MAX_DELAY"]
@@ -102,21 +99,12 @@ def save_model(result_or_model, path) -> Path:
     Path
         The file written.
     """
-    path = Path(path)
-    ext = path.suffix.lower()
-    if ext not in (".toml", ".json"):
-        raise EhatrackError(f"{path}: a model file must end in .toml or .json")
     if hasattr(result_or_model, "params") and hasattr(result_or_model, "model"):
         res = result_or_model
         doc = {**header("model"), "model": model_to_zinv(res.model), "identification": _identification_table(res)}
     else:
         doc = {**header("model"), "model": model_to_zinv(result_or_model)}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if ext == ".toml":
-        path.write_text(tomli_w.dumps(doc))
-    else:
-        path.write_text(json.dumps(doc, indent=2) + "\n")
-    return path
+    return write_document(path, doc, "model")
 
 
 #: Most coefficients of B or A a model file may hold.
@@ -247,19 +235,8 @@ def load_model(path) -> DiscreteModel:
         ``1..MAX_DELAY``, there are more than ``MAX_COEFFICIENTS``
         coefficients, or ``ts <= 0``.
     """
-    path = regular_file(path, "model")
-    ext = path.suffix.lower()
-    if ext not in (".toml", ".json"):
-        raise EhatrackError(f"{path}: a model file must end in .toml or .json")
-    text = read_text(path, "model", MAX_FILE_BYTES)
-    try:
-        doc = tomllib.loads(text) if ext == ".toml" else json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise EhatrackError(f"{path}: not valid {ext[1:].upper()} ({exc})") from None
-    except RecursionError:
-        raise EhatrackError(f"{path}: nested too deeply to be a model file") from None
-    if not isinstance(doc, dict):
-        raise EhatrackError(f"{path}: expected a table with b, a, nk, ts")
+    path = Path(path)
+    doc = read_document(path, "model", MAX_FILE_BYTES)
     _, body = read_header(doc, "model", str(path), hint=" (from `ehatrack identify`)")
     m = _model_table(body, path)
     b = _coefficients(m, "b", path)

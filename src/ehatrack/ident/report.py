@@ -27,12 +27,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ehatrack.fileformat import header
+from ehatrack.fileio import write_document
 from ehatrack.ident.modelio import save_model
 from ehatrack.ident.quality import format_fit
 from ehatrack.jsonutil import to_plain
@@ -794,7 +794,7 @@ def write_report(
     paths = {"model": save_model(res, out / f"model.{fmt}")}
     doc = result_document(res, val_quality, extra, frf, assessment)
     paths["json"] = out / "identification.json"
-    paths["json"].write_text(json.dumps(doc, indent=2) + "\n")
+    write_document(paths["json"], doc, "report")
     step("model and JSON")
     q = val_quality or res.quality
     figures = {}

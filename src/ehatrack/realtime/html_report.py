@@ -19,8 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from ehatrack.fileio import write_atomic
 from ehatrack.realtime.figures import TIMING_SERIES
-from ehatrack.realtime.report import loop_rows, write_atomic
+from ehatrack.realtime.report import loop_rows
 from ehatrack.reporting.html import HtmlReport
 
 __all__ = ["timing_statistics", "run_report", "write_report"]

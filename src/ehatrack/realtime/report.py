@@ -9,15 +9,15 @@ C writer thread and is complete up to its last flush.  The figures are in
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ehatrack.experiment.metrics import rmse, steady_state_errors
+from ehatrack.fileio import write_atomic
 from ehatrack.jsonutil import dumps
 
-__all__ = ["LOG_COLUMNS", "read_log", "run_metrics", "write_atomic", "write_json", "loop_rows"]
+__all__ = ["LOG_COLUMNS", "read_log", "run_metrics", "write_json", "loop_rows"]
 
 #: Columns of the streamed log (csrc/include/eha/rt/log.h).
 LOG_COLUMNS = ("k", "t", "r", "y", "u", "u_raw", "fault", "io", "lateness_us", "compute_us", "io_us")
@@ -75,18 +75,6 @@ def run_metrics(log: dict, n_ref: int, hold_windows=()) -> dict:
         "samples": int(e.size),
         "window": [float(t[0]), float(t[-1])] if t.size else [],
     }
-
-
-def write_atomic(path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    return path
 
 
 def write_json(path, doc: dict) -> Path:

@@ -9,11 +9,11 @@ before and after the fit, on an estimation and a held-out record).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from ehatrack.fileio import write_document
 from ehatrack.jsonutil import to_plain
 from ehatrack.twin.fit import TwinFit, simulate_records
 from ehatrack.twin.params import save_params
@@ -102,7 +102,7 @@ def write_fit_report(result: TwinFit, out_dir, start_params, controller=None, se
     }
     doc = to_plain({**result.to_dict(), "settings": settings or {}})
     paths["json"] = out / "twin_fit.json"
-    paths["json"].write_text(json.dumps(doc, indent=2) + "\n")
+    write_document(paths["json"], doc, "report")
     paths["figure"] = fit_figure(result, start_params, controller, out / "twin_fit.png")
 
     rep = HtmlReport(
