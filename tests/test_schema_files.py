@@ -294,13 +294,13 @@ def test_model_file_with_bom_and_the_runtime_order_limit(tmp_path):
     p = save_model(paper_model(), tmp_path / "m.toml")
     p.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())
     assert load_model(p).order == 3
-    from ehatrack.experiment.config import load_model_file
+    from ehatrack.spec.vocabulary import MAX_ORDER
 
     q = tmp_path / "big.json"
     q.write_text(json.dumps({"model": {"b": [0.5], "a": [1.0] + [0.0] * 11 + [0.1], "nk": 1, "ts": 0.005}}))
     assert load_model(q).order == 12  # a model file may hold it ...
     with pytest.raises(EhatrackError, match="the runtime takes at most 8"):
-        load_model_file(q)  # ... but nothing is designed on it
+        load_model(q, MAX_ORDER)  # ... but nothing is designed on it
 
 
 @settings(max_examples=_budget(1.5), deadline=None)

@@ -195,13 +195,14 @@ def _summary(spec) -> str:
 def run(args) -> int:
     from ehatrack.design.api import design
     from ehatrack.errors import EhatrackError
-    from ehatrack.experiment.config import load_model_file
+    from ehatrack.ident.modelio import load_model
     from ehatrack.model.discrete import paper_model
     from ehatrack.spec.files import save_spec
+    from ehatrack.spec.vocabulary import MAX_ORDER
 
     if args.output is not None:
         output_file(args.output, (".toml", ".json"), "-o/--output")
-    model = load_model_file(args.model) if args.model else paper_model()
+    model = load_model(args.model, MAX_ORDER) if args.model else paper_model()
     if args.ts is not None:
         finite_float(args.ts, "--ts", "s")
     if args.ts is not None and abs(args.ts - model.ts) > 1e-12:

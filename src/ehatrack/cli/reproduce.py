@@ -68,8 +68,10 @@ def run(args) -> int:
     import threading
     from dataclasses import replace
 
-    from ehatrack.experiment.config import ExperimentConfig, config_from_dict, load_config, load_model_file
+    from ehatrack.experiment.config import ExperimentConfig, config_from_dict, load_config
     from ehatrack.experiment.trajectory import paper_trajectory
+    from ehatrack.ident.modelio import load_model
+    from ehatrack.spec.vocabulary import MAX_ORDER
     from ehatrack.study.reproduce import reproduce
 
     if args.seed is not None:
@@ -79,7 +81,7 @@ def run(args) -> int:
     )
     sources = {"config file": str(args.config) if args.config else "none (the paper's settings)"}
     if args.model:
-        model = load_model_file(args.model)
+        model = load_model(args.model, MAX_ORDER)
         traj = cfg.trajectory if args.config else paper_trajectory(model.ts)
         cfg = replace(cfg, model=model, trajectory=traj)
         sources["model file"] = str(args.model)

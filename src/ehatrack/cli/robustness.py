@@ -34,13 +34,15 @@ def run(args) -> int:
 
     from ehatrack.campaign.executors import make_executor
     from ehatrack.design.api import design_all
-    from ehatrack.experiment.config import config_from_dict, load_config, load_model_file
+    from ehatrack.experiment.config import config_from_dict, load_config
     from ehatrack.experiment.trajectory import paper_trajectory
+    from ehatrack.ident.modelio import load_model
+    from ehatrack.spec.vocabulary import MAX_ORDER
     from ehatrack.study.robustness import robustness_study, write_robustness
 
     cfg = load_config(args.config, "twin") if args.config else config_from_dict({}, plant_kind="twin")
     if args.model:
-        model = load_model_file(args.model)
+        model = load_model(args.model, MAX_ORDER)
         cfg = replace(cfg, model=model, trajectory=cfg.trajectory if args.config else paper_trajectory(model.ts))
     specs = cfg.specs
     if not specs:

@@ -42,7 +42,7 @@ from ehatrack.spec.files import load_spec
 from ehatrack.spec.schema import LIMITS_TABLE, MAX_NAME, SPEC_SCHEMA, TS_RANGE
 from ehatrack.spec.vocabulary import MAX_ORDER
 
-__all__ = ["ExperimentConfig", "load_config", "config_from_dict", "load_model_file", "CONFIG_SCHEMA"]
+__all__ = ["ExperimentConfig", "load_config", "config_from_dict", "CONFIG_SCHEMA"]
 
 #: Stroke assumed for a linear plant without a stroke guard: the paper's bench (mm).
 BENCH_STROKE_MM = (0.0, 300.0)
@@ -185,31 +185,6 @@ class ExperimentConfig:
     source: str = "defaults"
 
 
-def load_model_file(path) -> DiscreteModel:
-    """A design model from an identification result file (TOML/JSON), within the runtime's order limit.
-
-    Parameters
-    ----------
-    path : str or Path
-        The model file.
-
-    Raises
-    ------
-    EhatrackError
-        If the file is not a valid model file or the model's order exceeds
-        the C runtime's limit.
-    """
-    from ehatrack.ident.modelio import load_model
-
-    model = load_model(path)
-    if model.order > MAX_ORDER:
-        raise EhatrackError(
-            f"{path}: the model has order {model.order}; the runtime takes at most {MAX_ORDER} "
-            "(identify a lower-order model for control design)"
-        )
-    return model
-
-
 def load_config(path, plant_kind: str | None = None) -> ExperimentConfig:
     """Parse and validate an experiment TOML file.
 
@@ -278,8 +253,10 @@ def config_from_dict(
 def _model(m: dict, base: Path, source: str) -> DiscreteModel:
     if "file" in m:
         _no_effect(f"{source} [model]", m, ("num", "den", "ts", "name"), "with file = ... (the file holds the model)")
+        from ehatrack.ident.modelio import load_model  # lazy: ehatrack.ident loads every estimator
+
         try:
-            return load_model_file(base / m["file"])
+            return load_model(base / m["file"], MAX_ORDER)
         except EhatrackError as exc:
             raise EhatrackError(f"{source}: model.file: {exc}") from None
     if not m:

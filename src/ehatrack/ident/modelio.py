@@ -213,13 +213,16 @@ def _model_table(doc: dict, path) -> dict:
     return m
 
 
-def load_model(path) -> DiscreteModel:
+def load_model(path, max_order: int | None = None) -> DiscreteModel:
     """Read and validate a model file written by :func:`save_model` (or by hand).
 
     Parameters
     ----------
     path : str or Path
         ``.toml`` or ``.json`` file.
+    max_order : int, optional
+        Refuse a model of a higher order: a design model's limit is the C
+        runtime's ``EHA_MAX_ORDER`` (:data:`ehatrack.spec.vocabulary.MAX_ORDER`).
 
     Returns
     -------
@@ -233,7 +236,7 @@ def load_model(path) -> DiscreteModel:
         device), larger than ``MAX_FILE_BYTES``, a key is missing or unknown, a
         coefficient is not a finite number, ``a[0] != 1``, ``nk`` is not in
         ``1..MAX_DELAY``, there are more than ``MAX_COEFFICIENTS``
-        coefficients, or ``ts <= 0``.
+        coefficients, ``ts <= 0``, or the order is above ``max_order``.
     """
     path = Path(path)
     doc = read_document(path, "model", MAX_FILE_BYTES)
@@ -261,6 +264,12 @@ def load_model(path) -> DiscreteModel:
     if not isinstance(name, str) or not name.isprintable() or len(name) > 200:
         raise EhatrackError(f"{path}: model.name must be printable text of at most 200 characters, got {show(name)}")
     try:
-        return DiscreteModel.from_zinv(b, a, int(nk), ts, str(name))
+        model = DiscreteModel.from_zinv(b, a, int(nk), ts, str(name))
     except EhatrackError as exc:
         raise EhatrackError(f"{path}: {exc}") from None
+    if max_order is not None and model.order > max_order:
+        raise EhatrackError(
+            f"{path}: the model has order {model.order}; the runtime takes at most {max_order} "
+            "(identify a lower-order model for control design)"
+        )
+    return model
