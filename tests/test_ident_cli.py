@@ -276,3 +276,45 @@ def test_two_stage_on_too_short_a_record_says_how_many_samples_it_needs(capsys):
         "ehatrack: error: the two-stage method's first stage (a 200-tap FIR of u = S r) needs at least 2000 "
         "estimation samples, got 1400"
     )
+
+
+def _run_log(path, n=3000, lost=(), fault_at=None):
+    """A log as ``ehatrack run`` streams it (realtime.report.LOG_COLUMNS), ending in its safe write."""
+    from ehatrack.realtime.report import LOG_COLUMNS
+
+    rng = np.random.default_rng(3)
+    u = prbs(n, 1.0, hold=2, seed=3)
+    y = lfilter([0, 0.2, 0.1, 0.05], [1, -1.6, 0.89, -0.18], u) + 0.01 * rng.standard_normal(n)
+    rows = np.zeros((n + 1, len(LOG_COLUMNS)))
+    rows[:, 0] = np.arange(n + 1)
+    rows[:, 1] = 0.005 * np.arange(n + 1)
+    rows[:n, 3], rows[:n, 4], rows[:n, 5] = y, u, u
+    rows[n, 3], rows[n, 7] = np.nan, 10  # the final safe write: no reading, io 10
+    for k in lost:
+        rows[k, 3], rows[k, 7] = np.nan, 1  # a reading lost to the deadline
+    if fault_at is not None:
+        rows[fault_at:, 6] = 1
+    np.savetxt(path, rows, delimiter=",", header=",".join(LOG_COLUMNS), comments="", fmt="%.10g")
+    return path
+
+
+def test_a_run_log_is_identified_up_to_its_safe_write(tmp_path, capsys):
+    # the five-minute walk's last step: `ehatrack identify out/twin/rt_log.csv` refused the safe write's NaN
+    p = _run_log(tmp_path / "rt_log.csv")
+    assert main(["identify", str(p), "--method", "oe", "--orders", "3,3,1", "--json", "--out", str(tmp_path)]) == 0
+    out, err = capsys.readouterr()
+    assert "a real-time run's log: identifying its first 3000 samples" in err
+    np.testing.assert_allclose(json.loads(out)["model"]["a"], [1, -1.6, 0.89, -0.18], atol=0.01)
+    # rows from a latched fault on are the way to the safe state, not the loop
+    p = _run_log(tmp_path / "fault.csv", fault_at=2000)
+    assert (
+        main(["identify", str(p), "--method", "oe", "--orders", "3,3,1", "--json", "--out", str(tmp_path / "f")]) == 0
+    )
+    assert "its first 2000 samples" in capsys.readouterr().err
+
+
+def test_a_run_log_with_lost_readings_is_refused_not_filled_in(tmp_path, capsys):
+    p = _run_log(tmp_path / "rt_log.csv", lost=(100, 101, 2500))
+    assert main(["identify", str(p), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "3 of the run's 3000 readings were lost" in err and err.count("\n") == 1, err

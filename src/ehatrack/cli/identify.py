@@ -200,6 +200,44 @@ def _band(text):
     return tuple(vals)
 
 
+def _run_log_samples(path: Path) -> int | None:
+    """The rows of a real-time run's log (``ehatrack run``, ``eharun``) that are loop samples before
+    any fault, or None when ``path`` is not such a log.
+
+    The log's last row is the final safe write (``y`` NaN), and rows from a latched fault on are
+    the way to the safe state, not the controller's loop: neither is data to identify from.  A
+    lost reading (``y`` NaN) among the samples is refused, not filled in.
+    """
+    import numpy as np
+
+    from ehatrack.readfile import open_text
+    from ehatrack.realtime.report import LOG_COLUMNS, loop_rows, read_log
+
+    if path.suffix.lower() != ".csv":
+        return None
+    try:
+        with open_text(path, "data", 1 << 16) as f:
+            header = tuple(f.readline().strip().split(","))
+    except (EhatrackError, UnicodeDecodeError):
+        return None  # the data loader says what is wrong with it
+    if header != LOG_COLUMNS:
+        return None
+    try:
+        log = read_log(path)
+    except ValueError:
+        return None
+    run = loop_rows(log) & (log["fault"] == 0)
+    n = int(run.size if run.all() else np.argmin(run))
+    lost = ~(np.isfinite(log["y"][:n]) & np.isfinite(log["u"][:n]))
+    if lost.any():
+        raise EhatrackError(
+            f"{path}: {int(lost.sum())} of the run's {n} readings were lost (y is NaN in those rows): "
+            "identification needs every sample; identify a run that lost none (--io sim:twin, or a HIL run "
+            "on a quieter machine)"
+        )
+    return n
+
+
 def run(args) -> int:
     from ehatrack.ident.data import load_data
     from ehatrack.ident.validation import CONTROL_BAND_HZ
@@ -258,6 +296,16 @@ def run(args) -> int:
             from ehatrack.study.ident_experiment import controller_tf
 
             controller = controller_tf(load_spec(args.controller))
+        rows = {}
+        samples = _run_log_samples(args.data)
+        if samples is not None:
+            rows = {"max_rows": samples}
+            if not args.quiet:
+                print(
+                    f"ehatrack identify: note: {args.data} is a real-time run's log: identifying its first "
+                    f"{samples} samples (the loop's, before any fault; not the safe write that ends it)",
+                    file=sys.stderr,
+                )
         data = load_data(
             args.data,
             input=args.input,
@@ -266,6 +314,7 @@ def run(args) -> int:
             ts=args.ts,
             delimiter=column_separator(args.delimiter),
             decimal=args.decimal,
+            **rows,
         )
         ident = identify_data(
             data,

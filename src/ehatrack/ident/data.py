@@ -401,6 +401,7 @@ def load_csv(
     extra=("r",),
     delimiter: str = ",",
     decimal: str = ".",
+    max_rows: int | None = None,
 ) -> IOData:
     """Read a CSV file with a header row of column names.
 
@@ -424,6 +425,9 @@ def load_csv(
     decimal : {".", ","}, optional
         The decimal separator (``,`` with ``delimiter=";"`` for files written with a decimal
         comma).
+    max_rows : int, optional
+        Read only the first ``max_rows`` data rows (a real-time log's samples before its final
+        safe write, say).
 
     Raises
     ------
@@ -444,6 +448,8 @@ def load_csv(
     data = _fast_table(raw, header, offset, delimiter, decimal)
     if data is None:
         data = _slow_table(raw, path, header, delimiter, decimal)
+    if max_rows is not None:
+        data = data[:max_rows]
     if data.shape[0] == 0:
         raise EhatrackError(f"{path}: a header but no data rows")
     cols = {h: data[:, j] for j, h in enumerate(header)}
