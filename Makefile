@@ -9,7 +9,7 @@ BUILD := build/csrc
 BUILD_SAN := build/csrc-sanitize
 OUT ?= out
 
-.PHONY: demo readme test test-python test-c test-c-sanitize target-tools lint bench dist clean
+.PHONY: demo docs test test-python test-c test-c-sanitize target-tools lint bench dist clean
 
 # pip's own output is the install feedback: each package as it is collected, a bar per download
 # (on a terminal), the C runtime's build; the steps around it say what is happening and for how long.
@@ -34,9 +34,11 @@ demo: $(STAMP)
 	@echo "==> the report: $(OUT)/report.html (and report.md, the figures and results.json beside it)"
 	@echo $(HOW_TO_CALL)
 
-# regenerate README.md's command-line reference from the argument parser (tests/test_readme.py checks it)
-readme: $(STAMP)
-	$(PY) -m ehatrack.cli.reference README.md
+# regenerate the generated pages: docs/cli.md's option reference from the argument parser and
+# docs/file-formats.md from the file declarations (tests/test_readme.py and test_schema_files.py check them)
+docs: $(STAMP)
+	$(PY) -m ehatrack.cli.reference docs/cli.md
+	$(PY) -m ehatrack.cli.schema docs/file-formats.md
 
 test: test-c test-c-sanitize test-python
 

@@ -84,6 +84,7 @@ def test_the_sdist_holds_what_the_build_needs(dist):
         "src/ehatrack/data/twin_default.toml",
         "examples/experiment.toml",
         "docs/file-formats.md",
+        "docs/cli.md",
     ):
         assert need in names, f"the sdist lacks {need}"
     assert not [n for n in names if n.endswith(".so") or n.startswith(("build/", ".venv/"))]

@@ -1,10 +1,10 @@
-"""The README's command-line reference, generated from the argument parser.
+"""The command-line reference (docs/cli.md), generated from the argument parser.
 
-``python -m ehatrack.cli.reference README.md`` (``make readme``) rewrites the
-part of README.md between the two marker lines below with one section per
+``python -m ehatrack.cli.reference docs/cli.md`` (``make docs``) rewrites the
+part of the page between the two marker lines below with one section per
 sub-command: its description and a table of every option (value, default,
 help).  ``--check`` only compares, and ``tests/test_readme.py`` fails when the
-README and the parser disagree -- an option added without a help text, or
+page and the parser disagree -- an option added without a help text, or
 without regenerating, cannot land.
 """
 
@@ -16,7 +16,7 @@ from pathlib import Path
 
 __all__ = ["BEGIN", "END", "render", "update", "main"]
 
-BEGIN = "<!-- cli-reference: generated from the argument parser by `make readme`; edit the help texts, not this -->"
+BEGIN = "<!-- cli-reference: generated from the argument parser by `make docs`; edit the help texts, not this -->"
 END = "<!-- /cli-reference -->"
 
 
@@ -81,7 +81,7 @@ def render(parser: argparse.ArgumentParser) -> str:
     """
     out = [BEGIN, ""]
     for path, sub, help_text in [((), parser, None), *_subcommands(parser)]:
-        out += [f"#### `{' '.join((parser.prog, *path))}`", ""]
+        out += [f"### `{' '.join((parser.prog, *path))}`", ""]
         desc = sub.description or help_text or ""
         if desc:
             out += [_cell(desc), ""]
@@ -93,32 +93,32 @@ def render(parser: argparse.ArgumentParser) -> str:
 
 
 def update(text: str, parser: argparse.ArgumentParser) -> str:
-    """``text`` (the README) with its reference block replaced by :func:`render`."""
+    """``text`` (docs/cli.md) with its reference block replaced by :func:`render`."""
     if BEGIN not in text or END not in text:
-        raise ValueError("the README has no cli-reference markers")
+        raise ValueError("the page has no cli-reference markers")
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     return head + render(parser) + tail
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m ehatrack.cli.reference [--check] README.md``."""
+    """``python -m ehatrack.cli.reference [--check] docs/cli.md``."""
     from ehatrack.cli import build_parser
 
     ap = argparse.ArgumentParser(prog="python -m ehatrack.cli.reference", description=__doc__.splitlines()[0])
-    ap.add_argument("readme", type=Path, help="the README to update")
+    ap.add_argument("page", type=Path, help="the page to update (docs/cli.md)")
     ap.add_argument("--check", action="store_true", help="only report whether it is up to date (exit 1 if not)")
     args = ap.parse_args(argv)
-    text = args.readme.read_text()
+    text = args.page.read_text()
     new = update(text, build_parser())
     if args.check:
         if new != text:
-            print(f"{args.readme}: the command-line reference is out of date: run `make readme`", file=sys.stderr)
+            print(f"{args.page}: the command-line reference is out of date: run `make docs`", file=sys.stderr)
             return 1
         return 0
     if new != text:
-        args.readme.write_text(new)
-        print(f"updated the command-line reference in {args.readme}", file=sys.stderr)
+        args.page.write_text(new)
+        print(f"updated the command-line reference in {args.page}", file=sys.stderr)
     return 0
 
 

@@ -7,7 +7,7 @@ stamp, so a late, lost or jittery controller has its physical effect.
 ``lockstep=True`` keeps the plant in step with the controller (one sample per
 WRITE) for bit-exact comparisons with the batch runner.
 
-The protocol (v3, ``csrc/include/eha/rt/proto.h``, README "HIL protocol v3"):
+The protocol (v3, ``csrc/include/eha/rt/proto.h``, docs/realtime.md "HIL protocol v3"):
 a session belongs to whoever holds its random token, commands carry a seq
 within a window above the last one applied (duplicated or stale WRITEs never
 step the plant twice), an optional shared key authenticates every datagram,

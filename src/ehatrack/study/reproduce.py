@@ -2,7 +2,7 @@
 and where the paper contradicts itself, each with numbers.
 
 :func:`reproduce` returns a :class:`Reproduction`; :meth:`Reproduction.to_json`
-is the document ``ehatrack reproduce --json`` prints (schema in README.md).
+is the document ``ehatrack reproduce --json`` prints (schema in docs/reproduce.md).
 """
 
 from __future__ import annotations
@@ -337,7 +337,7 @@ class Reproduction:
     sliding: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        """The JSON document (README.md documents the schema)."""
+        """The JSON document (docs/reproduce.md documents the schema)."""
         exp = self.experiment
         results = {}
         for name, m in exp.metrics.items():

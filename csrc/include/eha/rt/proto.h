@@ -23,7 +23,7 @@
  *   56     32   mac: HMAC-SHA-256 of bytes 0..55 under the shared key;
  *               zeros when the session has no key
  *
- * The threat it answers (README, "HIL protocol v3"): a datagram with the
+ * The threat it answers (docs/realtime.md, "HIL protocol v3"): a datagram with the
  * client's address and port forged by anyone who can send to the server.  A
  * session belongs to whoever holds its 64-bit token from the OS's random
  * source (sent only to the owner's address), not to an address and port;
