@@ -188,9 +188,10 @@ def run_paper_bench(args) -> int:
     s3 = bounded_float(args.table3_scale, "--table3-scale", 1e-6, 100.0)
     design = args.design
     if args.model:
-        from ehatrack.experiment.config import load_model_file
+        from ehatrack.ident.modelio import load_model
+        from ehatrack.spec.vocabulary import MAX_ORDER
 
-        design = load_model_file(args.model)
+        design = load_model(args.model, MAX_ORDER)
     start = load_params(args.params) if args.params else default_params()
     with Progress(screen + budget, "paper bench", enabled=not args.quiet, unit="evaluation") as bar:
         result = reconstruct(
