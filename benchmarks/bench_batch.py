@@ -38,6 +38,7 @@ from ehatrack.runtime import batch, binding
 from ehatrack.runtime.controller import Controller
 from ehatrack.runtime.linear_plant import LinearPlant
 from ehatrack.twin import TwinPlant, default_params
+from numba_law import law, law_args
 from timing import Side, interleaved, ratio_line
 
 SIG = ("y_meas", "y_true", "u")
@@ -76,67 +77,6 @@ def numba_sides(spec, model, ref, g):
     from numba import njit, prange
 
     phi, gamma, psi = model.canonical()
-
-    def law(phi, gamma, psi, g, m, k, c, k_sw, phi_cl, b, a, preview, u_lo, u_hi, ref, y_out, u_out):
-        n, nb, na, n_ref = phi.shape[0], b.size, a.size, ref.size
-        x = np.zeros(n)
-        xhat = np.zeros(n)
-        xd = np.zeros(n)
-        u_prev = 0.0
-        nr = max(nb, preview + 1)
-        rh = np.full(nr, ref[0])
-        vh = np.full(max(na - 1, 1), ref[0] * b.sum() / a.sum())
-        xbar = np.zeros(n)
-        xn = np.zeros(n)
-        for kk in range(n_ref):
-            y = 0.0
-            for i in range(n):
-                y += g * psi[i] * x[i]
-            for i in range(nr - 1, 0, -1):
-                rh[i] = rh[i - 1]
-            rh[0] = ref[min(kk + preview, n_ref - 1)]
-            acc = 0.0
-            for i in range(nb):
-                acc += b[i] * rh[i]
-            for j in range(1, na):
-                acc -= a[j] * vh[j - 1]
-            v = acc / a[0]
-            for j in range(na - 2, 0, -1):
-                vh[j] = vh[j - 1]
-            vh[0] = v
-            for i in range(n):
-                s_ = 0.0
-                for j in range(n):
-                    s_ += phi[i, j] * xhat[j]
-                xbar[i] = s_ + gamma[i] * u_prev
-            innov = y
-            for i in range(n):
-                innov -= psi[i] * xbar[i]
-            for i in range(n):
-                xhat[i] = xbar[i] + m[i] * innov
-            s = 0.0
-            kx = 0.0
-            for i in range(n):
-                s += c[i] * (xhat[i] - xd[i])
-                kx += k[i] * xhat[i]
-            u = v - kx - k_sw * ((s > 0.0) - (s < 0.0))
-            u = min(max(u, u_lo), u_hi)
-            for i in range(n):
-                s_ = 0.0
-                for j in range(n):
-                    s_ += phi_cl[i, j] * xd[j]
-                xn[i] = s_ + gamma[i] * v
-            xd[:] = xn
-            u_prev = u
-            for i in range(n):
-                s_ = 0.0
-                for j in range(n):
-                    s_ += phi[i, j] * x[j]
-                xn[i] = s_ + gamma[i] * u
-            x[:] = xn
-            y_out[kk] = y
-            u_out[kk] = u
-
     one = njit(cache=False)(law)
 
     def over_runs(g, *args):
@@ -149,19 +89,7 @@ def numba_sides(spec, model, ref, g):
 
     phi_, gamma_, psi_ = phi, gamma, psi
     par = njit(parallel=True, cache=False)(over_runs)
-    args = (
-        spec.observer_gain,
-        spec.k,
-        spec.c,
-        float(spec.k_sw),
-        phi - np.outer(gamma, spec.k),
-        spec.ff_b,
-        spec.ff_a,
-        int(spec.preview),
-        spec.limits.u_min,
-        spec.limits.u_max,
-        ref,
-    )
+    args = law_args(spec, phi, gamma, ref)
 
     def scalar():
         out = []

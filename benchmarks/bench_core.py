@@ -38,6 +38,7 @@ from ehatrack.runtime.controller import Controller
 from ehatrack.runtime.linear_plant import LinearPlant
 from ehatrack.spec.iosys import closed_loop_iosys, closed_loop_ss, initial_state
 from ehatrack.study.reproduce import reproduce
+from numba_law import law, law_args
 from timing import Side, interleaved, line, ratio_line
 
 TARGET_S = 1.2e-3
@@ -111,92 +112,16 @@ def numba_loop(spec, model, ref):
     """A numba-compiled loop of the full law and the plant (compiled in the warm-up round)."""
     from numba import njit
 
-    @njit(cache=False)
-    def loop(phi, gamma, psi, m, k, c, k_sw, phi_cl, b, a, preview, u_lo, u_hi, ref):
-        n, nb, na, n_ref = phi.shape[0], b.size, a.size, ref.size
-        x = np.zeros(n)  # plant
-        xhat = np.zeros(n)
-        xd = np.zeros(n)
-        u_prev = 0.0
-        nr = max(nb, preview + 1)
-        rh = np.full(nr, ref[0])
-        vh = np.full(max(na - 1, 1), ref[0] * b.sum() / a.sum())
-        xbar = np.zeros(n)
-        xn = np.zeros(n)
-        y_out = np.empty(n_ref)
-        u_out = np.empty(n_ref)
-        for kk in range(n_ref):
-            y = 0.0
-            for i in range(n):
-                y += psi[i] * x[i]
-            # feedforward with preview
-            for i in range(nr - 1, 0, -1):
-                rh[i] = rh[i - 1]
-            rh[0] = ref[min(kk + preview, n_ref - 1)]
-            acc = 0.0
-            for i in range(nb):
-                acc += b[i] * rh[i]
-            for j in range(1, na):
-                acc -= a[j] * vh[j - 1]
-            v = acc / a[0]
-            for j in range(na - 2, 0, -1):
-                vh[j] = vh[j - 1]
-            vh[0] = v
-            # current observer
-            for i in range(n):
-                s_ = 0.0
-                for j in range(n):
-                    s_ += phi[i, j] * xhat[j]
-                xbar[i] = s_ + gamma[i] * u_prev
-            innov = y
-            for i in range(n):
-                innov -= psi[i] * xbar[i]
-            for i in range(n):
-                xhat[i] = xbar[i] + m[i] * innov
-            # sliding variable on the error to the nominal desired state, switching, saturation
-            s = 0.0
-            kx = 0.0
-            for i in range(n):
-                s += c[i] * (xhat[i] - xd[i])
-                kx += k[i] * xhat[i]
-            u = v - kx - k_sw * ((s > 0.0) - (s < 0.0))
-            u = min(max(u, u_lo), u_hi)
-            for i in range(n):
-                s_ = 0.0
-                for j in range(n):
-                    s_ += phi_cl[i, j] * xd[j]
-                xn[i] = s_ + gamma[i] * v
-            xd[:] = xn
-            u_prev = u
-            # plant
-            for i in range(n):
-                s_ = 0.0
-                for j in range(n):
-                    s_ += phi[i, j] * x[j]
-                xn[i] = s_ + gamma[i] * u
-            x[:] = xn
-            y_out[kk] = y
-            u_out[kk] = u
-        return y_out, u_out
-
+    loop = njit(cache=False)(law)
     phi, gamma, psi = model.canonical()
-    args = (
-        phi,
-        gamma,
-        psi,
-        spec.observer_gain,
-        spec.k,
-        spec.c,
-        float(spec.k_sw),
-        phi - np.outer(gamma, spec.k),
-        spec.ff_b,
-        spec.ff_a,
-        int(spec.preview),
-        spec.limits.u_min,
-        spec.limits.u_max,
-        ref,
-    )
-    return lambda: loop(*args)
+    args = law_args(spec, phi, gamma, ref)
+
+    def run():
+        y, u = np.empty(ref.size), np.empty(ref.size)
+        loop(phi, gamma, psi, 1.0, *args, y, u)
+        return y, u
+
+    return run
 
 
 def main():
